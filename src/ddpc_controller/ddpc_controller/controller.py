@@ -1,0 +1,94 @@
+"""The controller as one sample-by-sample block: levels and weights in, flows out.
+
+During the training phase it applies the excitation (41); afterwards the
+chosen law, min-LS (eq. 28) or predictive control (eq. 32), on the latest
+weights. It keeps its own history of the levels it saw and the flows it sent,
+so ybar_k and ubar_{k-1} are the ones the plant really received.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ddpc_estimator.network import NetworkDimensions, RegressorHistory
+
+from .minls import ControllerParameterError, ControlResult, MinNormLeastSquaresController
+from .predictive import PredictiveController, SoftOutputBound
+from .qp import BACKENDS
+from .references import PiecewiseConstant, TrainingExcitation, paper_references
+
+LAWS = ("minls", "mpc")
+REFERENCE_TIMING = ("next", "current")
+
+
+@dataclass
+class ControllerSettings:
+    """Everything a controller needs; defaults are the paper's section 4."""
+
+    law: str = "mpc"
+    horizon: int = 20  # n_p
+    control_horizon: int | None = None  # n_c, default n_p - 1
+    selection: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))  # L: z = [h1, h2]
+    lower: tuple[float, ...] = (0.0, 0.0)  # m^3/s (40)
+    upper: tuple[float, ...] = (1e-4, 1e-4)  # m^3/s (40)
+    soft_bounds: tuple[SoftOutputBound, ...] = ()
+    references: tuple[PiecewiseConstant, ...] = field(default_factory=paper_references)
+    training: TrainingExcitation = field(default_factory=TrainingExcitation)
+    # Which reference the law aims at from sample k: "next" uses z_ref(t_{k+1}) as in eq. 23, "current" z_ref(t_k).
+    reference_timing: str = "next"
+    rank_tolerance: float = 1e-9
+    qp_backend: str = "osqp"  # or "daqp" (exact dual active set, see qp.py)
+
+    def __post_init__(self) -> None:
+        if self.law not in LAWS:
+            raise ControllerParameterError(f"law={self.law!r} is invalid: valid values are {LAWS}")
+        if self.reference_timing not in REFERENCE_TIMING:
+            raise ControllerParameterError(
+                f"reference_timing={self.reference_timing!r} is invalid: valid values are {REFERENCE_TIMING}"
+            )
+        if self.qp_backend not in BACKENDS:
+            raise ControllerParameterError(f"qp_backend={self.qp_backend!r} is invalid: valid values are {tuple(BACKENDS)}")
+        if len(self.references) != len(self.selection):
+            raise ControllerParameterError(
+                f"{len(self.references)} reference profiles given for {len(self.selection)} controlled outputs"
+            )
+
+
+class AdaptiveController:
+    """``make_step(time, levels, weights)`` -> :class:`ControlResult` (flows for the next sample)."""
+
+    def __init__(self, dims: NetworkDimensions, settings: ControllerSettings, sample_time: float = 5.0):
+        self.dims = dims
+        self.settings = settings
+        self.sample_time = sample_time
+        common = dict(selection=settings.selection, lower=settings.lower, upper=settings.upper)
+        if settings.law == "minls":
+            self.law = MinNormLeastSquaresController(dims, rank_tolerance=settings.rank_tolerance, **common)
+        else:
+            self.law = PredictiveController(dims, horizon=settings.horizon, control_horizon=settings.control_horizon,
+                                            soft_bounds=settings.soft_bounds,
+                                            backend_factory=BACKENDS[settings.qp_backend], **common)
+        self.history = RegressorHistory(dims)
+        self.last_flows = np.zeros(dims.inputs)
+
+    def reference(self, time: float) -> np.ndarray:
+        """z_ref at ``time`` (l,), m."""
+        return np.array([profile(time) for profile in self.settings.references])
+
+    def target_reference(self, time: float) -> np.ndarray:
+        """The reference the law aims at from sample ``time``."""
+        ahead = self.sample_time if self.settings.reference_timing == "next" else 0.0
+        return self.reference(time + ahead)
+
+    def make_step(self, time: float, levels, weights) -> ControlResult:
+        self.history.push_output(levels)
+        if self.settings.training.active(time):
+            result = ControlResult(flows=self.settings.training(time), law="training")
+        else:
+            result = self.law.make_step(weights, self.history.outputs, self.history.inputs,
+                                        self.target_reference(time))
+        self.history.push_input(result.flows)
+        self.last_flows = result.flows.copy()
+        return result

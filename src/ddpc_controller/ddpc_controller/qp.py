@@ -1,0 +1,126 @@
+"""QP backends behind one interface:  min 1/2 z^T P z + q^T z  s.t.  l <= A z <= u.
+
+:class:`OsqpBackend` sets OSQP up once with a fixed (dense-block) sparsity
+pattern, then on every sample only updates the numbers and warm-starts from
+the previous solution, as the osqp-python documentation recommends.
+Polishing is off: OSQP 1.x prints "Polishing not needed" on every solve with
+no active constraint even with verbose off (osqp/osqp#785), and a polished
+solution is not always better (osqp/osqp#790); tight tolerances are used instead.
+Every solution is checked by its primal residual before it is accepted.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+
+
+class QpError(RuntimeError):
+    """The QP could not be solved to the required accuracy."""
+
+
+@dataclass
+class QpSolution:
+    x: np.ndarray
+    status: str
+    iterations: int
+    solve_time: float  # s, wall time of the solve call
+    primal_residual: float
+
+
+def _fixed_pattern(mask: np.ndarray) -> tuple[sparse.csc_matrix, np.ndarray, np.ndarray]:
+    """A CSC matrix holding every entry where ``mask`` is True, even zeros."""
+    cols, rows = np.nonzero(mask.T)  # column-major order = CSC storage order
+    matrix = sparse.csc_matrix((np.ones(rows.size), (rows, cols)), shape=mask.shape)
+    matrix.sort_indices()
+    return matrix, rows, cols
+
+
+class OsqpBackend:
+    """OSQP, set up once and then updated and warm-started."""
+
+    name = "osqp"
+
+    def __init__(self, hessian_mask: np.ndarray, constraint_mask: np.ndarray, eps: float = 1e-10, max_iter: int = 200000,
+                 residual_tolerance: float = 1e-6):
+        self._p_pattern, self._p_rows, self._p_cols = _fixed_pattern(np.triu(hessian_mask))
+        self._a_pattern, self._a_rows, self._a_cols = _fixed_pattern(constraint_mask)
+        self.settings = dict(
+            eps_abs=eps, eps_rel=eps, max_iter=max_iter, polishing=False, warm_starting=True, verbose=False,
+        )
+        self.residual_tolerance = residual_tolerance
+        self._solver = None
+
+    def solve(self, hessian, linear, constraints, lower, upper) -> QpSolution:
+        p_values = hessian[self._p_rows, self._p_cols]
+        a_values = constraints[self._a_rows, self._a_cols]
+        if self._solver is None:
+            p_matrix = self._p_pattern.copy()
+            p_matrix.data = p_values
+            a_matrix = self._a_pattern.copy()
+            a_matrix.data = a_values
+            self._solver = osqp.OSQP()
+            self._solver.setup(p_matrix, linear, a_matrix, lower, upper, **self.settings)
+        else:
+            self._solver.update(q=linear, l=lower, u=upper, Px=p_values, Ax=a_values)
+        start = time.perf_counter()
+        result = self._solver.solve(raise_error=False)  # statuses are checked below
+        elapsed = time.perf_counter() - start
+        status = str(result.info.status)
+        if result.x is None or not np.all(np.isfinite(result.x)):
+            raise QpError(f"OSQP returned no finite solution (status {status!r})")
+        ax = constraints @ result.x
+        residual = float(max(np.max(lower - ax, initial=0.0), np.max(ax - upper, initial=0.0)))
+        if result.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
+            raise QpError(f"OSQP status {status!r} after {result.info.iter} iterations")
+        if residual > self.residual_tolerance:
+            raise QpError(f"OSQP solution violates its constraints by {residual:.3g} (status {status!r})")
+        return QpSolution(result.x.copy(), status, int(result.info.iter), elapsed, residual)
+
+
+class DaqpBackend:
+    """DAQP, a dual active-set solver for small dense QPs (exact up to round-off).
+
+    It needs the first ``n`` rows of A to be the identity (simple bounds), as
+    :class:`~ddpc_controller.predictive.PredictiveController` builds them.
+    DAQP has no set-up phase to reuse, so every sample is a fresh dense solve.
+    """
+
+    name = "daqp"
+    _INFINITY = 1e30
+
+    def __init__(self, hessian_mask: np.ndarray, constraint_mask: np.ndarray, residual_tolerance: float = 1e-6):
+        import daqp  # optional dependency, imported only when chosen
+
+        self._daqp = daqp
+        self.residual_tolerance = residual_tolerance
+        self._n = hessian_mask.shape[0]
+
+    def solve(self, hessian, linear, constraints, lower, upper) -> QpSolution:
+        from ctypes import c_int
+
+        n = self._n
+        if not np.array_equal(constraints[:n], np.eye(n)):
+            raise QpError("DAQP backend needs the first n constraint rows to be simple bounds (identity)")
+        upper_c = np.minimum(upper, self._INFINITY)
+        lower_c = np.maximum(lower, -self._INFINITY)
+        start = time.perf_counter()
+        x, _, flag, info = self._daqp.solve(
+            0.5 * (hessian + hessian.T), linear, np.ascontiguousarray(constraints[n:]),
+            upper_c, lower_c, np.zeros(len(upper_c), dtype=c_int),
+        )
+        elapsed = time.perf_counter() - start
+        if flag < 1 or x is None or not np.all(np.isfinite(x)):
+            raise QpError(f"DAQP exit flag {flag}")
+        ax = constraints @ x
+        residual = float(max(np.max(lower - ax, initial=0.0), np.max(ax - upper, initial=0.0)))
+        if residual > self.residual_tolerance:
+            raise QpError(f"DAQP solution violates its constraints by {residual:.3g}")
+        return QpSolution(np.asarray(x, dtype=float).copy(), "solved", int(info.get("iterations", 0)), elapsed, residual)
+
+
+BACKENDS = {"osqp": OsqpBackend, "daqp": DaqpBackend}

@@ -1,0 +1,174 @@
+"""Kalman-filter adaptation of the network weights, eqs. 9-15.
+
+Random-walk model of the weights x = vec(X) (nr,), measurement
+y_{k+1} = H_{k+1} x + v with H_{k+1} = p_k^T kron I_r (eq. 15):
+
+    x_{k+1|k} = x_{k|k}                                   (9)
+    P_{k+1|k} = P_{k|k} + Q,            Q = alpha I_nr    (10)
+    K_{k+1}   = P H^T (H P H^T + R)^-1, R = beta I_r      (12)
+    x_{k+1|k+1} = x_{k+1|k} + K (y_{k+1} - H x_{k+1|k})   (11)
+    P_{k+1|k+1} = K R K^T + (I - K H) P (I - K H)^T       (13-14, Joseph form)
+
+Two implementations share one interface:
+
+* :class:`FullKalmanFilter` works on the full nr x nr covariance. O((nr)^3)
+  per sample; kept as the test oracle.
+* :class:`FastKalmanFilter` (the default) uses the structure of the paper's
+  case: if P_0 = p0 I and Q = alpha I then P_k = Pi_k kron I_r for all k, since
+  H = p^T kron I_r. The gain is K = (Pi p / s) kron I_r with the scalar
+  s = p^T Pi p + beta, and the Joseph update becomes
+  Pi <- (I - k p^T) Pi (I - k p^T)^T + beta k k^T, k = Pi p / s, on the
+  n x n matrix Pi: O(n^2) per sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .network import NetworkDimensions, NetworkShapeError, unvec, vec
+
+INITIAL_WEIGHTS = ("unit", "ones", "zeros")
+
+
+class EstimatorParameterError(ValueError):
+    """A filter setting is outside its valid range."""
+
+
+@dataclass(frozen=True)
+class FilterSettings:
+    """Design variables of the filter (paper: alpha = 0.01, beta = 0.001, P0 = 1e10 I).
+
+    ``initial_weights`` reads the paper's x_0 = I_{nr x 1}:
+    ``"unit"`` is MATLAB's eye(nr, 1), the first unit vector (default);
+    ``"ones"`` is a vector of ones; ``"zeros"`` is the zero vector.
+    """
+
+    alpha: float = 0.01  # Q = alpha I_nr (eq. 10), learning rate
+    beta: float = 0.001  # R = beta I_r (eq. 12)
+    initial_covariance: float = 1e10  # P_0|0 = p0 I_nr
+    initial_weights: str = "unit"
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.alpha) and self.alpha >= 0):
+            raise EstimatorParameterError(f"alpha={self.alpha!r} is invalid: must be finite and >= 0")
+        if not (np.isfinite(self.beta) and self.beta > 0):
+            raise EstimatorParameterError(f"beta={self.beta!r} is invalid: must be finite and > 0")
+        if not (np.isfinite(self.initial_covariance) and self.initial_covariance > 0):
+            raise EstimatorParameterError(
+                f"initial_covariance={self.initial_covariance!r} is invalid: must be finite and > 0"
+            )
+        if self.initial_weights not in INITIAL_WEIGHTS:
+            raise EstimatorParameterError(
+                f"initial_weights={self.initial_weights!r} is invalid: valid values are {INITIAL_WEIGHTS}"
+            )
+
+    def initial_vector(self, dims: NetworkDimensions) -> np.ndarray:
+        """x_0 of length nr."""
+        x0 = np.zeros(dims.weight_count)
+        if self.initial_weights == "unit":
+            x0[0] = 1.0
+        elif self.initial_weights == "ones":
+            x0[:] = 1.0
+        return x0
+
+
+def _check_sample(dims: NetworkDimensions, regressor, output) -> tuple[np.ndarray, np.ndarray]:
+    regressor = np.asarray(regressor, dtype=float)
+    output = np.asarray(output, dtype=float)
+    if regressor.shape != (dims.regressor_size,):
+        raise NetworkShapeError(f"regressor has shape {regressor.shape}, expected ({dims.regressor_size},)")
+    if output.shape != (dims.outputs,):
+        raise NetworkShapeError(f"output has shape {output.shape}, expected ({dims.outputs},)")
+    if not (np.all(np.isfinite(regressor)) and np.all(np.isfinite(output))):
+        raise ValueError("regressor and output must be finite (no NaN or Inf)")
+    return regressor, output
+
+
+class FullKalmanFilter:
+    """Eqs. 9-15 on the full covariance P (nr x nr). Test oracle."""
+
+    def __init__(self, dims: NetworkDimensions, settings: FilterSettings | None = None):
+        self.dims = dims
+        self.settings = settings or FilterSettings()
+        self.reset()
+
+    def reset(self, weights: np.ndarray | None = None) -> None:
+        nr = self.dims.weight_count
+        self.x = self.settings.initial_vector(self.dims) if weights is None else vec(self.dims.check_weights(weights))
+        self.covariance = self.settings.initial_covariance * np.eye(nr)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """X_hat (r x n)."""
+        return unvec(self.x, self.dims.outputs)
+
+    def make_step(self, regressor, output) -> np.ndarray:
+        """Update with the pair (p_k, y_{k+1}); return the innovation y - X p (r,)."""
+        regressor, output = _check_sample(self.dims, regressor, output)
+        r = self.dims.outputs
+        nr = self.dims.weight_count
+        s = self.settings
+        covariance = self.covariance + s.alpha * np.eye(nr)  # (9), (10)
+        h = np.kron(regressor[None, :], np.eye(r))  # (15), r x nr
+        innovation = output - h @ self.x
+        gain = covariance @ h.T @ np.linalg.inv(h @ covariance @ h.T + s.beta * np.eye(r))  # (12)
+        self.x = self.x + gain @ innovation  # (11)
+        joseph = np.eye(nr) - gain @ h
+        covariance = s.beta * gain @ gain.T + joseph @ covariance @ joseph.T  # (13), (14)
+        self.covariance = 0.5 * (covariance + covariance.T)  # keep exactly symmetric
+        return innovation
+
+    @property
+    def covariance_trace(self) -> float:
+        return float(np.trace(self.covariance))
+
+
+class FastKalmanFilter:
+    """Eqs. 9-15 with P = Pi kron I_r, exact when P_0 and Q are multiples of I."""
+
+    def __init__(self, dims: NetworkDimensions, settings: FilterSettings | None = None):
+        self.dims = dims
+        self.settings = settings or FilterSettings()
+        self.reset()
+
+    def reset(self, weights: np.ndarray | None = None) -> None:
+        n = self.dims.regressor_size
+        x0 = self.settings.initial_vector(self.dims) if weights is None else vec(self.dims.check_weights(weights))
+        self._weights = unvec(x0, self.dims.outputs).copy()  # X (r x n)
+        self.pi = self.settings.initial_covariance * np.eye(n)  # Pi (n x n)
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self._weights.copy()
+
+    @property
+    def x(self) -> np.ndarray:
+        return vec(self._weights)
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The full P = Pi kron I_r (nr x nr), for comparison only."""
+        return np.kron(self.pi, np.eye(self.dims.outputs))
+
+    @property
+    def covariance_trace(self) -> float:
+        return float(np.trace(self.pi)) * self.dims.outputs
+
+    def make_step(self, regressor, output) -> np.ndarray:
+        """Update with the pair (p_k, y_{k+1}); return the innovation y - X p (r,)."""
+        regressor, output = _check_sample(self.dims, regressor, output)
+        s = self.settings
+        pi = self.pi
+        pi.flat[:: pi.shape[0] + 1] += s.alpha  # (10) with Q = alpha I
+        pi_p = pi @ regressor
+        scale = float(regressor @ pi_p) + s.beta  # H P H^T + R = scale I_r
+        gain = pi_p / scale  # K = gain kron I_r (12)
+        innovation = output - self._weights @ regressor
+        self._weights += np.outer(innovation, gain)  # (11)
+        # Joseph form (13-14): (I - k p^T) Pi (I - k p^T)^T + beta k k^T
+        left = pi - np.outer(gain, regressor @ pi)  # (I - k p^T) Pi
+        pi_new = left - np.outer(left @ regressor, gain) + s.beta * np.outer(gain, gain)
+        self.pi = 0.5 * (pi_new + pi_new.T)  # keep exactly symmetric
+        return innovation

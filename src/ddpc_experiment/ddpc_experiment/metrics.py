@@ -1,0 +1,56 @@
+"""Table 2 metrics: Sigma ||u_i||^2 / N (m^6/s^2) and Sigma ||e_i||^2 / N (m^2),
+plus max h3 and the h3 constraint violation (m)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass
+class Metrics:
+    u2: float  # Sigma ||u_i||^2 / N, m^6/s^2
+    e2: float  # Sigma ||e_i||^2 / N, m^2
+    h3_max: float  # m, over the counted samples
+    h3_violation: float  # max(0, max h3 - bound), m; 0 without a bound
+    samples: int  # N
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def compute_metrics(trajectory, scenario, h3_bound: float | None = None) -> Metrics:
+    """Metrics over the samples the scenario's conventions select (see scenario.py).
+
+    ``trajectory`` needs ``levels`` (N, 3), ``flows`` (N, 2), ``references`` (N, l),
+    ``training`` (N,) and ``final_levels`` (3,).
+    """
+    selection = np.asarray(scenario.controller.selection, dtype=float)
+    levels = np.asarray(trajectory.levels)
+    if scenario.error_alignment == "next":
+        # e_i = z_{i+1} - z_ref(t_{i+1}), so the error that u_i produced
+        nxt = np.vstack([levels[1:], np.asarray(trajectory.final_levels)[None, :]])
+        references = np.vstack([trajectory.references[1:], trajectory.references[-1:]])
+        errors = nxt @ selection.T - references
+    else:
+        errors = levels @ selection.T - trajectory.references
+    counted = np.ones(len(levels), dtype=bool)
+    if scenario.metric_samples == "control":
+        counted = ~np.asarray(trajectory.training)
+    flows = np.asarray(trajectory.flows)[counted]
+    errors = errors[counted]
+    h3 = levels[counted, 2]
+    if h3_bound is None:
+        bounds = [b.upper for b in scenario.controller.soft_bounds if b.output == 2 and b.upper is not None]
+        h3_bound = min(bounds) if bounds else None
+    h3_max = float(np.max(h3)) if h3.size else 0.0
+    violation = max(0.0, h3_max - h3_bound) if h3_bound is not None else 0.0
+    n = int(counted.sum())
+    return Metrics(
+        u2=float(np.sum(flows**2) / n),
+        e2=float(np.sum(errors**2) / n),
+        h3_max=h3_max,
+        h3_violation=violation,
+        samples=n,
+    )

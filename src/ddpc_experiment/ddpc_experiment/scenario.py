@@ -1,0 +1,75 @@
+"""The paper's experiment (section 4) as data, with its open conventions explicit.
+
+The paper leaves some conventions open; each is a field here, with the
+default that comes closest to Table 2 (see README, "Conventions"):
+
+* ``initial_weights`` (estimator): x_0 = I_{nr x 1} read as MATLAB eye(nr, 1).
+* ``training_inside``: True puts the 100 s training inside the 1500 s run
+  (t = 0 ... 1500 s); False runs the training first and then 1500 s of control.
+* ``metric_samples``: "all" counts every sample in Sigma/N, "control" only those after training.
+* ``error_alignment``: "same" takes e_i = z_i - z_ref(t_i); "next" takes
+  e_i = z_{i+1} - z_ref(t_{i+1}) paired with u_i.
+* ``reference_timing`` (controller): min-LS and PC aim at z_ref(t_{k+1}) ("next", eq. 23) or z_ref(t_k).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ddpc_controller.controller import ControllerSettings
+from ddpc_estimator.kalman import FilterSettings
+from ddpc_estimator.network import NetworkDimensions
+from ddpc_plant.three_tank import ThreeTankParameters
+
+METRIC_SAMPLES = ("all", "control")
+ERROR_ALIGNMENT = ("same", "next")
+
+
+class ScenarioError(ValueError):
+    """A scenario setting is invalid."""
+
+
+@dataclass
+class Scenario:
+    plant: ThreeTankParameters = field(default_factory=ThreeTankParameters)
+    initial_levels: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    output_lags: int = 5  # n_y
+    input_lags: int = 5  # n_u
+    estimator: FilterSettings = field(default_factory=FilterSettings)
+    filter_implementation: str = "fast"
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    duration: float = 1500.0  # s
+    training_inside: bool = False
+    metric_samples: str = "all"
+    error_alignment: str = "next"
+
+    def __post_init__(self) -> None:
+        if self.metric_samples not in METRIC_SAMPLES:
+            raise ScenarioError(f"metric_samples={self.metric_samples!r} is invalid: valid values are {METRIC_SAMPLES}")
+        if self.error_alignment not in ERROR_ALIGNMENT:
+            raise ScenarioError(
+                f"error_alignment={self.error_alignment!r} is invalid: valid values are {ERROR_ALIGNMENT}"
+            )
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ScenarioError(f"duration={self.duration!r} is invalid: finite and > 0 s")
+
+    @property
+    def dims(self) -> NetworkDimensions:
+        return NetworkDimensions(outputs=3, inputs=2, output_lags=self.output_lags, input_lags=self.input_lags)
+
+    @property
+    def sample_time(self) -> float:
+        return self.plant.sample_time
+
+    @property
+    def time_offset(self) -> float:
+        """Where the reference clock starts: references (42-43) start after training if it runs first."""
+        return 0.0 if self.training_inside else self.controller.training.duration + self.sample_time
+
+    @property
+    def samples(self) -> int:
+        """Number of control samples k = 0 .. samples-1 (t_k = k Ts)."""
+        total = self.duration + (0.0 if self.training_inside else self.time_offset)
+        return int(round(total / self.sample_time))

@@ -1,0 +1,123 @@
+"""Table 2 of the paper, reproduced, and how far each open convention moves it."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from ddpc_controller.predictive import SoftOutputBound
+
+from .closed_loop import simulate
+from .scenario import Scenario
+
+# Table 2: (controller, n_p) -> (Sigma u^2 / N, Sigma e^2 / N)
+PAPER_TABLE2 = {
+    ("minls", None): (2.810578e-9, 3.472702e-3),
+    ("mpc", 5): (2.731188e-9, 3.465359e-3),
+    ("mpc", 10): (2.731148e-9, 3.465435e-3),
+    ("mpc", 15): (2.732690e-9, 3.462436e-3),
+    ("mpc", 20): (2.737842e-9, 3.454841e-3),
+    ("mpc", 25): (2.738486e-9, 3.458818e-3),
+}
+H3_BOUND = 0.3  # m, eq. 44
+
+
+@dataclass
+class Table2Row:
+    controller: str
+    np: int | None
+    nc: int | None
+    constrained: bool
+    u2: float
+    e2: float
+    h3_max: float
+    paper_u2: float | None
+    paper_e2: float | None
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def scenario_for(law: str, horizon: int | None = None, constrained: bool = False, base: Scenario | None = None,
+                 qp_backend: str = "osqp") -> Scenario:
+    """The paper scenario with the given controller; h3 <= 0.3 m as a soft bound when ``constrained``."""
+    base = base or Scenario()
+    soft = (SoftOutputBound(output=2, upper=H3_BOUND),) if constrained else ()
+    settings = dataclasses.replace(base.controller, law=law, horizon=horizon or 20, control_horizon=None,
+                                   soft_bounds=soft, qp_backend=qp_backend)
+    return dataclasses.replace(base, controller=settings)
+
+
+def table2_rows(base: Scenario | None = None, horizons=(5, 10, 15, 20, 25), qp_backend: str = "osqp",
+                include_constrained: bool = True):
+    """min-LS, PC for each horizon (n_c = n_p - 1), and PC n_p = 20 with h3 <= 0.3 m."""
+    cases = [("minls", None, False)] + [("mpc", h, False) for h in horizons]
+    if include_constrained:
+        cases.append(("mpc", 20, True))
+    rows = []
+    for law, horizon, constrained in cases:
+        _, metrics = simulate(scenario_for(law, horizon, constrained, base, qp_backend))
+        paper = PAPER_TABLE2.get((law, horizon)) if not constrained else None
+        rows.append(Table2Row(
+            controller=law, np=horizon, nc=None if horizon is None else horizon - 1, constrained=constrained,
+            u2=metrics.u2, e2=metrics.e2, h3_max=metrics.h3_max,
+            paper_u2=paper[0] if paper else None, paper_e2=paper[1] if paper else None,
+        ))
+    return rows
+
+
+def format_table(rows) -> str:
+    """Markdown table, ours beside the paper's with the ratio."""
+    lines = [
+        "| controller | n_p | n_c | h3 <= 0.3 m | Σu²/N | paper | ratio | Σe²/N | paper | ratio | max h3 (m) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        name = "min-LS" if row.controller == "minls" else "PC"
+
+        def ratio(ours, paper):
+            return f"{ours / paper:.3f}" if paper else "–"
+
+        lines.append(
+            f"| {name} | {row.np or '–'} | {row.nc or '–'} | {'yes' if row.constrained else 'no'} "
+            f"| {row.u2:.6e} | {row.paper_u2 or 0:.6e} | {ratio(row.u2, row.paper_u2)} "
+            f"| {row.e2:.6e} | {row.paper_e2 or 0:.6e} | {ratio(row.e2, row.paper_e2)} | {row.h3_max:.4f} |"
+        )
+    return "\n".join(lines).replace("| 0.000000e+00 |", "| – |")
+
+
+CONVENTIONS = {
+    "defaults": {},
+    "x0 = ones": {"initial_weights": "ones"},
+    "x0 = zeros": {"initial_weights": "zeros"},
+    "training inside the 1500 s": {"training_inside": True},
+    "metrics over control samples only": {"metric_samples": "control"},
+    "e_i at sample i": {"error_alignment": "same"},
+    "reference z_ref(t_k), not t_k+1": {"reference_timing": "current"},
+}
+
+
+def convention_variant(changes: dict) -> Scenario:
+    scenario = Scenario()
+    estimator_keys = {"initial_weights"}
+    controller_keys = {"reference_timing"}
+    est = {k: v for k, v in changes.items() if k in estimator_keys}
+    ctl = {k: v for k, v in changes.items() if k in controller_keys}
+    top = {k: v for k, v in changes.items() if k not in estimator_keys | controller_keys}
+    return dataclasses.replace(
+        scenario, estimator=dataclasses.replace(scenario.estimator, **est),
+        controller=dataclasses.replace(scenario.controller, **ctl), **top,
+    )
+
+
+def convention_table(horizons=(20,)) -> str:
+    """How far each alternative reading moves the ratios to Table 2 (min-LS and PC)."""
+    lines = ["| convention | min-LS u² ratio | min-LS e² ratio | "
+             + " | ".join(f"PC{h} u² ratio | PC{h} e² ratio" for h in horizons) + " |",
+             "|---|---|---|" + "---|---|" * len(horizons)]
+    for label, changes in CONVENTIONS.items():
+        rows = table2_rows(convention_variant(changes), horizons=horizons, include_constrained=False)
+        cells = " | ".join(f"{r.u2 / r.paper_u2:.3f} | {r.e2 / r.paper_e2:.3f}" for r in rows)
+        lines.append(f"| {label} | {cells} |")
+    return "\n".join(lines)
+

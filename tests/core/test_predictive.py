@@ -1,0 +1,111 @@
+"""Predictive controller, eqs. 29-32: blocking, prediction, QP against closed forms."""
+
+import numpy as np
+import pytest
+
+from ddpc_controller.minls import ControllerParameterError
+from ddpc_controller.predictive import PredictiveController, SoftOutputBound, blocking_matrix, prediction_matrices
+from ddpc_controller.qp import DaqpBackend, OsqpBackend, QpError
+from ddpc_estimator.network import NetworkDimensions, RegressorHistory, predict
+
+DIMS = NetworkDimensions(outputs=3, inputs=2, output_lags=2, input_lags=2)
+SELECT = np.array([[1.0, 0, 0], [0, 1.0, 0]])
+
+
+def test_blocking_matrix_hand_worked():
+    # n_p = 4 -> moves u_k, u_k+1, u_k+2; n_c = 2 -> u_k+2 = u_k+1
+    np.testing.assert_array_equal(blocking_matrix(4, 2, 1), [[1, 0], [0, 1], [0, 1]])
+    np.testing.assert_array_equal(blocking_matrix(3, 2, 2), np.eye(4))  # n_c = n_p - 1: no blocking
+
+
+def test_prediction_matrices_hand_worked():
+    a, b = 0.5, 2.0
+    free, forced = prediction_matrices(np.array([[a]]), np.array([[b]]), np.array([[1.0]]), 3)
+    np.testing.assert_allclose(free, [[1.0], [a], [a * a]])
+    np.testing.assert_allclose(forced, [[0, 0], [b, 0], [a * b, b]])
+
+
+def _model(seed=5):
+    rng = np.random.default_rng(seed)
+    weights = rng.normal(scale=0.15, size=(3, DIMS.regressor_size))
+    weights[:, DIMS.n_columns] = [[1.0, 0.2], [0.1, 0.8], [0.3, 0.3]]
+    history = RegressorHistory(DIMS)
+    for _ in range(2):
+        history.push_output(rng.normal(scale=0.1, size=3))
+        history.push_input(rng.normal(scale=0.1, size=2))
+    history.push_output(rng.normal(scale=0.1, size=3))
+    return weights, history
+
+
+def _closed_form_first_move(weights, history, reference, horizon, input_weight):
+    """Unconstrained optimum by brute force: errors are affine in the moves, found by rolling (18) forward."""
+    moves = horizon - 1
+
+    def errors(u_stack):
+        h = RegressorHistory(DIMS)
+        h.outputs, h.inputs = history.outputs.copy(), history.inputs.copy()
+        out = [SELECT @ h.outputs[:3] - reference]
+        for j in range(moves):
+            u = u_stack[2 * j : 2 * j + 2]
+            y = predict(DIMS, weights, h.regressor(u))
+            h.push_input(u)
+            h.push_output(y)
+            out.append(SELECT @ y - reference)
+        return np.concatenate(out)
+
+    base = errors(np.zeros(2 * moves))
+    jac = np.column_stack([errors(np.eye(2 * moves)[i]) - base for i in range(2 * moves)])
+    hessian = jac.T @ jac + input_weight * np.eye(2 * moves)
+    return np.linalg.solve(hessian, -jac.T @ base)[:2]
+
+
+@pytest.mark.parametrize("horizon", [2, 5, 8])
+def test_matches_closed_form_when_no_bound_is_active(horizon):
+    weights, history = _model()
+    reference = np.array([0.05, -0.03])
+    law = PredictiveController(DIMS, SELECT, lower=-100.0, upper=100.0, horizon=horizon,
+                               input_weight=0.1 * np.eye(2))
+    result = law.make_step(weights, history.outputs, history.inputs, reference)
+    expected = _closed_form_first_move(weights, history, reference, horizon, 0.1)
+    np.testing.assert_allclose(result.flows, expected, rtol=1e-8, atol=1e-10)
+    assert result.law == "mpc"
+
+
+@pytest.mark.parametrize("backend", [OsqpBackend, DaqpBackend])
+def test_active_bounds_are_respected_and_both_backends_agree(backend):
+    weights, history = _model()
+    reference = np.array([2.0, -2.0])  # far away: the bounds must bind
+    soft = (SoftOutputBound(output=2, upper=0.05),)
+    law = PredictiveController(DIMS, SELECT, lower=-0.5, upper=0.5, horizon=6, input_weight=0.1 * np.eye(2),
+                               soft_bounds=soft, backend_factory=backend)
+    other = PredictiveController(DIMS, SELECT, lower=-0.5, upper=0.5, horizon=6, input_weight=0.1 * np.eye(2),
+                                 soft_bounds=soft, backend_factory=DaqpBackend)
+    result = law.make_step(weights, history.outputs, history.inputs, reference)
+    exact = other.make_step(weights, history.outputs, history.inputs, reference)
+    assert np.all(result.flows >= -0.5) and np.all(result.flows <= 0.5)
+    assert np.any(np.isclose(np.abs(result.flows), 0.5))
+    np.testing.assert_allclose(result.flows, exact.flows, atol=1e-5)
+    assert result.status == "solved" and result.fallback_reason == ""
+
+
+def test_failing_solver_falls_back_to_min_ls_and_says_why():
+    class Broken:
+        def __init__(self, *_):
+            pass
+
+        def solve(self, *_):
+            raise QpError("solver exploded")
+
+    weights, history = _model()
+    law = PredictiveController(DIMS, SELECT, lower=-0.5, upper=0.5, horizon=4, backend_factory=Broken,
+                               soft_bounds=(SoftOutputBound(output=2, upper=0.0),))
+    result = law.make_step(weights, history.outputs, history.inputs, np.array([3.0, 3.0]))
+    assert result.law == "minls" and result.status == "fallback"
+    assert "solver exploded" in result.fallback_reason
+
+
+def test_invalid_horizons_are_named():
+    with pytest.raises(ControllerParameterError, match="control horizon"):
+        PredictiveController(DIMS, SELECT, lower=0, upper=1, horizon=5, control_horizon=5)
+    with pytest.raises(ControllerParameterError, match="horizon n_p"):
+        PredictiveController(DIMS, SELECT, lower=0, upper=1, horizon=1)

@@ -1,0 +1,66 @@
+"""The paper scenario end to end in process: Table 2 and the h3 constraint (eq. 44)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ddpc_experiment.closed_loop import simulate
+from ddpc_experiment.table2 import scenario_for, table2_rows
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def rows():
+    return table2_rows()
+
+
+def test_input_energy_within_25_percent_of_table2(rows):
+    for row in rows:
+        if row.paper_u2:
+            assert 0.75 < row.u2 / row.paper_u2 < 1.25, row
+
+
+def test_tracking_error_within_factor_2_of_table2(rows):
+    for row in rows:
+        if row.paper_e2:
+            assert 0.5 < row.e2 / row.paper_e2 < 2.0, row
+
+
+def test_pc20_tracks_better_than_min_ls(rows):
+    minls = next(r for r in rows if r.controller == "minls")
+    pc20 = next(r for r in rows if r.controller == "mpc" and r.np == 20 and not r.constrained)
+    assert pc20.e2 < minls.e2
+
+
+def test_h3_constraint_holds_only_when_imposed(rows):
+    constrained = next(r for r in rows if r.constrained)
+    free = next(r for r in rows if r.controller == "mpc" and r.np == 20 and not r.constrained)
+    assert constrained.h3_max <= 0.305
+    assert free.h3_max > 0.33
+
+
+@pytest.mark.parametrize("law", ["minls", "mpc"])
+def test_levels_track_each_reference_step(law):
+    trajectory, _ = simulate(scenario_for(law, 20))
+    times = trajectory.times
+    offset = times[~trajectory.training][0]  # references (42-43) start after the training phase
+    # the last sample before each reference change (t = 400, 700, 1000, 1500 s)
+    for end in (400.0, 700.0, 1000.0, 1495.0):
+        k = int(np.searchsorted(times, offset + end))
+        error = np.abs(trajectory.levels[k, :2] - trajectory.references[k])
+        assert np.all(error < 0.01), (law, end, error)
+
+
+def test_table2_cli_json_has_the_documented_keys():
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "ddpc.py"), "table2", "--json"],
+                         check=True, capture_output=True, text=True).stdout
+    rows = json.loads(out)
+    assert len(rows) == 7
+    keys = {"controller", "np", "nc", "constrained", "u2", "e2", "h3_max", "paper_u2", "paper_e2"}
+    assert all(keys <= set(row) for row in rows)
+    assert rows[0]["controller"] == "minls" and rows[-1]["constrained"] is True
