@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
-PACKAGES := src/ddpc_plant src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
+PACKAGES := src/ddpc_common src/ddpc_plant src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
 STAMP := $(VENV)/.ddpc-installed
 
 .PHONY: venv test demo table2 clean

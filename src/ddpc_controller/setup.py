@@ -16,5 +16,5 @@ setup(
     maintainer_email="dev@ddpc.invalid",
     description="Min-norm LS and predictive controllers (eqs. 22-32) and their ROS 2 node.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["controller_node = ddpc_controller.controller_node:main"]},
 )

@@ -16,5 +16,5 @@ setup(
     maintainer_email="dev@ddpc.invalid",
     description="Kalman-adapted linear network (eqs. 5-21) and its ROS 2 node.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["estimator_node = ddpc_estimator.estimator_node:main"]},
 )

@@ -7,6 +7,7 @@
   <maintainer email="dev@ddpc.invalid">ddpc developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ddpc_common</exec_depend>
   <exec_depend>ddpc_plant</exec_depend>
   <exec_depend>ddpc_estimator</exec_depend>
   <exec_depend>ddpc_controller</exec_depend>

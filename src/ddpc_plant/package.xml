@@ -7,6 +7,9 @@
   <maintainer email="dev@ddpc.invalid">ddpc developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ddpc_common</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

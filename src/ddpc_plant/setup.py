@@ -16,5 +16,5 @@ setup(
     maintainer_email="dev@ddpc.invalid",
     description="Simulated nonlinear three-tank plant (eqs. 33-39) and its ROS 2 node.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": ["plant_node = ddpc_plant.plant_node:main"]},
 )

@@ -1,0 +1,109 @@
+"""The topic contract (docs/interfaces.md) as code, free of any middleware.
+
+Every topic carries ``std_msgs/msg/Float64MultiArray``. ``layout.data_offset``
+is 2: ``data[0]`` is the sample index k, ``data[1]`` the sample time t_k in s;
+the payload follows, described by ``layout.dim`` (row-major, labelled).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+HEADER = 2  # data_offset: [sample index, sample time]
+MAX_SAMPLE = 2**53  # sample indices are exact in a float64 up to here
+
+
+class ContractError(ValueError):
+    """A message does not follow the contract; ``kind`` names the defect for counting."""
+
+    def __init__(self, kind: str, message: str):
+        super().__init__(message)
+        self.kind = kind
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """A topic: relative name, dimension labels, sizes (None: set by parameters), unit, valid range."""
+
+    name: str
+    labels: tuple[str, ...]
+    unit: str
+    minimum: float = -math.inf
+    maximum: float = math.inf
+
+
+@dataclass
+class ArrayMessage:
+    """The middleware-free form of one Float64MultiArray message."""
+
+    sample: int
+    time: float  # s
+    values: np.ndarray  # payload, shape given by the dims
+    labels: tuple[str, ...]
+
+    def shape(self) -> tuple[int, ...]:
+        return tuple(self.values.shape)
+
+
+LEVELS = TopicSpec("levels", ("tank",), "m", 0.0)
+FLOWS = TopicSpec("flows", ("pump",), "m^3/s", 0.0)
+WEIGHTS = TopicSpec("weights", ("output", "regressor"), "1")
+REFERENCE = TopicSpec("reference", ("controlled_output",), "m")
+PLANT_DIAGNOSTICS = TopicSpec("plant/diagnostics", ("field",), "mixed")
+ESTIMATOR_DIAGNOSTICS = TopicSpec("estimator/diagnostics", ("field",), "mixed")
+CONTROLLER_DIAGNOSTICS = TopicSpec("controller/diagnostics", ("field",), "mixed")
+ALL_TOPICS = (LEVELS, FLOWS, WEIGHTS, REFERENCE, PLANT_DIAGNOSTICS, ESTIMATOR_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS)
+
+# Field order of the diagnostics payloads
+PLANT_FIELDS = ("applied_q1", "applied_q2", "flows_saturated", "overflow_h1", "overflow_h2", "overflow_h3",
+                "empty_h1", "empty_h2", "empty_h3", "rejected_messages")
+ESTIMATOR_FIELDS = ("innovation_h1", "innovation_h2", "innovation_h3", "covariance_trace", "updated",
+                    "rejected_messages")
+CONTROLLER_FIELDS = ("law", "status", "rank", "iterations", "solve_time", "slack", "saturated", "fallback",
+                     "rejected_messages")
+LAW_CODES = {"training": 0, "minls": 1, "mpc": 2, "hold": 3}
+STATUS_CODES = {"ok": 0, "solved": 0, "unconstrained": 1, "rank_deficient": 2, "fallback": 3}
+
+
+def encode(spec: TopicSpec, sample: int, time: float, values) -> tuple[list[tuple[str, int, int]], int, list[float]]:
+    """(dims as (label, size, stride), data_offset, data) for a Float64MultiArray."""
+    values = np.asarray(values, dtype=float)
+    if values.ndim != len(spec.labels):
+        raise ContractError("shape", f"{spec.name}: payload has {values.ndim} dimensions, contract has {spec.labels}")
+    dims = []
+    stride = int(values.size)
+    for label, size in zip(spec.labels, values.shape):
+        dims.append((label, int(size), stride))
+        stride = stride // size if size else 0
+    return dims, HEADER, [float(sample), float(time), *values.reshape(-1).tolist()]
+
+
+def decode(spec: TopicSpec, dims, data_offset: int, data, shape: tuple[int, ...] | None = None) -> ArrayMessage:
+    """Validate a received message against ``spec`` (and the expected ``shape``) and unpack it.
+
+    Raises :class:`ContractError` with ``kind`` one of: layout, shape, non_finite, range, sample.
+    """
+    labels = tuple(str(d[0]) for d in dims)
+    sizes = tuple(int(d[1]) for d in dims)
+    if labels != spec.labels:
+        raise ContractError("layout", f"{spec.name}: dimension labels {labels} != contract {spec.labels}")
+    if data_offset != HEADER:
+        raise ContractError("layout", f"{spec.name}: data_offset {data_offset} != {HEADER}")
+    if shape is not None and sizes != tuple(shape):
+        raise ContractError("shape", f"{spec.name}: sizes {sizes} != expected {tuple(shape)}")
+    expected_len = HEADER + int(np.prod(sizes, dtype=np.int64))
+    if len(data) != expected_len:
+        raise ContractError("shape", f"{spec.name}: {len(data)} data values, layout needs {expected_len}")
+    array = np.asarray(data, dtype=float)
+    if not np.all(np.isfinite(array)):
+        raise ContractError("non_finite", f"{spec.name}: NaN or Inf in the message")
+    sample, time = array[0], array[1]
+    if sample < 0 or sample != math.floor(sample) or sample > MAX_SAMPLE or time < 0:
+        raise ContractError("sample", f"{spec.name}: sample index {sample} / time {time} invalid")
+    values = array[HEADER:].reshape(sizes)
+    if np.any(values < spec.minimum) or np.any(values > spec.maximum):
+        raise ContractError("range", f"{spec.name}: values outside [{spec.minimum}, {spec.maximum}] {spec.unit}")
+    return ArrayMessage(int(sample), float(time), values, labels)

@@ -1,0 +1,182 @@
+"""Node parameters: declared with type, description and valid range, set from the
+ROS 2 command line (``--ros-args -p name:=value``, ``--params-file``) and
+validated the same way on both runtimes.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+
+import yaml
+
+EXIT_BAD_PARAMETER = 2
+
+
+class ParameterError(ValueError):
+    """A parameter value is invalid; the message names the parameter, the value and the valid range."""
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    name: str
+    default: object  # bool, int, float, str, or a list of float
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple = ()
+
+    @property
+    def kind(self) -> type:
+        return list if isinstance(self.default, (list, tuple)) else type(self.default)
+
+    def valid_range(self) -> str:
+        if self.choices:
+            return f"one of {list(self.choices)}"
+        low = "-inf" if self.minimum is None else f"{self.minimum:g}"
+        high = "inf" if self.maximum is None else f"{self.maximum:g}"
+        what = {bool: "true or false", int: "an integer", float: "a number", str: "a string", list: "a list of numbers"}
+        text = what[self.kind]
+        return f"{text} in [{low}, {high}]" if self.kind in (int, float, list) else text
+
+    def coerce(self, value):
+        """Convert and check ``value``; raise :class:`ParameterError` naming the range."""
+        kind = self.kind
+        bad = ParameterError(f"parameter '{self.name}' = {value!r} is invalid: valid is {self.valid_range()}")
+        if kind is bool:
+            if isinstance(value, str) and value.lower() in ("true", "false"):
+                value = value.lower() == "true"
+            if not isinstance(value, bool):
+                raise bad
+        elif kind is int:
+            if isinstance(value, bool):
+                raise bad
+            try:
+                as_float = float(value)
+            except (TypeError, ValueError):
+                raise bad from None
+            if not as_float.is_integer():
+                raise bad
+            value = int(as_float)
+        elif kind is float:
+            if isinstance(value, bool):
+                raise bad
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise bad from None
+            if math.isnan(value):
+                raise bad
+        elif kind is list:
+            if isinstance(value, str):
+                try:
+                    value = yaml.safe_load(value)
+                except yaml.YAMLError:
+                    raise bad from None
+            if not isinstance(value, (list, tuple)):
+                raise bad
+            try:
+                value = [float(v) for v in value]
+            except (TypeError, ValueError):
+                raise bad from None
+            if any(math.isnan(v) for v in value):
+                raise bad
+        else:
+            value = str(value)
+        numbers = value if kind is list else [value] if kind in (int, float) else []
+        for number in numbers:
+            if (self.minimum is not None and number < self.minimum) or (
+                    self.maximum is not None and number > self.maximum):
+                raise bad
+        if self.choices and value not in self.choices:
+            raise bad
+        return value
+
+
+@dataclass
+class RosArguments:
+    """What the ROS 2 command line says: parameter overrides, namespace, node name."""
+
+    parameters: dict = field(default_factory=dict)
+    namespace: str = ""
+    node_name: str | None = None
+    params_files: list[str] = field(default_factory=list)
+    rest: list[str] = field(default_factory=list)
+
+
+def parse_ros_arguments(argv: list[str]) -> RosArguments:
+    """Parse ``--ros-args [-p n:=v] [-r __ns:=/x] [-r __node:=n] [--params-file f] [--]``."""
+    args = RosArguments()
+    i, in_ros = 0, False
+    while i < len(argv):
+        token = argv[i]
+        if token == "--ros-args":
+            in_ros = True
+        elif token == "--" and in_ros:
+            in_ros = False
+        elif in_ros and token in ("-p", "--param", "-r", "--remap", "--params-file"):
+            if i + 1 >= len(argv):
+                raise ParameterError(f"{token} needs a value")
+            value = argv[i + 1]
+            i += 1
+            if token == "--params-file":
+                args.params_files.append(value)
+            elif ":=" not in value:
+                raise ParameterError(f"{token} {value!r}: expected name:=value")
+            else:
+                name, _, text = value.partition(":=")
+                if token in ("-p", "--param"):
+                    args.parameters[name] = yaml.safe_load(text) if text else ""
+                elif name == "__ns":
+                    args.namespace = text
+                elif name == "__node" or name == "__name":
+                    args.node_name = text
+                else:
+                    raise ParameterError(f"remapping {value!r} is not supported: use __ns:= or __node:=")
+        elif in_ros and token.startswith("-"):
+            raise ParameterError(f"unsupported ROS argument {token!r}")
+        else:
+            args.rest.append(token)
+        i += 1
+    if args.namespace and not args.namespace.startswith("/"):
+        args.namespace = "/" + args.namespace
+    return args
+
+
+def load_params_file(path: str, full_name: str) -> dict:
+    """Parameters for node ``full_name`` (e.g. /tank1/plant_node) from a ROS 2 params YAML."""
+    with open(path, encoding="utf-8") as handle:
+        content = yaml.safe_load(handle) or {}
+    if not isinstance(content, dict):
+        raise ParameterError(f"params file {path}: top level must be a mapping of node names")
+    merged: dict = {}
+    short = full_name.rsplit("/", 1)[-1]
+    for key in ("/**", "**", short, full_name, full_name.lstrip("/")):
+        section = content.get(key)
+        if section is None:
+            continue
+        if not isinstance(section, dict) or "ros__parameters" not in section:
+            raise ParameterError(f"params file {path}: section {key!r} needs a 'ros__parameters' mapping")
+        merged.update(section["ros__parameters"] or {})
+    return merged
+
+
+def resolve_parameters(specs: list[ParameterSpec], args: RosArguments, full_name: str) -> dict:
+    """Defaults, then params files, then -p overrides, each checked against its spec."""
+    by_name = {spec.name: spec for spec in specs}
+    values = {spec.name: (list(spec.default) if spec.kind is list else spec.default) for spec in specs}
+    overrides: dict = {}
+    for path in args.params_files:
+        overrides.update(load_params_file(path, full_name))
+    overrides.update(args.parameters)
+    for name, value in overrides.items():
+        if name not in by_name:
+            raise ParameterError(f"unknown parameter '{name}': valid names are {sorted(by_name)}")
+        values[name] = by_name[name].coerce(value)
+    return values
+
+
+def exit_on_parameter_error(error: Exception, node: str) -> None:
+    print(f"[{node}] invalid parameter: {error}", file=sys.stderr)
+    sys.exit(EXIT_BAD_PARAMETER)

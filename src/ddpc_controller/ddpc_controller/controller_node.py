@@ -1,0 +1,136 @@
+"""controller_node: training excitation (41), then min-LS (28) or PC (32).
+
+Subscribes to ``levels`` and ``weights``; once both are in for sample k it
+publishes ``flows`` (m^3/s), ``reference`` (m) and ``controller/diagnostics``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ddpc_common import contract
+from ddpc_common.node_base import DdpcNode, run_node
+from ddpc_common.parameters import ParameterError, ParameterSpec
+from ddpc_estimator.network import NetworkDimensions
+
+from .controller import AdaptiveController, ControllerSettings
+from .predictive import SoftOutputBound
+from .references import PiecewiseConstant, TrainingExcitation
+
+PARAMETERS = [
+    ParameterSpec("law", "mpc", "Control law after training: minls (eq. 28) or mpc (eq. 32)", choices=("minls", "mpc")),
+    ParameterSpec("horizon", 20, "n_p, prediction horizon (samples)", 2, 500),
+    ParameterSpec("control_horizon", 0, "n_c, free moves (0: n_p - 1)", 0, 499),
+    ParameterSpec("qp_backend", "osqp", "QP solver: osqp or daqp", choices=("osqp", "daqp")),
+    ParameterSpec("rank_tolerance", 1e-9, "min-LS: singular values below this times sigma_max count as 0", 0.0, 0.999),
+    ParameterSpec("output_lags", 5, "n_y, must match the estimator", 1, 100),
+    ParameterSpec("input_lags", 5, "n_u, must match the estimator", 1, 100),
+    ParameterSpec("sample_time", 5.0, "Ts, s", 1e-3, 3600.0),
+    ParameterSpec("flow_min", [0.0, 0.0], "Lower bounds of Q1, Q2, m^3/s (eq. 40)", 0.0, 1.0),
+    ParameterSpec("flow_max", [1e-4, 1e-4], "Upper bounds of Q1, Q2, m^3/s (eq. 40)", 0.0, 1.0),
+    ParameterSpec("training_duration", 100.0, "Training phase 0 <= t <= this, s (eq. 41)", 0.0, 1e9),
+    ParameterSpec("training_amplitude", 2e-5, "u_t amplitude, m^3/s (eq. 41)", 0.0, 1.0),
+    ParameterSpec("training_offset", 8e-5, "u_t offset, m^3/s (eq. 41)", 0.0, 1.0),
+    ParameterSpec("training_period", 100.0, "u_t period, s (eq. 41)", 1e-3, 1e9),
+    ParameterSpec("reference_delay", 105.0, "References (42-43) start at this time, s (after training)", 0.0, 1e9),
+    ParameterSpec("reference_timing", "next", "Aim at z_ref(t_k+1) (next, eq. 23) or z_ref(t_k)", choices=("next", "current")),
+    ParameterSpec("reference_h1_ends", [400.0, 700.0, 1500.0], "h1_ref segment end times, s (eq. 42)", 0.0, 1e9),
+    ParameterSpec("reference_h1_values", [0.15, 0.3, 0.15], "h1_ref values, m (eq. 42)", 0.0, 10.0),
+    ParameterSpec("reference_h2_ends", [400.0, 700.0, 1000.0, 1500.0], "h2_ref segment end times, s (eq. 43)", 0.0, 1e9),
+    ParameterSpec("reference_h2_values", [0.2, 0.4, 0.2, 0.05], "h2_ref values, m (eq. 43)", 0.0, 10.0),
+    ParameterSpec("soft_bound_output", -1, "Output index (0..2) with a soft bound, -1: none (eq. 44: 2)", -1, 2),
+    ParameterSpec("soft_bound_upper", math.inf, "Soft upper bound, m (inf: none)", -1e9, math.inf),
+    ParameterSpec("soft_bound_lower", -math.inf, "Soft lower bound, m (-inf: none)", -math.inf, 1e9),
+    ParameterSpec("soft_bound_weights", [1e4, 1e2], "Slack penalty [w2 per m^2, w1 per m]", 0.0, 1e12),
+    ParameterSpec("samples", 0, "Stop after this many samples (0: never)", 0, 2**31),
+]
+
+OUTPUTS, INPUTS = 3, 2
+
+
+def settings_from_parameters(p: dict) -> ControllerSettings:
+    delay = p["reference_delay"]
+    references = tuple(
+        PiecewiseConstant(tuple(end + delay for end in p[f"reference_{name}_ends"]), tuple(p[f"reference_{name}_values"]))
+        for name in ("h1", "h2")
+    )
+    soft = ()
+    if p["soft_bound_output"] >= 0:
+        upper = p["soft_bound_upper"] if math.isfinite(p["soft_bound_upper"]) else None
+        lower = p["soft_bound_lower"] if math.isfinite(p["soft_bound_lower"]) else None
+        if len(p["soft_bound_weights"]) != 2:
+            raise ParameterError("parameter 'soft_bound_weights' is invalid: valid is [w2, w1]")
+        soft = (SoftOutputBound(p["soft_bound_output"], upper, lower, *p["soft_bound_weights"]),)
+    for name in ("flow_min", "flow_max"):
+        if len(p[name]) != INPUTS:
+            raise ParameterError(f"parameter '{name}' = {p[name]} is invalid: valid is {INPUTS} flows in m^3/s")
+    return ControllerSettings(
+        law=p["law"], horizon=p["horizon"], control_horizon=p["control_horizon"] or None,
+        lower=tuple(p["flow_min"]), upper=tuple(p["flow_max"]), soft_bounds=soft, references=references,
+        training=TrainingExcitation(p["training_duration"], p["training_amplitude"], p["training_offset"],
+                                    p["training_period"], INPUTS),
+        reference_timing=p["reference_timing"], rank_tolerance=p["rank_tolerance"], qp_backend=p["qp_backend"],
+    )
+
+
+class ControllerNode(DdpcNode):
+    def __init__(self, context):
+        super().__init__(context)
+        p = self.parameters
+        self.dims = NetworkDimensions(OUTPUTS, INPUTS, p["output_lags"], p["input_lags"])
+        self.controller = AdaptiveController(self.dims, settings_from_parameters(p), p["sample_time"])
+        self.next_sample = 0
+        self.levels: dict[int, contract.ArrayMessage] = {}
+        self.weights: dict[int, contract.ArrayMessage] = {}
+        self.publish_flows = context.publisher(contract.FLOWS)
+        self.publish_reference = context.publisher(contract.REFERENCE)
+        self.publish_diagnostics = context.publisher(contract.CONTROLLER_DIAGNOSTICS)
+        context.subscription(contract.LEVELS, self.on_levels)
+        context.subscription(contract.WEIGHTS, self.on_weights)
+
+    def _accept(self, store: dict, message, what: str) -> None:
+        if message is None:
+            return
+        samples = self.parameters["samples"]
+        if samples and message.sample >= samples:
+            return
+        if message.sample < self.next_sample or message.sample in store:
+            self.reject("duplicate", f"{what} for sample {message.sample} already received")
+            return
+        store[message.sample] = message
+        self._process()
+
+    def on_levels(self, dims, data_offset, data) -> None:
+        self._accept(self.levels, self.receive(contract.LEVELS, dims, data_offset, data, (OUTPUTS,)), "levels")
+
+    def on_weights(self, dims, data_offset, data) -> None:
+        shape = (OUTPUTS, self.dims.regressor_size)
+        self._accept(self.weights, self.receive(contract.WEIGHTS, dims, data_offset, data, shape), "weights")
+
+    def _process(self) -> None:
+        while self.next_sample in self.levels and self.next_sample in self.weights:
+            k = self.next_sample
+            levels, weights = self.levels.pop(k), self.weights.pop(k)
+            result = self.controller.make_step(levels.time, levels.values, weights.values)
+            self.publish_flows(k, levels.time, result.flows)
+            self.publish_reference(k, levels.time, self.controller.reference(levels.time))
+            if result.fallback_reason:
+                self.context.logger.warning(f"sample {k}: QP failed, fell back to {result.law}: {result.fallback_reason}")
+            self.publish_diagnostics(k, levels.time, [
+                contract.LAW_CODES[result.law], contract.STATUS_CODES.get(result.status, -1),
+                -1 if result.rank is None else result.rank, result.iterations, result.solve_time, result.slack,
+                float(result.saturated), float(bool(result.fallback_reason)), float(self.rejected_total),
+            ])
+            self.next_sample += 1
+            samples = self.parameters["samples"]
+            if samples and self.next_sample >= samples:
+                self.context.shutdown()
+                return
+
+
+def main(args=None):
+    return run_node(ControllerNode, "controller_node", PARAMETERS, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

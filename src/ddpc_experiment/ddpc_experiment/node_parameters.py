@@ -1,0 +1,67 @@
+"""A :class:`Scenario` as the parameters of the three nodes, so the node stack runs
+exactly what the in-process loop (closed_loop.py) runs."""
+
+from __future__ import annotations
+
+import math
+
+from .scenario import Scenario
+
+
+def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.0) -> dict[str, dict]:
+    """{"plant": {...}, "estimator": {...}, "controller": {...}} for ``scenario``."""
+    plant = scenario.plant
+    ctl = scenario.controller
+    samples = scenario.samples
+    if len(ctl.soft_bounds) > 1:
+        raise ValueError("the controller node takes at most one soft output bound")
+    soft = ctl.soft_bounds[0] if ctl.soft_bounds else None
+    h1, h2 = ctl.references
+    return {
+        "plant": {
+            "sample_time": plant.sample_time, "mode": mode, "rate": rate, "samples": samples,
+            "initial_levels": list(scenario.initial_levels), "integrator": plant.integrator,
+            "substeps": plant.substeps, "tank_area": plant.tank_area, "pipe_area": plant.pipe_area,
+            "max_level": plant.max_level, "max_flow": plant.max_flow, "gamma_1": plant.gamma_1,
+            "gamma_2": plant.gamma_2, "gamma_3": plant.gamma_3, "gamma_10": plant.gamma_10,
+        },
+        "estimator": {
+            "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,
+            "alpha": scenario.estimator.alpha, "beta": scenario.estimator.beta,
+            "initial_covariance": scenario.estimator.initial_covariance,
+            "initial_weights": scenario.estimator.initial_weights, "filter": scenario.filter_implementation,
+            "mode": mode, "samples": samples,
+        },
+        "controller": {
+            "law": ctl.law, "horizon": ctl.horizon, "control_horizon": ctl.control_horizon or 0,
+            "qp_backend": ctl.qp_backend, "rank_tolerance": ctl.rank_tolerance,
+            "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,
+            "sample_time": plant.sample_time, "flow_min": list(ctl.lower), "flow_max": list(ctl.upper),
+            "training_duration": ctl.training.duration, "training_amplitude": ctl.training.amplitude,
+            "training_offset": ctl.training.offset, "training_period": ctl.training.period,
+            "reference_delay": scenario.time_offset, "reference_timing": ctl.reference_timing,
+            "reference_h1_ends": list(h1.ends), "reference_h1_values": list(h1.values),
+            "reference_h2_ends": list(h2.ends), "reference_h2_values": list(h2.values),
+            "soft_bound_output": soft.output if soft else -1,
+            "soft_bound_upper": soft.upper if soft and soft.upper is not None else math.inf,
+            "soft_bound_lower": soft.lower if soft and soft.lower is not None else -math.inf,
+            "soft_bound_weights": [soft.quadratic_weight, soft.linear_weight] if soft else [1e4, 1e2],
+            "samples": samples,
+        },
+    }
+
+
+def ros_arguments(parameters: dict) -> list[str]:
+    """``--ros-args -p name:=value ...`` for one node's parameters."""
+    args = ["--ros-args"]
+    for name, value in parameters.items():
+        if isinstance(value, float) and math.isinf(value):
+            text = ".inf" if value > 0 else "-.inf"
+        elif isinstance(value, list):
+            text = "[" + ",".join(repr(float(v)) for v in value) + "]"
+        elif isinstance(value, bool):
+            text = "true" if value else "false"
+        else:
+            text = repr(value) if isinstance(value, float) else str(value)
+        args += ["-p", f"{name}:={text}"]
+    return args

@@ -1,0 +1,135 @@
+"""plant_node: the simulated three-tank plant on the ddpc topics.
+
+Publishes ``levels`` (m) and ``plant/diagnostics`` every sample; applies the
+latest ``flows`` (m^3/s) with a zero-order hold.
+
+* lockstep: publishes levels_k, waits for flows_k, steps, publishes levels_k+1
+  (re-sending levels_k if nothing arrives within ``resend_timeout``);
+* realtime: steps on a timer of sample_time / rate with whatever flows arrived last.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ddpc_common import contract
+from ddpc_common.node_base import DdpcNode, run_node
+from ddpc_common.parameters import ParameterSpec
+
+from .three_tank import ThreeTankParameters, ThreeTankPlant
+
+PARAMETERS = [
+    ParameterSpec("sample_time", 5.0, "Sampling period Ts, s", 1e-3, 3600.0),
+    ParameterSpec("mode", "lockstep", "Timing: lockstep (each sample completes first) or realtime", choices=("lockstep", "realtime")),
+    ParameterSpec("rate", 1.0, "Realtime speed-up: the plant samples every sample_time / rate seconds", 1e-3, 1e4),
+    ParameterSpec("samples", 0, "Stop after this many samples (0: run until stopped)", 0, 2**31),
+    ParameterSpec("wait_for_subscribers", 2, "Start once this many readers match the levels topic", 0, 100),
+    ParameterSpec("resend_timeout", 1.0, "Lockstep: re-send levels if no flows arrive within this, s", 0.01, 60.0),
+    ParameterSpec("initial_levels", [0.0, 0.0, 0.0], "Initial levels h1, h2, h3, m", 0.0, 10.0),
+    ParameterSpec("integrator", "euler", "euler (the paper) or rk4 (sub-stepped truth)", choices=("euler", "rk4")),
+    ParameterSpec("substeps", 50, "RK4 sub-steps per sample", 1, 100000),
+    ParameterSpec("tank_area", 0.0154, "S_A, m^2", 1e-9, 1e3),
+    ParameterSpec("pipe_area", 5e-5, "S_n, m^2", 1e-12, 1e3),
+    ParameterSpec("max_level", 0.6, "H_max, m", 1e-6, 1e3),
+    ParameterSpec("max_flow", 1e-4, "Q_max, m^3/s", 1e-12, 1e3),
+    ParameterSpec("gamma_1", 0.22, "Outflow coefficient pipe 1-3", 0.0, 1.0),
+    ParameterSpec("gamma_2", 0.28, "Outflow coefficient tank 2", 0.0, 1.0),
+    ParameterSpec("gamma_3", 0.27, "Outflow coefficient pipe 3-2", 0.0, 1.0),
+    ParameterSpec("gamma_10", 0.28, "Outflow coefficient tank 1 (eq. 39 prints gamma_2)", 0.0, 1.0),
+]
+
+
+def plant_from_parameters(values: dict) -> ThreeTankPlant:
+    names = ("tank_area", "pipe_area", "max_level", "max_flow", "gamma_1", "gamma_2", "gamma_3", "gamma_10",
+             "integrator", "substeps", "sample_time")
+    params = ThreeTankParameters(**{name: values[name] for name in names})
+    return ThreeTankPlant(params, values["initial_levels"])
+
+
+class PlantNode(DdpcNode):
+    def __init__(self, context):
+        super().__init__(context)
+        p = self.parameters
+        if len(p["initial_levels"]) != 3:
+            from ddpc_common.parameters import ParameterError
+
+            raise ParameterError(f"parameter 'initial_levels' = {p['initial_levels']} is invalid: valid is 3 levels in m")
+        self.plant = plant_from_parameters(p)
+        self.sample = 0
+        self.started = False
+        self.flows = np.zeros(2)  # zero-order hold
+        self.last_sent = 0.0
+        self.publish_levels = context.publisher(contract.LEVELS)
+        self.publish_diagnostics = context.publisher(contract.PLANT_DIAGNOSTICS)
+        context.subscription(contract.FLOWS, self.on_flows)
+        if p["mode"] == "lockstep":
+            context.timer(0.02, self.on_lockstep_timer)
+        else:
+            context.timer(p["sample_time"] / p["rate"], self.on_realtime_timer)
+
+    @property
+    def time(self) -> float:
+        return self.sample * self.parameters["sample_time"]
+
+    def _ready(self) -> bool:
+        return self.context.subscriber_count(contract.LEVELS) >= self.parameters["wait_for_subscribers"]
+
+    def _send(self) -> None:
+        self.publish_levels(self.sample, self.time, self.plant.levels)
+        self.last_sent = time.monotonic()
+
+    def _step(self, flows) -> None:
+        self.plant.make_step(flows)
+        step = self.plant.last_step
+        overflow = [1.0 if i in step.overflow else 0.0 for i in range(3)]
+        empty = [1.0 if i in step.empty else 0.0 for i in range(3)]
+        if step.overflow:
+            self.context.logger.warning(f"sample {self.sample}: tank(s) {[i + 1 for i in step.overflow]} overflow at H_max")
+        self.publish_diagnostics(self.sample, self.time, [*step.applied_flows, float(step.flows_saturated), *overflow,
+                                                          *empty, float(self.rejected_total)])
+        self.sample += 1
+        samples = self.parameters["samples"]
+        self._send()  # the measurement of the new sample (the last one closes the run)
+        if samples and self.sample >= samples:
+            self.context.shutdown()
+
+    def on_flows(self, dims, data_offset, data) -> None:
+        message = self.receive(contract.FLOWS, dims, data_offset, data, (2,))
+        if message is None:
+            return
+        if self.parameters["mode"] == "lockstep":
+            if not self.started or message.sample != self.sample:
+                self.reject("sample", f"flows for sample {message.sample}, waiting for {self.sample}")
+                return
+            self._step(message.values)
+        else:
+            if message.sample > self.sample:
+                self.reject("sample", f"flows for future sample {message.sample} (now {self.sample})")
+                return
+            self.flows = message.values
+
+    def on_lockstep_timer(self) -> None:
+        if not self.started:
+            if self._ready():
+                self.started = True
+                self._send()
+        elif time.monotonic() - self.last_sent > self.parameters["resend_timeout"]:
+            self._send()
+
+    def on_realtime_timer(self) -> None:
+        if not self.started:
+            if self._ready():
+                self.started = True
+                self._send()
+            return
+        self._step(self.flows)
+
+
+def main(args=None):
+    return run_node(PlantNode, "plant_node", PARAMETERS, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,35 @@
+"""The node stack over DDS reproduces the in-process core, in one process and in three."""
+
+import pytest
+
+from ddpc_experiment.closed_loop import simulate
+from ddpc_experiment.metrics import compute_metrics
+from ddpc_experiment.table2 import scenario_for
+
+from .stack import run_in_process, run_processes
+
+
+def _assert_same(live, core):
+    for name in ("u2", "e2", "h3_max", "h3_violation"):
+        assert getattr(live, name) == pytest.approx(getattr(core, name), rel=1e-12, abs=1e-300), name
+    assert live.samples == core.samples
+
+
+@pytest.mark.parametrize("law, constrained", [("minls", False), ("mpc", False), ("mpc", True)])
+def test_three_nodes_in_one_process_match_the_core(law, constrained):
+    scenario = scenario_for(law, 20, constrained)
+    collector = run_in_process(scenario)
+    assert collector.complete()
+    trajectory = collector.trajectory()
+    _, core = simulate(scenario)
+    _assert_same(compute_metrics(trajectory, scenario), core)
+    assert collector.rejected_total == 0
+
+
+def test_three_processes_match_the_core():
+    scenario = scenario_for("mpc", 20)
+    collector, codes, outputs = run_processes(scenario)
+    assert collector.complete(), outputs
+    assert codes == [0, 0, 0], outputs
+    _, core = simulate(scenario)
+    _assert_same(compute_metrics(collector.trajectory(), scenario), core)
