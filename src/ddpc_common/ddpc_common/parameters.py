@@ -105,6 +105,26 @@ class RosArguments:
     rest: list[str] = field(default_factory=list)
 
 
+def _yaml_value(text: str):
+    """A -p value as ROS reads it: YAML, with 1e-4 style numbers (YAML 1.1 strings) taken as doubles."""
+    if not text:
+        return ""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+    def number(item):
+        if isinstance(item, str):
+            try:
+                return float(item)
+            except ValueError:
+                return item
+        return item
+
+    return [number(v) for v in value] if isinstance(value, list) else number(value)
+
+
 def parse_ros_arguments(argv: list[str]) -> RosArguments:
     """Parse ``--ros-args [-p n:=v] [-r __ns:=/x] [-r __node:=n] [--params-file f] [--]``."""
     args = RosArguments()
@@ -127,7 +147,7 @@ def parse_ros_arguments(argv: list[str]) -> RosArguments:
             else:
                 name, _, text = value.partition(":=")
                 if token in ("-p", "--param"):
-                    args.parameters[name] = yaml.safe_load(text) if text else ""
+                    args.parameters[name] = _yaml_value(text)
                 elif name == "__ns":
                     args.namespace = text
                 elif name == "__node" or name == "__name":

@@ -1,0 +1,90 @@
+"""The message contract and the ROS command line, without DDS."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ddpc_common import contract
+from ddpc_common.parameters import (ParameterError, ParameterSpec, RosArguments, parse_ros_arguments,
+                                    resolve_parameters)
+from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
+
+BIN = Path(sys.executable).parent
+
+
+def test_encode_decode_round_trip_with_labels_and_header():
+    dims, offset, data = contract.encode(contract.WEIGHTS, 7, 35.0, np.arange(6.0).reshape(2, 3))
+    assert dims == [("output", 2, 6), ("regressor", 3, 3)] and offset == 2 and data[:2] == [7.0, 35.0]
+    message = contract.decode(contract.WEIGHTS, dims, offset, data, (2, 3))
+    assert message.sample == 7 and message.time == 35.0
+    np.testing.assert_array_equal(message.values, np.arange(6.0).reshape(2, 3))
+
+
+@pytest.mark.parametrize("dims, offset, data, kind", [
+    ([("pump", 2, 2)], 2, [0.0, 0.0, 1e-5, 2e-5], "layout"),  # levels topic with pump label
+    ([("tank", 3, 3)], 0, [0.0, 0.0, 0.1, 0.1, 0.1], "layout"),
+    ([("tank", 2, 2)], 2, [0.0, 0.0, 0.1, 0.1], "shape"),
+    ([("tank", 3, 3)], 2, [0.0, 0.0, 0.1, 0.1], "shape"),
+    ([("tank", 3, 3)], 2, [0.0, 0.0, 0.1, float("nan"), 0.1], "non_finite"),
+    ([("tank", 3, 3)], 2, [0.0, 0.0, 0.1, -0.2, 0.1], "range"),
+    ([("tank", 3, 3)], 2, [1.5, 0.0, 0.1, 0.1, 0.1], "sample"),
+])
+def test_bad_messages_are_rejected_by_kind(dims, offset, data, kind):
+    with pytest.raises(contract.ContractError) as caught:
+        contract.decode(contract.LEVELS, dims, offset, data, (3,))
+    assert caught.value.kind == kind
+
+
+def test_ros_arguments_are_parsed():
+    args = parse_ros_arguments(["--ros-args", "-p", "horizon:=10", "-p", "flow_max:=[1e-4, 2e-4]",
+                                "-r", "__ns:=/tank1", "-r", "__node:=ctl", "--params-file", "p.yaml"])
+    assert args.parameters == {"horizon": 10, "flow_max": [1e-4, 2e-4]}
+    assert (args.namespace, args.node_name, args.params_files) == ("/tank1", "ctl", ["p.yaml"])
+
+
+def test_params_file_in_ros2_format(tmp_path):
+    path = tmp_path / "params.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    horizon: 7\n/tank1/controller_node:\n"
+                    "  ros__parameters:\n    law: minls\n")
+    values = resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(params_files=[str(path)]), "/tank1/controller_node")
+    assert values["horizon"] == 7 and values["law"] == "minls"
+    other = resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(params_files=[str(path)]), "/tank2/controller_node")
+    assert other["law"] == "mpc"
+
+
+@pytest.mark.parametrize("name, value, words", [
+    ("horizon", 1, ["horizon", "1", "[2, 500]"]),
+    ("law", "pid", ["law", "pid", "minls"]),
+    ("rank_tolerance", "abc", ["rank_tolerance", "abc"]),
+    ("nonsense", 1, ["unknown parameter", "nonsense"]),
+])
+def test_bad_parameters_name_the_value_and_the_range(name, value, words):
+    with pytest.raises(ParameterError) as caught:
+        resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters={name: value}), "/controller_node")
+    for word in words:
+        assert word in str(caught.value)
+
+
+def test_integer_spec_rejects_fractions_and_bools():
+    spec = ParameterSpec("samples", 0, "count", 0, 10)
+    assert spec.coerce(3.0) == 3
+    for bad in (2.5, True):
+        with pytest.raises(ParameterError):
+            spec.coerce(bad)
+
+
+@pytest.mark.parametrize("exe, arg", [("plant_node", "sample_time:=-1.0"), ("estimator_node", "beta:=0.0"),
+                                      ("controller_node", "horizon:=1")])
+def test_executables_exit_2_on_a_bad_parameter(exe, arg):
+    run = subprocess.run([str(BIN / exe), "--ros-args", "-p", arg], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2
+    assert arg.split(":=")[0] in run.stderr and "valid" in run.stderr
+
+
+def test_executables_print_their_parameters_on_help():
+    run = subprocess.run([str(BIN / "controller_node"), "--help"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0
+    assert "horizon" in run.stdout and "n_p, prediction horizon" in run.stdout

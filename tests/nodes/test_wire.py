@@ -1,0 +1,77 @@
+"""Wire compatibility with ROS 2: bytes, names, QoS, and the loopback default."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from rosbags.typesys import Stores, get_typestore
+
+from ddpc_common import contract
+from ddpc_common.cyclone_runtime import FLOAT64_MULTI_ARRAY_TYPEHASH, dds_topic_name, endpoint_qos, to_dds
+from ddpc_common.dds_config import LOOPBACK_XML, domain_id, effective_config
+from ddpc_common.ros_types import Float64MultiArray
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+ROS_TYPE = "std_msgs/msg/Float64MultiArray"
+
+
+def _rosbags_bytes(dims, offset, data) -> bytes:
+    t = TYPESTORE.types
+    msg = t[ROS_TYPE](
+        layout=t["std_msgs/msg/MultiArrayLayout"](
+            dim=[t["std_msgs/msg/MultiArrayDimension"](label=l, size=s, stride=r) for l, s, r in dims],
+            data_offset=offset,
+        ),
+        data=np.asarray(data, dtype=np.float64),
+    )
+    return bytes(TYPESTORE.serialize_cdr(msg, ROS_TYPE))
+
+
+def test_weights_message_bytes_equal_the_ros2_serializer():
+    dims, offset, data = contract.encode(contract.WEIGHTS, 12, 60.0, np.arange(78.0).reshape(3, 26) / 7)
+    ours = to_dds(dims, offset, data).serialize()
+    assert ours == _rosbags_bytes(dims, offset, data)
+    assert ours[:4] == b"\x00\x01\x00\x00"  # CDR little endian, XCDR1
+
+
+@settings(max_examples=50, deadline=None)
+@given(labels=st.lists(st.text(min_size=0, max_size=12), min_size=0, max_size=3),
+       data=st.lists(st.floats(allow_nan=False), max_size=40), offset=st.integers(0, 2**32 - 1))
+def test_any_message_bytes_equal_the_ros2_serializer(labels, data, offset):
+    dims = [(label, i + 1, 2 * i + 3) for i, label in enumerate(labels)]
+    assert to_dds(dims, offset, data).serialize() == _rosbags_bytes(dims, offset, data)
+
+
+def test_names_and_qos_match_ros2():
+    assert Float64MultiArray.__idl_typename__ == "std_msgs::msg::dds_::Float64MultiArray_"
+    assert dds_topic_name("/tank1", "levels") == "rt/tank1/levels"
+    assert dds_topic_name("", "flows") == "rt/flows"
+    qos = endpoint_qos()
+    text = str(qos)
+    assert "Reliable" in text and "Volatile" in text and "KeepLast(depth=10)" in text
+    assert f"Userdata(data=b'typehash={FLOAT64_MULTI_ARRAY_TYPEHASH};')" in text
+    assert "use_cdrv0_representation=True, use_xcdrv2_representation=False" in text
+
+
+def test_default_config_is_loopback_only():
+    config = effective_config({})
+    assert config == LOOPBACK_XML
+    assert '<NetworkInterface name="lo"/>' in config
+    assert "<AllowMulticast>false</AllowMulticast>" in config
+    assert '<Peer address="127.0.0.1"/>' in config
+
+
+def test_user_configuration_and_subnet_opt_in_are_respected():
+    assert effective_config({"CYCLONEDDS_URI": "file:///etc/cyclone.xml"}) is None
+    assert effective_config({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}) is None
+    assert effective_config({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}) == LOOPBACK_XML
+
+
+def test_domain_id_from_environment():
+    assert domain_id({}) == 0
+    assert domain_id({"ROS_DOMAIN_ID": "42"}) == 42
+    try:
+        domain_id({"ROS_DOMAIN_ID": "999"})
+    except ValueError as error:
+        assert "ROS_DOMAIN_ID" in str(error)
+    else:
+        raise AssertionError("an out-of-range domain id was accepted")
