@@ -3,6 +3,7 @@
 
     ddpc.py table2 [--json] [--qp-backend osqp|daqp]   Table 2 beside the paper's values
     ddpc.py conventions                                  how each open convention moves Table 2
+    ddpc.py echo TOPIC [--namespace NS] [--count N]      print a ddpc topic (no ROS 2 needed)
 """
 
 from __future__ import annotations
@@ -32,6 +33,42 @@ def cmd_conventions(args) -> int:
     return 0
 
 
+def cmd_echo(args) -> int:
+    """Like `ros2 topic echo`, on the Cyclone runtime (loopback by default)."""
+    from ddpc_common import contract
+    from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+
+    specs = {spec.name: spec for spec in contract.ALL_TOPICS}
+    if args.topic.strip("/") not in specs:
+        print(f"unknown topic {args.topic!r}: valid topics are {sorted(specs)}", file=sys.stderr)
+        return 2
+    spec = specs[args.topic.strip("/")]
+    context = CycloneNodeContext("ddpc_echo", args.namespace, {})
+    seen = [0]
+
+    def show(dims, data_offset, data):
+        labels = " x ".join(f"{label}:{size}" for label, size, _ in dims)
+        print(f"sample {int(data[0])}  t = {data[1]:g} s  [{labels}]  {list(data[data_offset:])}", flush=True)
+        seen[0] += 1
+        if args.count and seen[0] >= args.count:
+            context.done = True
+
+    context.subscription(spec, show)
+
+    class _Echo:
+        pass
+
+    node = _Echo()
+    node.context = context
+    executor = CycloneExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="ddpc.py", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -41,6 +78,11 @@ def main(argv=None) -> int:
     table2.set_defaults(func=cmd_table2)
     conventions = sub.add_parser("conventions", help="sensitivity of Table 2 to the paper's open conventions")
     conventions.set_defaults(func=cmd_conventions)
+    echo = sub.add_parser("echo", help="print the messages of one ddpc topic")
+    echo.add_argument("topic", help="levels, flows, weights, reference, plant/diagnostics, ...")
+    echo.add_argument("--namespace", default="", help="node namespace, e.g. /tank1")
+    echo.add_argument("--count", type=int, default=0, help="stop after this many messages (0: never)")
+    echo.set_defaults(func=cmd_echo)
     args = parser.parse_args(argv)
     return args.func(args)
 

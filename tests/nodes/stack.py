@@ -28,10 +28,10 @@ def _context(name, namespace, specs, values):
     return CycloneNodeContext(name, namespace, resolve_parameters(specs, RosArguments(parameters=values), full))
 
 
-def run_in_process(scenario, timeout=120.0):
+def run_in_process(scenario, timeout=120.0, mode="lockstep", rate=1.0):
     """Plant, estimator, controller and a collector spun by one executor; returns the collector."""
     namespace = fresh_namespace()
-    params = node_parameters(scenario)
+    params = node_parameters(scenario, mode, rate)
     params["plant"]["wait_for_subscribers"] = 3  # estimator, controller, collector
     executor = CycloneExecutor()
     collector = CollectorNode(CycloneNodeContext("collector", namespace, {}), scenario.samples)
@@ -45,8 +45,12 @@ def run_in_process(scenario, timeout=120.0):
     return collector
 
 
-def run_processes(scenario, timeout=120.0):
-    """The three executables as separate processes, the collector here; returns (collector, exit codes)."""
+def venv_command(executable: str, arguments: list[str]) -> list[str]:
+    return [str(BIN / executable), *arguments]
+
+
+def run_processes(scenario, timeout=120.0, command=venv_command):
+    """The three executables as separate processes, the collector here; returns (collector, codes, outputs)."""
     namespace = fresh_namespace()
     params = node_parameters(scenario)
     params["plant"]["wait_for_subscribers"] = 3
@@ -54,7 +58,7 @@ def run_processes(scenario, timeout=120.0):
     collector = CollectorNode(CycloneNodeContext("collector", namespace, {}), scenario.samples)
     executor.add_node(collector)
     procs = [
-        subprocess.Popen([str(BIN / exe), *ros_arguments(params[key]), "-r", f"__ns:={namespace}"],
+        subprocess.Popen(command(exe, [*ros_arguments(params[key]), "-r", f"__ns:={namespace}"]),
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         for exe, key in (("estimator_node", "estimator"), ("controller_node", "controller"), ("plant_node", "plant"))
     ]

@@ -33,3 +33,20 @@ def test_three_processes_match_the_core():
     assert codes == [0, 0, 0], outputs
     _, core = simulate(scenario)
     _assert_same(compute_metrics(collector.trajectory(), scenario), core)
+
+
+def test_realtime_mode_samples_on_the_plant_timer_and_tracks():
+    import dataclasses
+    import time
+
+    scenario = dataclasses.replace(scenario_for("minls"), duration=100.0)  # 41 samples
+    start = time.monotonic()
+    collector = run_in_process(scenario, mode="realtime", rate=100.0)  # Ts / rate = 0.05 s
+    elapsed = time.monotonic() - start
+    assert collector.complete()
+    assert elapsed >= 40 * 0.05 * 0.9  # paced by the timer, not as fast as possible
+    trajectory = collector.trajectory()
+    _, core = simulate(scenario)
+    live = compute_metrics(trajectory, scenario)
+    assert live.samples == core.samples
+    assert live.e2 < 2 * core.e2  # late flows are held, so the run may differ a little, but it tracks

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 import time
-from cyclonedds.core import GuardCondition, InstanceState, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.core import DDSException, GuardCondition, InstanceState, ReadCondition, SampleState, ViewState, WaitSet
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
@@ -110,8 +110,12 @@ class CycloneNodeContext:
 
     def shutdown(self) -> None:
         """Stop after the current callback, once every reader has acknowledged what was written."""
-        for writer in self.writers.values():
-            writer.wait_for_acks(duration(seconds=1))
+        for name, writer in self.writers.items():
+            try:
+                writer.wait_for_acks(duration(seconds=1))
+            except (DDSException, AttributeError):
+                # cyclonedds 11.0.1 raises AttributeError on its own timeout path (pub.py wait_for_acks)
+                self.logger.info(f"{name}: not every reader acknowledged within 1 s (reader gone?)")
         self.done = True
 
 
