@@ -82,6 +82,7 @@ class ControllerNode(DdpcNode):
         self.next_sample = 0
         self.levels: dict[int, contract.ArrayMessage] = {}
         self.weights: dict[int, contract.ArrayMessage] = {}
+        self.last_output = None  # (sample, time, ControlResult) last published
         self.publish_flows = context.publisher(contract.FLOWS)
         self.publish_reference = context.publisher(contract.REFERENCE)
         self.publish_diagnostics = context.publisher(contract.CONTROLLER_DIAGNOSTICS)
@@ -96,6 +97,8 @@ class ControllerNode(DdpcNode):
             return
         if message.sample < self.next_sample or message.sample in store:
             self.reject("duplicate", f"{what} for sample {message.sample} already received")
+            if message.sample == self.next_sample - 1 and self.last_output is not None:
+                self._publish(*self.last_output)  # lockstep re-send: the plant may have missed our flows
             return
         store[message.sample] = message
         self._process()
@@ -112,20 +115,25 @@ class ControllerNode(DdpcNode):
             k = self.next_sample
             levels, weights = self.levels.pop(k), self.weights.pop(k)
             result = self.controller.make_step(levels.time, levels.values, weights.values)
-            self.publish_flows(k, levels.time, result.flows)
-            self.publish_reference(k, levels.time, self.controller.reference(levels.time))
             if result.fallback_reason:
                 self.context.logger.warning(f"sample {k}: QP failed, fell back to {result.law}: {result.fallback_reason}")
-            self.publish_diagnostics(k, levels.time, [
-                contract.LAW_CODES[result.law], contract.STATUS_CODES.get(result.status, -1),
-                -1 if result.rank is None else result.rank, result.iterations, result.solve_time, result.slack,
-                float(result.saturated), float(bool(result.fallback_reason)), float(self.rejected_total),
-            ])
+            self.last_output = (k, levels.time, result)
+            self._publish(k, levels.time, result)
             self.next_sample += 1
             samples = self.parameters["samples"]
             if samples and self.next_sample >= samples:
                 self.context.shutdown()
                 return
+
+
+    def _publish(self, sample: int, time_s: float, result) -> None:
+        self.publish_flows(sample, time_s, result.flows)
+        self.publish_reference(sample, time_s, self.controller.reference(time_s))
+        self.publish_diagnostics(sample, time_s, [
+            contract.LAW_CODES[result.law], contract.STATUS_CODES.get(result.status, -1),
+            -1 if result.rank is None else result.rank, result.iterations, result.solve_time, result.slack,
+            float(result.saturated), float(bool(result.fallback_reason)), float(self.rejected_total),
+        ])
 
 
 def main(args=None):

@@ -44,6 +44,7 @@ class EstimatorNode(DdpcNode):
         self.levels: dict[int, contract.ArrayMessage] = {}
         self.flows: dict[int, np.ndarray] = {}
         self.last_flows: np.ndarray | None = None
+        self.last_output = None  # (sample, time, EstimatorStep) last published
         self.publish_weights = context.publisher(contract.WEIGHTS)
         self.publish_diagnostics = context.publisher(contract.ESTIMATOR_DIAGNOSTICS)
         context.subscription(contract.LEVELS, self.on_levels)
@@ -59,6 +60,8 @@ class EstimatorNode(DdpcNode):
             return
         if message.sample < self.next_sample or message.sample in self.levels:
             self.reject("duplicate", f"levels for sample {message.sample} already received")
+            if message.sample == self.next_sample - 1 and self.last_output is not None:
+                self._publish(*self.last_output)  # lockstep re-send: a reader may have missed our answer
             return
         self.levels[message.sample] = message
         self._process()
@@ -86,13 +89,18 @@ class EstimatorNode(DdpcNode):
                 self.last_flows = previous
             message = self.levels.pop(k)
             step = self.estimator.make_step(message.values, previous)
-            self.publish_weights(k, message.time, step.weights)
-            self.publish_diagnostics(k, message.time, [*step.innovation, step.covariance_trace, float(step.updated),
-                                                       float(self.rejected_total)])
+            self.last_output = (k, message.time, step)
+            self._publish(k, message.time, step)
             self.next_sample += 1
             if self._done(self.next_sample):
                 self.context.shutdown()
                 return
+
+
+    def _publish(self, sample: int, time_s: float, step) -> None:
+        self.publish_weights(sample, time_s, step.weights)
+        self.publish_diagnostics(sample, time_s, [*step.innovation, step.covariance_trace, float(step.updated),
+                                                  float(self.rejected_total)])
 
 
 def main(args=None):

@@ -101,7 +101,8 @@ class PlantNode(DdpcNode):
             return
         if self.parameters["mode"] == "lockstep":
             if not self.started or message.sample != self.sample:
-                self.reject("sample", f"flows for sample {message.sample}, waiting for {self.sample}")
+                kind = "duplicate" if message.sample < self.sample else "sample"
+                self.reject(kind, f"flows for sample {message.sample}, waiting for {self.sample}")
                 return
             self._step(message.values)
         else:

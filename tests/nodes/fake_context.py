@@ -1,0 +1,47 @@
+"""A node context with no middleware: the node logic alone, driven by hand."""
+
+import logging
+
+from ddpc_common import contract
+from ddpc_common.parameters import RosArguments, resolve_parameters
+
+
+class FakeContext:
+    def __init__(self, specs, **parameters):
+        self.parameters = resolve_parameters(specs, RosArguments(parameters=parameters), "/fake")
+        self.logger = logging.getLogger("fake")
+        self.sent: dict[str, list] = {}
+        self.callbacks: dict[str, object] = {}
+        self.timers = []
+        self.readers = 0
+        self.done = False
+
+    def publisher(self, spec):
+        self.sent[spec.name] = []
+
+        def publish(sample, time_s, values):
+            self.sent[spec.name].append(contract.encode(spec, sample, time_s, values))
+
+        return publish
+
+    def subscription(self, spec, callback):
+        self.callbacks[spec.name] = callback
+
+    def timer(self, period, callback):
+        self.timers.append((period, callback))
+
+    def subscriber_count(self, spec):
+        return self.readers
+
+    def shutdown(self):
+        self.done = True
+
+    def deliver(self, spec, sample, time_s, values):
+        self.callbacks[spec.name](*contract.encode(spec, sample, time_s, values))
+
+    def deliver_raw(self, topic, dims, offset, data):
+        self.callbacks[topic](dims, offset, data)
+
+    def last(self, topic):
+        dims, offset, data = self.sent[topic][-1]
+        return contract.decode(next(s for s in contract.ALL_TOPICS if s.name == topic), dims, offset, data)

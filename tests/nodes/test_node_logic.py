@@ -1,0 +1,73 @@
+"""Node logic without DDS: ordering, duplicates, lockstep re-sends, shutdown."""
+
+import numpy as np
+
+from ddpc_common import contract
+from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS, ControllerNode
+from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS, EstimatorNode
+from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS, PlantNode
+
+from .fake_context import FakeContext
+
+LEVELS = np.array([0.1, 0.2, 0.15])
+
+
+def test_estimator_waits_for_previous_flows_in_lockstep():
+    ctx = FakeContext(ESTIMATOR_PARAMETERS)
+    EstimatorNode(ctx)
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
+    assert len(ctx.sent["weights"]) == 1
+    ctx.deliver(contract.LEVELS, 1, 5.0, LEVELS)  # flows_0 not there yet
+    assert len(ctx.sent["weights"]) == 1
+    ctx.deliver(contract.FLOWS, 0, 0.0, [1e-5, 2e-5])
+    assert len(ctx.sent["weights"]) == 2 and ctx.last("weights").sample == 1
+
+
+def test_estimator_answers_a_lockstep_resend_and_counts_it():
+    ctx = FakeContext(ESTIMATOR_PARAMETERS)
+    node = EstimatorNode(ctx)
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
+    assert [m[2][0] for m in ctx.sent["weights"]] == [0.0, 0.0]  # weights_0 published again
+    assert node.rejected["duplicate"] == 1
+
+
+def test_controller_computes_once_both_inputs_are_in_and_resends_on_duplicates():
+    ctx = FakeContext(CONTROLLER_PARAMETERS)
+    node = ControllerNode(ctx)
+    weights = np.zeros((3, 26))
+    ctx.deliver(contract.WEIGHTS, 0, 0.0, weights)
+    assert ctx.sent["flows"] == []
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
+    first = ctx.last("flows")
+    assert first.sample == 0
+    np.testing.assert_allclose(first.values, [1e-4, 1e-4])  # training (41) at t = 0: 2e-5 cos 0 + 8e-5
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
+    assert len(ctx.sent["flows"]) == 2 and node.rejected["duplicate"] == 1
+    assert ctx.last("reference").values.shape == (2,)
+
+
+def test_controller_rejects_weights_of_the_wrong_size():
+    ctx = FakeContext(CONTROLLER_PARAMETERS)
+    node = ControllerNode(ctx)
+    ctx.deliver(contract.WEIGHTS, 0, 0.0, np.zeros((3, 25)))
+    assert node.rejected["shape"] == 1
+
+
+def test_plant_lockstep_steps_on_flows_and_stops_after_the_last_sample():
+    ctx = FakeContext(PLANT_PARAMETERS, samples=2, wait_for_subscribers=1)
+    node = PlantNode(ctx)
+    _, tick = ctx.timers[0]
+    tick()
+    assert ctx.sent["levels"] == []  # nobody listening yet
+    ctx.readers = 1
+    tick()
+    assert ctx.last("levels").sample == 0
+    ctx.deliver(contract.FLOWS, 1, 5.0, [1e-4, 1e-4])  # not the sample the plant waits for
+    assert node.rejected["sample"] == 1 and ctx.last("levels").sample == 0
+    ctx.deliver(contract.FLOWS, 0, 0.0, [1e-4, 1e-4])
+    ctx.deliver(contract.FLOWS, 1, 5.0, [1e-4, 1e-4])
+    assert [m[2][0] for m in ctx.sent["levels"]] == [0.0, 1.0, 2.0]
+    assert ctx.done
+    diag = ctx.last("plant/diagnostics")
+    np.testing.assert_allclose(diag.values[:2], [1e-4, 1e-4])
