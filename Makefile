@@ -20,7 +20,7 @@ test: $(STAMP)
 	$(PY) -m pytest
 
 demo: $(STAMP)
-	$(PY) scripts/ddpc.py table2
+	$(PY) scripts/ddpc.py demo --out out
 
 table2: demo
 

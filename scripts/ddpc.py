@@ -4,6 +4,10 @@
     ddpc.py table2 [--json] [--qp-backend osqp|daqp]   Table 2 beside the paper's values
     ddpc.py conventions                                  how each open convention moves Table 2
     ddpc.py echo TOPIC [--namespace NS] [--count N]      print a ddpc topic (no ROS 2 needed)
+    ddpc.py run [--controller minls|mpc] [--np N] ...    the experiment through the node stack, into a bag
+    ddpc.py report BAG                                    metrics recomputed from a bag alone
+    ddpc.py plot BAG [BAG ...] [--out DIR]                Figures 2 and 3 from bags
+    ddpc.py demo [--out DIR]                              min-LS, PC 20, PC 20 with h3 <= 0.3 m: bags, figures, table
 """
 
 from __future__ import annotations
@@ -69,6 +73,139 @@ def cmd_echo(args) -> int:
     return 0
 
 
+def _scenario_from_args(args):
+    import dataclasses
+
+    from ddpc_controller.predictive import SoftOutputBound
+    from ddpc_experiment.scenario import Scenario
+    from ddpc_experiment.scenario_file import load_scenario
+
+    scenario = load_scenario(args.config) if args.config else Scenario()
+    ctl = scenario.controller
+    changes = {}
+    if args.controller:
+        changes["law"] = args.controller
+    if args.np is not None:
+        changes["horizon"] = args.np
+        changes["control_horizon"] = None
+    if args.nc is not None:
+        changes["control_horizon"] = args.nc
+    if args.qp_backend:
+        changes["qp_backend"] = args.qp_backend
+    if args.h3_max is not None:
+        changes["soft_bounds"] = (SoftOutputBound(output=2, upper=args.h3_max),)
+    if args.no_h3_constraint:
+        changes["soft_bounds"] = tuple(b for b in ctl.soft_bounds if b.output != 2)
+    return dataclasses.replace(scenario, controller=dataclasses.replace(ctl, **changes))
+
+
+def _print_metrics(title, metrics, stream=None):
+    print(f"{title}: Σu²/N = {metrics.u2:.6e} m⁶/s², Σe²/N = {metrics.e2:.6e} m², max h3 = {metrics.h3_max:.4f} m, "
+          f"h3 violation = {metrics.h3_violation:.4f} m, N = {metrics.samples}", file=stream or sys.stdout)
+
+
+def cmd_run(args) -> int:
+    import time as _time
+    from pathlib import Path
+
+    from ddpc_experiment.orchestrator import RunError, run_scenario
+    from ddpc_experiment.report import describe
+    from ddpc_experiment.scenario import ScenarioError
+
+    try:
+        scenario = _scenario_from_args(args)
+    except (ScenarioError, ValueError) as error:
+        print(f"ddpc.py run: {error}", file=sys.stderr)
+        return 2
+    bag = args.bag or str(Path("out") / "bags" / _time.strftime("run-%Y%m%d-%H%M%S"))
+    try:
+        result = run_scenario(scenario, bag, namespace=args.namespace, mode=args.mode, rate=args.rate,
+                              label=describe(scenario), timeout=args.timeout)
+    except KeyboardInterrupt:
+        print(f"interrupted: every node stopped, the bag so far is closed in {bag}", file=sys.stderr)
+        return 130
+    except (RunError, FileExistsError) as error:
+        print(f"ddpc.py run failed: {error}", file=sys.stderr)
+        return 1
+    _print_metrics(describe(scenario), result.metrics)
+    print(f"bag: {result.bag} ({result.wall_time:.1f} s wall)")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from ddpc_experiment.report import describe, load_run
+
+    for bag in args.bags:
+        scenario, _, metrics, _ = load_run(bag)
+        _print_metrics(f"{bag} [{describe(scenario)}]", metrics)
+    return 0
+
+
+def _plot(bags, out_dir):
+    from pathlib import Path
+
+    from ddpc_experiment.figures import figure2, figure3
+    from ddpc_experiment.report import describe, load_run
+
+    runs = [(describe(s), s, t) for s, t, _, _ in (load_run(b) for b in bags)]
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    written = []
+    free = [(label, t) for label, s, t in runs if not s.controller.soft_bounds]
+    if free:
+        written.append(figure2(free, str(Path(out_dir) / "figure2.png")))
+    pcs = [(label, s, t) for label, s, t in runs if s.controller.law == "mpc"]
+    bounds = [b.upper for _, s, _ in pcs for b in s.controller.soft_bounds if b.output == 2 and b.upper is not None]
+    if pcs and bounds:
+        written.append(figure3([(label, t) for label, _, t in pcs], min(bounds), str(Path(out_dir) / "figure3.png")))
+    return written
+
+
+def cmd_plot(args) -> int:
+    written = _plot(args.bags, args.out)
+    if not written:
+        print("nothing to plot: Figure 2 needs an unconstrained run, Figure 3 a PC run with an h3 bound",
+              file=sys.stderr)
+        return 1
+    for path in written:
+        print(f"figure: {path}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    import dataclasses
+    import shutil
+    from pathlib import Path
+
+    from ddpc_experiment.orchestrator import RunError, run_scenario
+    from ddpc_experiment.report import describe, load_run
+    from ddpc_experiment.table2 import format_table, scenario_for, table2_rows
+
+    out = Path(args.out)
+    bags = out / "bags"
+    runs = [("minls", scenario_for("minls")), ("pc20", scenario_for("mpc", 20)),
+            ("pc20_h3", scenario_for("mpc", 20, constrained=True))]
+    lines = ["# ddpc demo: the paper experiment through the node stack", "",
+             "| run | Σu²/N (live) | Σe²/N (live) | max h3 (m) | Σu²/N (from bag) | Σe²/N (from bag) | wall (s) |",
+             "|---|---|---|---|---|---|---|"]
+    for name, scenario in runs:
+        shutil.rmtree(bags / name, ignore_errors=True)
+        try:
+            result = run_scenario(scenario, str(bags / name), label=describe(scenario))
+        except RunError as error:
+            print(f"demo: {name} failed: {error}", file=sys.stderr)
+            return 1
+        _, _, replay, _ = load_run(bags / name)
+        _print_metrics(describe(scenario), result.metrics)
+        lines.append(f"| {describe(scenario)} | {result.metrics.u2:.6e} | {result.metrics.e2:.6e} | "
+                     f"{result.metrics.h3_max:.4f} | {replay.u2:.6e} | {replay.e2:.6e} | {result.wall_time:.1f} |")
+    figures = _plot([bags / name for name, _ in runs], out)
+    lines += ["", "## Table 2 (in-process core, every horizon) beside the paper", "", format_table(table2_rows())]
+    (out / "table2.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print("\n".join(lines[-10:]))
+    print(f"\nbags: {bags}/{{minls,pc20,pc20_h3}}\nfigures: {', '.join(figures)}\ntable: {out / 'table2.md'}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="ddpc.py", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -83,6 +220,30 @@ def main(argv=None) -> int:
     echo.add_argument("--namespace", default="", help="node namespace, e.g. /tank1")
     echo.add_argument("--count", type=int, default=0, help="stop after this many messages (0: never)")
     echo.set_defaults(func=cmd_echo)
+    run = sub.add_parser("run", help="run the experiment through the node stack and record a bag")
+    run.add_argument("--config", help="scenario YAML (default: the paper's, scenarios/paper.yaml)")
+    run.add_argument("--controller", choices=("minls", "mpc"))
+    run.add_argument("--np", type=int, help="prediction horizon n_p")
+    run.add_argument("--nc", type=int, help="control horizon n_c (default n_p - 1)")
+    run.add_argument("--qp-backend", choices=("osqp", "daqp"))
+    run.add_argument("--h3-max", type=float, help="soft constraint h3 <= H3_MAX m (eq. 44)")
+    run.add_argument("--no-h3-constraint", action="store_true", help="drop an h3 bound the config file sets")
+    run.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    run.add_argument("--rate", type=float, default=1.0, help="realtime speed-up (plant samples every Ts/rate s)")
+    run.add_argument("--bag", help="bag directory to create (default out/bags/run-<time>)")
+    run.add_argument("--namespace", default="", help="ROS namespace of the nodes, e.g. /tank1")
+    run.add_argument("--timeout", type=float, help="give up after this many seconds of wall time")
+    run.set_defaults(func=cmd_run)
+    report = sub.add_parser("report", help="metrics recomputed from bags")
+    report.add_argument("bags", nargs="+")
+    report.set_defaults(func=cmd_report)
+    plot = sub.add_parser("plot", help="Figures 2 and 3 (PNG) from bags")
+    plot.add_argument("bags", nargs="+")
+    plot.add_argument("--out", default="out")
+    plot.set_defaults(func=cmd_plot)
+    demo = sub.add_parser("demo", help="the paper experiment through the node stack: bags, figures, table")
+    demo.add_argument("--out", default="out")
+    demo.set_defaults(func=cmd_demo)
     args = parser.parse_args(argv)
     return args.func(args)
 

@@ -1,0 +1,159 @@
+"""rosbag2 bags in MCAP: what ``ros2 bag info/play``, Foxglove, PlotJuggler and rosbags need.
+
+A bag is a directory with ``metadata.yaml`` and ``<name>_0.mcap``. The MCAP file
+has profile ``ros2``, one schema ``std_msgs/msg/Float64MultiArray`` (encoding
+``ros2msg``, the full definition with its dependencies appended after lines of
+80 ``=`` as rosbag2 writes it), one channel per topic (message encoding ``cdr``,
+metadata ``offered_qos_profiles``), a summary with Statistics, and a metadata
+record ``ddpc`` holding the scenario YAML. Message times are the sample times:
+``log_time = start + t_k`` (a simulated clock, like recording with use_sim_time),
+so a lockstep run that took one second still plots over its 1605 s.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import yaml
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from ddpc_common import contract
+from ddpc_common.cyclone_runtime import FLOAT64_MULTI_ARRAY_TYPEHASH, QUEUE_DEPTH, to_dds
+from ddpc_common.ros_types import Float64MultiArray
+
+SCHEMA_NAME = "std_msgs/msg/Float64MultiArray"
+SEPARATOR = "=" * 80
+MESSAGE_DEFINITION = "\n".join([
+    "MultiArrayLayout layout",
+    "float64[] data",
+    SEPARATOR,
+    "MSG: std_msgs/msg/MultiArrayLayout",
+    "MultiArrayDimension[] dim",
+    "uint32 data_offset",
+    SEPARATOR,
+    "MSG: std_msgs/msg/MultiArrayDimension",
+    "string label",
+    "uint32 size",
+    "uint32 stride",
+]) + "\n"
+QOS_PROFILE = [{
+    "history": "keep_last", "depth": QUEUE_DEPTH, "reliability": "reliable", "durability": "volatile",
+    "deadline": {"sec": 0, "nsec": 0}, "lifespan": {"sec": 0, "nsec": 0}, "liveliness": "automatic",
+    "liveliness_lease_duration": {"sec": 0, "nsec": 0}, "avoid_ros_namespace_conventions": False,
+}]
+CHUNK_SIZE = 64 * 1024  # bytes: a crash loses at most the chunk being written
+
+
+def full_topic(namespace: str, topic: str) -> str:
+    namespace = namespace.strip("/")
+    return f"/{namespace}/{topic}" if namespace else f"/{topic}"
+
+
+class BagWriter:
+    """Writes one rosbag2 MCAP bag directory; ``close()`` writes the summary and metadata.yaml."""
+
+    def __init__(self, directory: str | os.PathLike, namespace: str = "", scenario_yaml: str = "",
+                 start_ns: int | None = None):
+        self.directory = Path(directory)
+        if self.directory.exists() and any(self.directory.iterdir()):
+            raise FileExistsError(f"bag directory {self.directory} exists and is not empty: choose a new --bag")
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.file_name = f"{self.directory.name}_0.mcap"
+        self._stream = open(self.directory / self.file_name, "wb")
+        self._writer = Writer(self._stream, chunk_size=CHUNK_SIZE, compression=CompressionType.NONE)
+        self._writer.start(profile="ros2", library="ddpc")
+        self._schema = self._writer.register_schema(SCHEMA_NAME, "ros2msg", MESSAGE_DEFINITION.encode())
+        self.start_ns = time.time_ns() if start_ns is None else start_ns
+        self.namespace = namespace
+        self.scenario_yaml = scenario_yaml
+        self._writer.add_metadata("ddpc", {"scenario": scenario_yaml, "namespace": namespace})
+        self._channels: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+        self.closed = False
+        for spec in contract.ALL_TOPICS:
+            name = full_topic(namespace, spec.name)
+            self._channels[spec.name] = self._writer.register_channel(
+                name, "cdr", self._schema, {"offered_qos_profiles": yaml.safe_dump(QOS_PROFILE, sort_keys=False)})
+            self.counts[spec.name] = 0
+
+    def write(self, topic: str, dims, data_offset: int, data, sample_time: float) -> None:
+        stamp = self.start_ns + int(round(sample_time * 1e9))
+        payload = to_dds(dims, data_offset, data).serialize()
+        self._writer.add_message(self._channels[topic], log_time=stamp, publish_time=stamp, data=payload,
+                                 sequence=self.counts[topic])
+        self.counts[topic] += 1
+        self.first_ns = stamp if self.first_ns is None else min(self.first_ns, stamp)
+        self.last_ns = stamp if self.last_ns is None else max(self.last_ns, stamp)
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        self._writer.finish()
+        self._stream.close()
+        start = self.first_ns or self.start_ns
+        duration = (self.last_ns or start) - start
+        total = sum(self.counts.values())
+        info = {
+            "version": 9,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": total,
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": full_topic(self.namespace, name), "type": SCHEMA_NAME,
+                                    "serialization_format": "cdr", "offered_qos_profiles": QOS_PROFILE,
+                                    "type_description_hash": FLOAT64_MULTI_ARRAY_TYPEHASH},
+                 "message_count": count}
+                for name, count in self.counts.items()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [self.file_name],
+            "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": total}],
+            "custom_data": {"ddpc_scenario": self.scenario_yaml},
+            "ros_distro": "jazzy",
+        }
+        text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
+        (self.directory / "metadata.yaml").write_text(text, encoding="utf-8")
+
+
+def find_mcap(bag: str | os.PathLike) -> Path:
+    path = Path(bag)
+    if path.is_file():
+        return path
+    files = sorted(path.glob("*.mcap"))
+    if not files:
+        raise FileNotFoundError(f"no .mcap file in {path}: is it a ddpc bag directory?")
+    return files[0]
+
+
+def read_bag(bag: str | os.PathLike):
+    """(scenario YAML text, namespace, [(topic, ArrayMessage, log_time_ns)]) from a bag, checked against the contract."""
+    specs = {spec.name: spec for spec in contract.ALL_TOPICS}
+    scenario_yaml, namespace = "", ""
+    messages = []
+    with open(find_mcap(bag), "rb") as handle:
+        reader = make_reader(handle)
+        for record in reader.iter_metadata():
+            if record.name == "ddpc":
+                scenario_yaml = record.metadata.get("scenario", "")
+                namespace = record.metadata.get("namespace", "")
+        handle.seek(0)
+        reader = make_reader(handle)
+        prefix = full_topic(namespace, "")
+        for _, channel, message in reader.iter_messages(log_time_order=True):
+            topic = channel.topic[len(prefix):] if channel.topic.startswith(prefix) else channel.topic
+            if topic not in specs:
+                continue
+            decoded = Float64MultiArray.deserialize(message.data)
+            dims = [(d.label, d.size, d.stride) for d in decoded.layout.dim]
+            messages.append((topic, contract.decode(specs[topic], dims, decoded.layout.data_offset, decoded.data),
+                             message.log_time))
+    return scenario_yaml, namespace, messages

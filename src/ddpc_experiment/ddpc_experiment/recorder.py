@@ -1,0 +1,15 @@
+"""The recorder: a collector that also writes every message into a rosbag2 MCAP bag."""
+
+from __future__ import annotations
+
+from .bag import BagWriter
+from .collector import CollectorNode
+
+
+class RecorderNode(CollectorNode):
+    def __init__(self, context, samples: int, bag: BagWriter):
+        self.bag = bag
+        super().__init__(context, samples)
+
+    def on_raw(self, topic, dims, data_offset, data, message) -> None:
+        self.bag.write(topic, dims, data_offset, data, message.time)

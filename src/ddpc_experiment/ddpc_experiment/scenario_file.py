@@ -1,0 +1,184 @@
+"""Scenario files (YAML) to and from :class:`Scenario`.
+
+The paper's scenario is ``scenarios/paper.yaml`` (documented field by field
+there). Unknown keys and bad values are rejected with a message naming the
+field, the value and what is valid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import yaml
+
+from ddpc_controller.controller import ControllerSettings
+from ddpc_controller.predictive import SoftOutputBound
+from ddpc_controller.references import PiecewiseConstant, TrainingExcitation
+from ddpc_estimator.kalman import FilterSettings
+from ddpc_plant.three_tank import ThreeTankParameters
+
+from .scenario import Scenario, ScenarioError
+
+PLANT_KEYS = {f.name for f in dataclasses.fields(ThreeTankParameters)}
+SECTIONS = {
+    "plant": PLANT_KEYS,
+    "initial_levels": None,
+    "duration": None,
+    "network": {"output_lags", "input_lags"},
+    "estimator": {"alpha", "beta", "initial_covariance", "initial_weights", "filter"},
+    "training": {"duration", "amplitude", "offset", "period", "inside_duration"},
+    "references": {"h1", "h2", "timing"},
+    "controller": {"law", "horizon", "control_horizon", "qp_backend", "rank_tolerance", "flow_min", "flow_max",
+                   "soft_bounds"},
+    "metrics": {"samples", "error_alignment"},
+}
+SOFT_BOUND_KEYS = {"output", "upper", "lower", "quadratic_weight", "linear_weight"}
+REFERENCE_KEYS = {"ends", "values"}
+
+
+def _check_keys(where: str, mapping, allowed: set[str]) -> dict:
+    if not isinstance(mapping, dict):
+        raise ScenarioError(f"scenario field '{where}' must be a mapping, got {mapping!r}")
+    unknown = set(mapping) - allowed
+    if unknown:
+        raise ScenarioError(f"unknown scenario field(s) {sorted(f'{where}.{k}' for k in unknown)}: "
+                            f"valid fields of '{where}' are {sorted(allowed)}")
+    return mapping
+
+
+def _number(where: str, value, integer: bool = False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"scenario field '{where}' = {value!r} is invalid: expected a number")
+    if integer and not float(value).is_integer():
+        raise ScenarioError(f"scenario field '{where}' = {value!r} is invalid: expected an integer")
+    return int(value) if integer else float(value)
+
+
+def _numbers(where: str, value, length: int | None = None) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or (length is not None and len(value) != length):
+        what = f"a list of {length} numbers" if length else "a list of numbers"
+        raise ScenarioError(f"scenario field '{where}' = {value!r} is invalid: expected {what}")
+    return tuple(_number(f"{where}[{i}]", v) for i, v in enumerate(value))
+
+
+def scenario_from_dict(data: dict) -> Scenario:
+    """Build and validate a :class:`Scenario`; every error names its field."""
+    data = _check_keys("scenario", data or {}, set(SECTIONS))
+    for section, allowed in SECTIONS.items():
+        if allowed is not None and section in data:
+            _check_keys(section, data[section], allowed)
+    base = Scenario()
+    try:
+        plant = dataclasses.replace(base.plant, **data.get("plant", {}))
+        network = data.get("network", {})
+        est = data.get("estimator", {})
+        estimator = FilterSettings(
+            alpha=_number("estimator.alpha", est.get("alpha", base.estimator.alpha)),
+            beta=_number("estimator.beta", est.get("beta", base.estimator.beta)),
+            initial_covariance=_number("estimator.initial_covariance",
+                                       est.get("initial_covariance", base.estimator.initial_covariance)),
+            initial_weights=est.get("initial_weights", base.estimator.initial_weights),
+        )
+        train = data.get("training", {})
+        defaults = base.controller.training
+        training = TrainingExcitation(
+            duration=_number("training.duration", train.get("duration", defaults.duration)),
+            amplitude=_number("training.amplitude", train.get("amplitude", defaults.amplitude)),
+            offset=_number("training.offset", train.get("offset", defaults.offset)),
+            period=_number("training.period", train.get("period", defaults.period)),
+        )
+        refs = data.get("references", {})
+        references = []
+        for name, default in zip(("h1", "h2"), base.controller.references):
+            ref = _check_keys(f"references.{name}", refs.get(name, {}), REFERENCE_KEYS)
+            references.append(PiecewiseConstant(_numbers(f"references.{name}.ends", ref.get("ends", default.ends)),
+                                                 _numbers(f"references.{name}.values", ref.get("values", default.values))))
+        ctl = data.get("controller", {})
+        soft = []
+        for i, bound in enumerate(ctl.get("soft_bounds", []) or []):
+            bound = _check_keys(f"controller.soft_bounds[{i}]", bound, SOFT_BOUND_KEYS)
+            soft.append(SoftOutputBound(**bound))
+        controller = ControllerSettings(
+            law=ctl.get("law", base.controller.law),
+            horizon=_number("controller.horizon", ctl.get("horizon", base.controller.horizon), integer=True),
+            control_horizon=(None if ctl.get("control_horizon") is None
+                             else _number("controller.control_horizon", ctl["control_horizon"], integer=True)),
+            lower=_numbers("controller.flow_min", ctl.get("flow_min", base.controller.lower), 2),
+            upper=_numbers("controller.flow_max", ctl.get("flow_max", base.controller.upper), 2),
+            soft_bounds=tuple(soft), references=tuple(references), training=training,
+            reference_timing=refs.get("timing", base.controller.reference_timing),
+            rank_tolerance=_number("controller.rank_tolerance", ctl.get("rank_tolerance", base.controller.rank_tolerance)),
+            qp_backend=ctl.get("qp_backend", base.controller.qp_backend),
+        )
+        metrics = data.get("metrics", {})
+        levels = _numbers("initial_levels", data.get("initial_levels", base.initial_levels), 3)
+        scenario = Scenario(
+            plant=plant, initial_levels=levels,
+            output_lags=_number("network.output_lags", network.get("output_lags", base.output_lags), integer=True),
+            input_lags=_number("network.input_lags", network.get("input_lags", base.input_lags), integer=True),
+            estimator=estimator, filter_implementation=est.get("filter", base.filter_implementation),
+            controller=controller, duration=_number("duration", data.get("duration", base.duration)),
+            training_inside=bool(train.get("inside_duration", base.training_inside)),
+            metric_samples=metrics.get("samples", base.metric_samples),
+            error_alignment=metrics.get("error_alignment", base.error_alignment),
+        )
+    except ScenarioError:
+        raise
+    except (ValueError, TypeError) as error:
+        raise ScenarioError(f"invalid scenario: {error}") from None
+    if scenario.filter_implementation not in ("fast", "full"):
+        raise ScenarioError(f"scenario field 'estimator.filter' = {scenario.filter_implementation!r} is invalid: "
+                            "valid values are ['fast', 'full']")
+    if any(not (0 <= h <= plant.max_level) for h in levels):
+        raise ScenarioError(f"scenario field 'initial_levels' = {list(levels)} is invalid: "
+                            f"each in [0, {plant.max_level}] m")
+    return scenario
+
+
+def load_scenario(path: str) -> Scenario:
+    with open(path, encoding="utf-8") as handle:
+        try:
+            data = yaml.safe_load(handle)
+        except yaml.YAMLError as error:
+            raise ScenarioError(f"scenario file {path} is not valid YAML: {error}") from None
+    return scenario_from_dict(data)
+
+
+def scenario_to_dict(scenario: Scenario) -> dict:
+    """The inverse of :func:`scenario_from_dict` (every field written out)."""
+    ctl = scenario.controller
+    plant = dataclasses.asdict(scenario.plant)
+    return {
+        "plant": plant,
+        "initial_levels": list(scenario.initial_levels),
+        "duration": scenario.duration,
+        "network": {"output_lags": scenario.output_lags, "input_lags": scenario.input_lags},
+        "estimator": {**{k: getattr(scenario.estimator, k) for k in ("alpha", "beta", "initial_covariance",
+                                                                     "initial_weights")},
+                      "filter": scenario.filter_implementation},
+        "training": {"duration": ctl.training.duration, "amplitude": ctl.training.amplitude,
+                     "offset": ctl.training.offset, "period": ctl.training.period,
+                     "inside_duration": scenario.training_inside},
+        "references": {"h1": {"ends": list(ctl.references[0].ends), "values": list(ctl.references[0].values)},
+                       "h2": {"ends": list(ctl.references[1].ends), "values": list(ctl.references[1].values)},
+                       "timing": ctl.reference_timing},
+        "controller": {"law": ctl.law, "horizon": ctl.horizon, "control_horizon": ctl.control_horizon,
+                       "qp_backend": ctl.qp_backend, "rank_tolerance": ctl.rank_tolerance,
+                       "flow_min": list(ctl.lower), "flow_max": list(ctl.upper),
+                       "soft_bounds": [dataclasses.asdict(b) for b in ctl.soft_bounds]},
+        "metrics": {"samples": scenario.metric_samples, "error_alignment": scenario.error_alignment},
+    }
+
+
+def scenario_to_yaml(scenario: Scenario) -> str:
+    def clean(value):
+        if isinstance(value, float) and math.isinf(value):
+            return None
+        if isinstance(value, dict):
+            return {k: clean(v) for k, v in value.items()}
+        if isinstance(value, list):
+            return [clean(v) for v in value]
+        return value
+
+    return yaml.safe_dump(clean(scenario_to_dict(scenario)), sort_keys=False)
