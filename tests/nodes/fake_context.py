@@ -24,7 +24,7 @@ class FakeContext:
 
         return publish
 
-    def subscription(self, spec, callback):
+    def subscription(self, spec, callback, keep_all=False):
         self.callbacks[spec.name] = callback
 
     def timer(self, period, callback):

@@ -48,8 +48,8 @@ class ArrayMessage:
         return tuple(self.values.shape)
 
 
-LEVELS = TopicSpec("levels", ("tank",), "m", 0.0)
-FLOWS = TopicSpec("flows", ("pump",), "m^3/s", 0.0)
+LEVELS = TopicSpec("levels", ("tank",), "m", 0.0, 10.0)
+FLOWS = TopicSpec("flows", ("pump",), "m^3/s", 0.0, 1.0)
 WEIGHTS = TopicSpec("weights", ("output", "regressor"), "1")
 REFERENCE = TopicSpec("reference", ("controlled_output",), "m")
 PLANT_DIAGNOSTICS = TopicSpec("plant/diagnostics", ("field",), "mixed")
@@ -57,15 +57,20 @@ ESTIMATOR_DIAGNOSTICS = TopicSpec("estimator/diagnostics", ("field",), "mixed")
 CONTROLLER_DIAGNOSTICS = TopicSpec("controller/diagnostics", ("field",), "mixed")
 ALL_TOPICS = (LEVELS, FLOWS, WEIGHTS, REFERENCE, PLANT_DIAGNOSTICS, ESTIMATOR_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS)
 
+# Kinds of rejected message; every diagnostics payload ends with one count per kind.
+REJECT_KINDS = ("layout", "shape", "non_finite", "range", "sample", "duplicate", "stale")
+REJECT_FIELDS = tuple(f"rejected_{kind}" for kind in REJECT_KINDS)
+
 # Field order of the diagnostics payloads
 PLANT_FIELDS = ("applied_q1", "applied_q2", "flows_saturated", "overflow_h1", "overflow_h2", "overflow_h3",
-                "empty_h1", "empty_h2", "empty_h3", "rejected_messages")
-ESTIMATOR_FIELDS = ("innovation_h1", "innovation_h2", "innovation_h3", "covariance_trace", "updated",
-                    "rejected_messages")
+                "empty_h1", "empty_h2", "empty_h3") + REJECT_FIELDS
+ESTIMATOR_FIELDS = ("innovation_h1", "innovation_h2", "innovation_h3", "covariance_trace", "updated", "resets",
+                    "warming_up") + REJECT_FIELDS
 CONTROLLER_FIELDS = ("law", "status", "rank", "iterations", "solve_time", "slack", "saturated", "fallback",
-                     "rejected_messages")
-LAW_CODES = {"training": 0, "minls": 1, "mpc": 2, "hold": 3}
-STATUS_CODES = {"ok": 0, "solved": 0, "unconstrained": 1, "rank_deficient": 2, "fallback": 3}
+                     "watchdog") + REJECT_FIELDS
+LAW_CODES = {"training": 0, "minls": 1, "mpc": 2, "hold": 3, "pumps_off": 4}
+STATUS_CODES = {"ok": 0, "solved": 0, "unconstrained": 1, "rank_deficient": 2, "fallback": 3, "hold": 4,
+                "watchdog": 5, "warming_up": 6}
 
 
 def encode(spec: TopicSpec, sample: int, time: float, values) -> tuple[list[tuple[str, int, int]], int, list[float]]:

@@ -36,11 +36,12 @@ def to_dds(dims, data_offset, data) -> Float64MultiArray:
     )
 
 
-def endpoint_qos() -> Qos:
+def endpoint_qos(keep_all: bool = False) -> Qos:
+    """The QoS of every ddpc endpoint; ``keep_all`` for readers that must not drop (recorders)."""
     return Qos(
         Policy.Reliability.Reliable(duration(milliseconds=100)),
         Policy.Durability.Volatile,
-        Policy.History.KeepLast(QUEUE_DEPTH),
+        Policy.History.KeepAll if keep_all else Policy.History.KeepLast(QUEUE_DEPTH),
         Policy.Userdata(f"typehash={FLOAT64_MULTI_ARRAY_TYPEHASH};".encode()),
         Policy.DataRepresentation(use_cdrv0_representation=True),
     )
@@ -96,9 +97,13 @@ class CycloneNodeContext:
 
         return publish
 
-    def subscription(self, spec: contract.TopicSpec, callback) -> None:
-        """``callback(dims, data_offset, data)`` for every valid sample received."""
-        reader = DataReader(self._participant, self._topic(spec.name), qos=endpoint_qos())
+    def subscription(self, spec: contract.TopicSpec, callback, keep_all: bool = False) -> None:
+        """``callback(dims, data_offset, data)`` for every valid sample received.
+
+        ``keep_all``: the reader keeps every sample until it is taken (a recorder
+        that falls behind then loses nothing); otherwise the newest 10.
+        """
+        reader = DataReader(self._participant, self._topic(spec.name), qos=endpoint_qos(keep_all))
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         self.readers.append((reader, condition, callback))
 

@@ -37,14 +37,22 @@ class DdpcNode:
 
     def reject(self, kind: str, text: str) -> None:
         self.rejected[kind] += 1
+        self.warn_limited(f"reject:{kind}", f"rejected message ({kind}, {self.rejected[kind]} so far): {text}")
+
+    def warn_limited(self, key: str, text: str) -> None:
+        """A warning, at most once per LOG_INTERVAL for each ``key``."""
         now = time.monotonic()
-        if now - self._last_log.get(kind, -LOG_INTERVAL) >= LOG_INTERVAL:
-            self._last_log[kind] = now
-            self.context.logger.warning(f"rejected message ({kind}, {self.rejected[kind]} so far): {text}")
+        if now - self._last_log.get(key, -LOG_INTERVAL) >= LOG_INTERVAL:
+            self._last_log[key] = now
+            self.context.logger.warning(text)
 
     @property
     def rejected_total(self) -> int:
         return sum(self.rejected.values())
+
+    def rejected_counts(self) -> list[float]:
+        """One count per kind, in the order of contract.REJECT_KINDS (the tail of every diagnostics payload)."""
+        return [float(self.rejected[kind]) for kind in contract.REJECT_KINDS]
 
 
 def rclpy_available() -> bool:

@@ -88,11 +88,13 @@ class RclpyNodeContext:
 
         return publish
 
-    def subscription(self, spec: contract.TopicSpec, callback) -> None:
+    def subscription(self, spec: contract.TopicSpec, callback, keep_all: bool = False) -> None:
         def on_message(msg: Float64MultiArray) -> None:
             callback([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.layout.data_offset, list(msg.data))
 
-        self.node.create_subscription(Float64MultiArray, spec.name, on_message, QOS)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE) if keep_all else QOS
+        self.node.create_subscription(Float64MultiArray, spec.name, on_message, qos)
 
     def timer(self, period: float, callback) -> None:
         self.node.create_timer(period, callback)

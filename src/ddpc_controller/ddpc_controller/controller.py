@@ -83,12 +83,35 @@ class AdaptiveController:
         return self.reference(time + ahead)
 
     def make_step(self, time: float, levels, weights) -> ControlResult:
+        """Flows for the sample at ``time``: training, the law, or (if the law cannot act) hold.
+
+        The fallback chain is PC -> min-LS (QP failed) -> hold the last flows
+        (min-LS found a rank-0 model, or the weights or the answer are not finite).
+        """
         self.history.push_output(levels)
         if self.settings.training.active(time):
             result = ControlResult(flows=self.settings.training(time), law="training")
+        elif not np.all(np.isfinite(weights)):
+            result = self._hold("the weights are not finite")
         else:
             result = self.law.make_step(weights, self.history.outputs, self.history.inputs,
                                         self.target_reference(time))
+            if result.rank == 0:
+                result = self._hold(f"{result.fallback_reason + '; ' if result.fallback_reason else ''}"
+                                    "min-LS model has rank 0 (no input effect identified)")
+            elif not np.all(np.isfinite(result.flows)):
+                result = self._hold("the control law returned non-finite flows")
         self.history.push_input(result.flows)
         self.last_flows = result.flows.copy()
         return result
+
+    def _hold(self, reason: str) -> ControlResult:
+        return ControlResult(flows=self.last_flows.copy(), law="hold", status="hold", fallback_reason=reason)
+
+    def hold_step(self, levels, flows, law: str = "hold", status: str = "hold", reason: str = "") -> ControlResult:
+        """Apply ``flows`` without the law (watchdog, warm-up), keeping the history consistent."""
+        flows = np.clip(np.asarray(flows, dtype=float), self.settings.lower, self.settings.upper)
+        self.history.push_output(levels)
+        self.history.push_input(flows)
+        self.last_flows = flows.copy()
+        return ControlResult(flows=flows, law=law, status=status, fallback_reason=reason)

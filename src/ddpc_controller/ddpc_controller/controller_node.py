@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode, run_node
 from ddpc_common.parameters import ParameterError, ParameterSpec
@@ -43,6 +45,9 @@ PARAMETERS = [
     ParameterSpec("soft_bound_lower", -math.inf, "Soft lower bound, m (-inf: none)", -math.inf, 1e9),
     ParameterSpec("soft_bound_weights", [1e4, 1e2], "Slack penalty [w2 per m^2, w1 per m]", 0.0, 1e12),
     ParameterSpec("samples", 0, "Stop after this many samples (0: never)", 0, 2**31),
+    ParameterSpec("watchdog_samples", 3, "Safe action when the weights are this many samples behind the levels", 1, 10**6),
+    ParameterSpec("pumps_off_level", 0.55, "Watchdog: pumps off when a level is at or above this, m", 0.0, 10.0),
+    ParameterSpec("max_ahead", 1000, "Reject samples more than this ahead of the one expected", 1, 10**9),
 ]
 
 OUTPUTS, INPUTS = 3, 2
@@ -74,12 +79,27 @@ def settings_from_parameters(p: dict) -> ControllerSettings:
 
 
 class ControllerNode(DdpcNode):
+    """Runs the control law once levels_k and weights_k are in.
+
+    Watchdog: if the weights fall ``watchdog_samples`` samples behind the levels
+    (estimator down or late), the controller stops waiting and takes the safe
+    action for every sample until fresh weights return: hold the last flows, or
+    shut both pumps off when a level is at or above ``pumps_off_level``.
+    Warm-up: after a gap in the levels (or a start in the middle of a run) the
+    regressor history is not consecutive, so for max(n_y, n_u) samples the
+    controller holds the flows the plant last applied, then resumes the law.
+    """
+
     def __init__(self, context):
         super().__init__(context)
         p = self.parameters
         self.dims = NetworkDimensions(OUTPUTS, INPUTS, p["output_lags"], p["input_lags"])
         self.controller = AdaptiveController(self.dims, settings_from_parameters(p), p["sample_time"])
+        self.warmup_length = max(p["output_lags"], p["input_lags"])
         self.next_sample = 0
+        self.consecutive = self.warmup_length  # a run that starts at sample 0 starts from rest: history is right
+        self.stale = False  # watchdog engaged
+        self.applied = None  # flows the plant last reported applying
         self.levels: dict[int, contract.ArrayMessage] = {}
         self.weights: dict[int, contract.ArrayMessage] = {}
         self.last_output = None  # (sample, time, ControlResult) last published
@@ -88,43 +108,106 @@ class ControllerNode(DdpcNode):
         self.publish_diagnostics = context.publisher(contract.CONTROLLER_DIAGNOSTICS)
         context.subscription(contract.LEVELS, self.on_levels)
         context.subscription(contract.WEIGHTS, self.on_weights)
+        context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
 
-    def _accept(self, store: dict, message, what: str) -> None:
+    def _accept(self, store: dict, message, what: str) -> bool:
         if message is None:
-            return
+            return False
         samples = self.parameters["samples"]
         if samples and message.sample >= samples:
-            return
+            return False
         if message.sample < self.next_sample or message.sample in store:
+            if what == "weights" and self.stale:
+                return True  # the estimator is back: leave the watchdog state, nothing to compute
             self.reject("duplicate", f"{what} for sample {message.sample} already received")
             if message.sample == self.next_sample - 1 and self.last_output is not None:
                 self._publish(*self.last_output)  # lockstep re-send: the plant may have missed our flows
-            return
+            return False
+        if message.sample > self.next_sample + self.parameters["max_ahead"]:
+            self.reject("sample", f"{what} for sample {message.sample}, far ahead of {self.next_sample}")
+            return False
         store[message.sample] = message
-        self._process()
+        return True
 
     def on_levels(self, dims, data_offset, data) -> None:
-        self._accept(self.levels, self.receive(contract.LEVELS, dims, data_offset, data, (OUTPUTS,)), "levels")
+        if self._accept(self.levels, self.receive(contract.LEVELS, dims, data_offset, data, (OUTPUTS,)), "levels"):
+            self._process()
 
     def on_weights(self, dims, data_offset, data) -> None:
         shape = (OUTPUTS, self.dims.regressor_size)
-        self._accept(self.weights, self.receive(contract.WEIGHTS, dims, data_offset, data, shape), "weights")
+        if self._accept(self.weights, self.receive(contract.WEIGHTS, dims, data_offset, data, shape), "weights"):
+            if self.stale:
+                self.stale = False
+                self.context.logger.info("weights are back: watchdog released")
+            self._process()
+
+    def on_plant_diagnostics(self, dims, data_offset, data) -> None:
+        message = self.receive(contract.PLANT_DIAGNOSTICS, dims, data_offset, data, (len(contract.PLANT_FIELDS),))
+        if message is not None:
+            self.applied = message.values[:INPUTS].copy()
+
+    def _hold_flows(self):
+        if self.applied is not None:
+            return self.applied
+        return self.controller.last_flows
 
     def _process(self) -> None:
-        while self.next_sample in self.levels and self.next_sample in self.weights:
+        while self.levels:
             k = self.next_sample
-            levels, weights = self.levels.pop(k), self.weights.pop(k)
-            result = self.controller.make_step(levels.time, levels.values, weights.values)
-            if result.fallback_reason:
-                self.context.logger.warning(f"sample {k}: QP failed, fell back to {result.law}: {result.fallback_reason}")
-            self.last_output = (k, levels.time, result)
-            self._publish(k, levels.time, result)
-            self.next_sample += 1
-            samples = self.parameters["samples"]
-            if samples and self.next_sample >= samples:
-                self.context.shutdown()
+            if k not in self.levels:  # samples missed: continue from the oldest one we have
+                k = min(self.levels)
+                if k > self.next_sample:
+                    self.consecutive = 0
+            if k in self.weights:
+                self._step(k, self.levels.pop(k), self.weights.pop(k))
+            elif self.stale or max(self.levels) - k >= self.parameters["watchdog_samples"]:
+                self._watchdog(k)
+            else:
+                return
+            if self._finished():
                 return
 
+    def _step(self, k: int, levels, weights) -> None:
+        if self.consecutive < self.warmup_length and not self.controller.settings.training.active(levels.time):
+            result = self.controller.hold_step(levels.values, self._hold_flows(), status="warming_up",
+                                               reason="history re-filling after a gap")
+        else:
+            result = self.controller.make_step(levels.time, levels.values, weights.values)
+            if result.fallback_reason:
+                self.warn_limited("fallback", f"sample {k}: {result.law} because {result.fallback_reason}")
+        self.consecutive += 1
+        self._emit(k, levels.time, result)
+
+    def _watchdog(self, k: int) -> None:
+        """Safe action for sample k (weights too old)."""
+        if not self.stale:
+            self.stale = True
+            self.context.logger.warning(f"sample {k}: no weights for {self.parameters['watchdog_samples']} samples: "
+                                        "watchdog engaged (hold, or pumps off near H_max)")
+        levels = self.levels.pop(k)
+        high = bool(np.any(levels.values >= self.parameters["pumps_off_level"]))
+        if high:
+            result = self.controller.hold_step(levels.values, np.zeros(INPUTS), law="pumps_off", status="watchdog",
+                                               reason="weights stale and a level near H_max")
+        else:
+            result = self.controller.hold_step(levels.values, self.controller.last_flows, status="watchdog",
+                                               reason="weights stale")
+        self.weights.pop(k, None)
+        self.consecutive += 1
+        self._emit(k, levels.time, result)
+
+    def _emit(self, k: int, time_s: float, result) -> None:
+        self.last_output = (k, time_s, result)
+        self._publish(k, time_s, result)
+        self.next_sample = k + 1
+        self.weights = {s: w for s, w in self.weights.items() if s > k}
+
+    def _finished(self) -> bool:
+        samples = self.parameters["samples"]
+        if samples and self.next_sample >= samples:
+            self.context.shutdown()
+            return True
+        return False
 
     def _publish(self, sample: int, time_s: float, result) -> None:
         self.publish_flows(sample, time_s, result.flows)
@@ -132,7 +215,8 @@ class ControllerNode(DdpcNode):
         self.publish_diagnostics(sample, time_s, [
             contract.LAW_CODES[result.law], contract.STATUS_CODES.get(result.status, -1),
             -1 if result.rank is None else result.rank, result.iterations, result.solve_time, result.slack,
-            float(result.saturated), float(bool(result.fallback_reason)), float(self.rejected_total),
+            float(result.saturated), float(bool(result.fallback_reason)), float(self.stale),
+            *self.rejected_counts(),
         ])
 
 

@@ -45,7 +45,7 @@ class OsqpBackend:
 
     name = "osqp"
 
-    def __init__(self, hessian_mask: np.ndarray, constraint_mask: np.ndarray, eps: float = 1e-10, max_iter: int = 200000,
+    def __init__(self, hessian_mask: np.ndarray, constraint_mask: np.ndarray, eps: float = 1e-10, max_iter: int = 20000,
                  residual_tolerance: float = 1e-6):
         self._p_pattern, self._p_rows, self._p_cols = _fixed_pattern(np.triu(hessian_mask))
         self._a_pattern, self._a_rows, self._a_cols = _fixed_pattern(constraint_mask)

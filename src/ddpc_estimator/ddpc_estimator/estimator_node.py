@@ -3,10 +3,15 @@ and publishes X_hat_k on ``weights`` plus ``estimator/diagnostics`` every sample
 
 Sample k is processed once levels_k and, for k > 0, flows_k-1 are in (lockstep);
 in realtime mode a missing flows_k-1 is replaced by the last flows received,
-as the plant's zero-order hold does.
+as the plant's zero-order hold does, and a jump in the sample index (samples
+missed while this node was down) re-synchronizes the history before updates
+resume. With ``checkpoint`` set, the filter state is saved every
+``checkpoint_every`` samples and restored at start-up.
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
@@ -26,8 +31,12 @@ PARAMETERS = [
     ParameterSpec("initial_covariance", 1e10, "P_0 = p0 I", 1e-300, 1e300),
     ParameterSpec("initial_weights", "unit", "x_0: unit = eye(nr,1), ones, zeros", choices=("unit", "ones", "zeros")),
     ParameterSpec("filter", "fast", "fast (Pi kron I_r, O(n^2)) or full (nr x nr)", choices=("fast", "full")),
+    ParameterSpec("max_covariance_trace", 1e20, "Reset the filter when trace(P) exceeds this", 1.0, 1e300),
     ParameterSpec("mode", "lockstep", "lockstep or realtime", choices=("lockstep", "realtime")),
     ParameterSpec("samples", 0, "Stop after publishing this many samples (0: never)", 0, 2**31),
+    ParameterSpec("max_ahead", 1000, "Reject samples more than this ahead of the one expected", 1, 10**9),
+    ParameterSpec("checkpoint", "", "File to save the filter state to and resume from ('' : none)"),
+    ParameterSpec("checkpoint_every", 1, "Save the checkpoint every this many samples", 1, 10**9),
 ]
 
 OUTPUTS, INPUTS = 3, 2
@@ -39,16 +48,36 @@ class EstimatorNode(DdpcNode):
         p = self.parameters
         self.dims = NetworkDimensions(OUTPUTS, INPUTS, p["output_lags"], p["input_lags"])
         settings = FilterSettings(p["alpha"], p["beta"], p["initial_covariance"], p["initial_weights"])
-        self.estimator = NetworkEstimator(self.dims, settings, p["filter"])
+        self.estimator = NetworkEstimator(self.dims, settings, p["filter"], p["max_covariance_trace"])
         self.next_sample = 0
+        self.resync_needed = False
         self.levels: dict[int, contract.ArrayMessage] = {}
         self.flows: dict[int, np.ndarray] = {}
         self.last_flows: np.ndarray | None = None
         self.last_output = None  # (sample, time, EstimatorStep) last published
         self.publish_weights = context.publisher(contract.WEIGHTS)
         self.publish_diagnostics = context.publisher(contract.ESTIMATOR_DIAGNOSTICS)
+        if p["checkpoint"] and os.path.exists(p["checkpoint"]):
+            self._restore(p["checkpoint"])
         context.subscription(contract.LEVELS, self.on_levels)
         context.subscription(contract.FLOWS, self.on_flows)
+
+    def _restore(self, path: str) -> None:
+        with np.load(path) as data:
+            state = {name: data[name] for name in data.files}
+        self.estimator.restore(state)
+        self.next_sample = int(state["next_sample"][0])
+        self.last_flows = state["last_flows"] if state["last_flows"].size else None
+        self.resync_needed = True  # samples were probably missed while we were down
+        self.context.logger.info(f"resumed from checkpoint {path} at sample {self.next_sample}")
+
+    def _save(self, path: str) -> None:
+        state = self.estimator.state()
+        state["next_sample"] = np.array([self.next_sample])
+        state["last_flows"] = np.zeros(0) if self.last_flows is None else self.last_flows
+        temporary = path + ".tmp.npz"
+        np.savez(temporary, **state)
+        os.replace(temporary, path)  # atomic: a crash leaves the old or the new checkpoint
 
     def _done(self, sample: int) -> bool:
         samples = self.parameters["samples"]
@@ -63,6 +92,9 @@ class EstimatorNode(DdpcNode):
             if message.sample == self.next_sample - 1 and self.last_output is not None:
                 self._publish(*self.last_output)  # lockstep re-send: a reader may have missed our answer
             return
+        if message.sample > self.next_sample + self.parameters["max_ahead"]:
+            self.reject("sample", f"levels for sample {message.sample}, far ahead of {self.next_sample}")
+            return
         self.levels[message.sample] = message
         self._process()
 
@@ -73,34 +105,76 @@ class EstimatorNode(DdpcNode):
         if message.sample < self.next_sample - 1:
             self.reject("stale", f"flows for sample {message.sample}, already at {self.next_sample}")
             return
+        if message.sample > self.next_sample + self.parameters["max_ahead"]:
+            self.reject("sample", f"flows for sample {message.sample}, far ahead of {self.next_sample}")
+            return
         self.flows[message.sample] = message.values
+        self.last_flows = message.values
         self._process()
 
     def _process(self) -> None:
-        while self.next_sample in self.levels:
+        realtime = self.parameters["mode"] == "realtime"
+        while self.levels:
+            newest = max(self.levels)
+            if self.resync_needed or (realtime and self.next_sample not in self.levels):
+                self._resync(newest)
+                continue
             k = self.next_sample
+            if k not in self.levels:
+                return
             previous = None
             if k > 0:
                 previous = self.flows.pop(k - 1, None)
                 if previous is None:
-                    if self.parameters["mode"] == "lockstep":
+                    if not realtime:
                         return  # wait for flows_k-1
                     previous = self.last_flows if self.last_flows is not None else np.zeros(INPUTS)
-                self.last_flows = previous
             message = self.levels.pop(k)
             step = self.estimator.make_step(message.values, previous)
-            self.last_output = (k, message.time, step)
-            self._publish(k, message.time, step)
-            self.next_sample += 1
-            if self._done(self.next_sample):
-                self.context.shutdown()
+            if step.reset_reason:
+                self.warn_limited("reset", f"sample {k}: filter reset ({step.reset_reason}); "
+                                           f"{self.estimator.resets} reset(s) so far")
+            if self._finish(k, message.time, step):
                 return
 
+    def _resync(self, sample: int) -> None:
+        """Jump to ``sample`` after a gap: refill the history, publish the weights we have."""
+        message = self.levels.pop(sample)
+        for old in [s for s in self.levels if s < sample]:
+            del self.levels[old]
+        previous = self.flows.get(sample - 1, self.last_flows)
+        if self.next_sample > 0 or self.resync_needed:
+            self.context.logger.warning(f"samples {self.next_sample}..{sample - 1} missed: re-synchronizing, "
+                                        f"updates resume after {max(self.dims.output_lags, self.dims.input_lags)} samples")
+        self.resync_needed = False
+        self.estimator.resync(message.values, previous)
+        self.next_sample = sample
+        self._finish(sample, message.time, None)
+
+    def _finish(self, sample: int, time_s: float, step) -> bool:
+        """Publish sample's output, checkpoint, advance; True when the run is over."""
+        from .estimator import EstimatorStep
+
+        if step is None:
+            step = EstimatorStep(self.estimator.filter.weights, np.zeros(OUTPUTS),
+                                 self.estimator.filter.covariance_trace, False)
+        self.last_output = (sample, time_s, step)
+        self._publish(sample, time_s, step)
+        self.next_sample = sample + 1
+        self.flows = {s: f for s, f in self.flows.items() if s >= sample}
+        path = self.parameters["checkpoint"]
+        if path and self.next_sample % self.parameters["checkpoint_every"] == 0:
+            self._save(path)
+        if self._done(self.next_sample):
+            self.context.shutdown()
+            return True
+        return False
 
     def _publish(self, sample: int, time_s: float, step) -> None:
         self.publish_weights(sample, time_s, step.weights)
         self.publish_diagnostics(sample, time_s, [*step.innovation, step.covariance_trace, float(step.updated),
-                                                  float(self.rejected_total)])
+                                                  float(self.estimator.resets), float(self.estimator.warmup),
+                                                  *self.rejected_counts()])
 
 
 def main(args=None):

@@ -16,7 +16,8 @@ class CollectorNode(DdpcNode):
         super().__init__(context)
         self.store = SampleStore(samples)
         for spec in contract.ALL_TOPICS:
-            context.subscription(spec, lambda dims, off, data, spec=spec: self.on_message(spec, dims, off, data))
+            context.subscription(spec, lambda dims, off, data, spec=spec: self.on_message(spec, dims, off, data),
+                                 keep_all=True)
 
     def on_message(self, spec, dims, data_offset, data) -> None:
         message = self.receive(spec, dims, data_offset, data)

@@ -86,9 +86,12 @@ class PlantNode(DdpcNode):
         overflow = [1.0 if i in step.overflow else 0.0 for i in range(3)]
         empty = [1.0 if i in step.empty else 0.0 for i in range(3)]
         if step.overflow:
-            self.context.logger.warning(f"sample {self.sample}: tank(s) {[i + 1 for i in step.overflow]} overflow at H_max")
+            self.warn_limited("overflow", f"sample {self.sample}: tank(s) {[i + 1 for i in step.overflow]} overflow "
+                                          f"at H_max = {self.plant.parameters.max_level} m (level clipped)")
+        if step.empty:
+            self.warn_limited("empty", f"sample {self.sample}: tank(s) {[i + 1 for i in step.empty]} ran empty")
         self.publish_diagnostics(self.sample, self.time, [*step.applied_flows, float(step.flows_saturated), *overflow,
-                                                          *empty, float(self.rejected_total)])
+                                                          *empty, *self.rejected_counts()])
         self.sample += 1
         samples = self.parameters["samples"]
         self._send()  # the measurement of the new sample (the last one closes the run)
