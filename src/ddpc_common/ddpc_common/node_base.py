@@ -13,7 +13,7 @@ import sys
 import time
 
 from . import contract
-from .parameters import ParameterError, ParameterSpec, parse_ros_arguments, resolve_parameters
+from .parameters import EXIT_BAD_PARAMETER, ParameterError, ParameterSpec, parse_ros_arguments, resolve_parameters
 
 LOG_INTERVAL = 1.0  # s: at most one log line per kind of rejected message per second
 
@@ -98,7 +98,7 @@ def run_node(node_class, default_name: str, specs: list[ParameterSpec], argv=Non
         node = build_cyclone_node(node_class, default_name, specs, argv)
     except (ParameterError, ValueError) as error:  # the pure classes raise ValueError subclasses
         print(f"[{default_name}] invalid parameter: {error}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_PARAMETER
     executor = CycloneExecutor()
     executor.add_node(node)
     try:

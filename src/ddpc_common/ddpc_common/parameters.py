@@ -6,7 +6,6 @@ validated the same way on both runtimes.
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 
 import yaml
@@ -197,6 +196,17 @@ def resolve_parameters(specs: list[ParameterSpec], args: RosArguments, full_name
     return values
 
 
-def exit_on_parameter_error(error: Exception, node: str) -> None:
-    print(f"[{node}] invalid parameter: {error}", file=sys.stderr)
-    sys.exit(EXIT_BAD_PARAMETER)
+def check_runtime_change(specs: list[ParameterSpec], name: str, value) -> str:
+    """Why a parameter change at run time is refused (always: parameters are read at start-up).
+
+    An invalid value is refused with the same message as at start-up, a valid
+    one because the running loop is never changed under way.
+    """
+    by_name = {spec.name: spec for spec in specs}
+    if name not in by_name:
+        return f"unknown parameter '{name}': valid names are {sorted(by_name)}"
+    try:
+        by_name[name].coerce(value)
+    except ParameterError as error:
+        return str(error)
+    return f"parameter '{name}' is read at start-up: restart the node to use {value!r}"

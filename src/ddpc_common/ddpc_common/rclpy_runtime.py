@@ -21,7 +21,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import contract
 from .cyclone_runtime import QUEUE_DEPTH
-from .parameters import ParameterError, ParameterSpec
+from .parameters import EXIT_BAD_PARAMETER, ParameterError, ParameterSpec, check_runtime_change
 
 QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -64,15 +64,9 @@ class RclpyNodeContext:
         node.add_on_set_parameters_callback(self._on_set_parameters)
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        for parameter in parameters:
-            spec = self._specs.get(parameter.name)
-            if spec is None:
-                return SetParametersResult(successful=False, reason=f"unknown parameter '{parameter.name}'")
-            try:
-                spec.coerce(parameter.value)
-            except ParameterError as error:
-                return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=False, reason="ddpc parameters are read at start-up: restart the node")
+        reasons = [check_runtime_change(list(self._specs.values()), p.name, p.value) for p in parameters]
+        self.logger.warning(f"parameter change refused: {'; '.join(reasons)}")
+        return SetParametersResult(successful=False, reason="; ".join(reasons))
 
     def publisher(self, spec: contract.TopicSpec):
         pub = self.node.create_publisher(Float64MultiArray, spec.name, QOS)
@@ -120,7 +114,7 @@ def run_rclpy_node(node_class, default_name: str, specs: list[ParameterSpec], ar
             rclpy.spin_once(ros_node, timeout_sec=0.1)
     except (ParameterError, InvalidParameterValueException, ValueError) as error:
         print(f"[{default_name}] invalid parameter: {error}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_PARAMETER
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,0 +1,174 @@
+"""Faults met by the node logic alone (no DDS): health resets, fallbacks, watchdog, gaps, checkpoints."""
+
+import numpy as np
+import pytest
+
+from ddpc_common import contract
+from ddpc_common.parameters import check_runtime_change
+from ddpc_controller.controller import AdaptiveController, ControllerSettings
+from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS, ControllerNode
+from ddpc_estimator.estimator import NetworkEstimator
+from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS, EstimatorNode
+from ddpc_estimator.kalman import FilterSettings
+from ddpc_estimator.network import NetworkDimensions
+
+from tests.nodes.fake_context import FakeContext
+
+DIMS = NetworkDimensions(3, 2, 5, 5)
+LEVELS = np.array([0.1, 0.2, 0.15])
+LAW = {v: k for k, v in contract.LAW_CODES.items()}
+STATUS = {v: k for k, v in contract.STATUS_CODES.items() if k != "ok"}
+
+
+def _diag(ctx, topic, fields):
+    return dict(zip(fields, ctx.last(topic).values))
+
+
+def test_estimator_resets_on_a_covariance_that_is_not_positive_definite():
+    estimator = NetworkEstimator(DIMS, FilterSettings())
+    estimator.make_step(LEVELS, None)
+    estimator.make_step(LEVELS, np.array([1e-4, 1e-4]))
+    healthy = estimator.filter.weights
+    estimator.filter.pi[0, 0] = -1.0  # corrupt P
+    step = estimator.make_step(LEVELS, np.array([1e-4, 1e-4]))
+    assert step.reset_reason == "covariance not positive definite" and not step.updated
+    assert estimator.resets == 1
+    np.testing.assert_array_equal(estimator.filter.weights, healthy)
+    np.testing.assert_array_equal(estimator.filter.pi, 1e10 * np.eye(26))  # back to P0
+
+
+def test_estimator_resets_on_non_finite_weights():
+    estimator = NetworkEstimator(DIMS, FilterSettings())
+    estimator.make_step(LEVELS, None)
+    estimator.filter._weights[0, 0] = np.nan
+    step = estimator.make_step(LEVELS, np.array([1e-4, 1e-4]))
+    assert "non-finite" in step.reset_reason and np.all(np.isfinite(step.weights))
+
+
+def test_controller_holds_when_weights_are_not_finite_or_the_model_has_rank_zero():
+    settings = ControllerSettings(law="minls")
+    controller = AdaptiveController(DIMS, settings)
+    first = controller.make_step(0.0, LEVELS, np.zeros((3, 26)))  # training
+    held = controller.make_step(500.0, LEVELS, np.full((3, 26), np.nan))
+    assert held.law == "hold" and "not finite" in held.fallback_reason
+    np.testing.assert_array_equal(held.flows, first.flows)
+    zero = controller.make_step(505.0, LEVELS, np.zeros((3, 26)))  # N = 0: rank 0
+    assert zero.law == "hold" and "rank 0" in zero.fallback_reason
+
+
+def test_pc_falls_back_to_min_ls_then_hold():
+    from ddpc_controller.predictive import SoftOutputBound
+    from ddpc_controller.qp import QpError
+
+    class Broken:
+        def solve(self, *_):
+            raise QpError("solver exploded")
+
+    settings = ControllerSettings(law="mpc", horizon=5, soft_bounds=(SoftOutputBound(output=2, upper=0.1),))
+    controller = AdaptiveController(DIMS, settings)
+    controller.law.backend = Broken()
+    first = controller.make_step(0.0, LEVELS, np.zeros((3, 26)))  # training
+    weights = np.zeros((3, 26))
+    weights[:, -1] = [0.0, 0.0, 0.2]  # h3 predicted at 0.2 m > 0.1 m: the bound is active, the QP is needed
+    result = controller.make_step(500.0, LEVELS, weights)
+    assert result.law == "hold"
+    assert "solver exploded" in result.fallback_reason and "rank 0" in result.fallback_reason
+    np.testing.assert_array_equal(result.flows, first.flows)
+
+
+def _controller(**parameters):
+    ctx = FakeContext(CONTROLLER_PARAMETERS, **parameters)
+    return ctx, ControllerNode(ctx)
+
+
+def test_watchdog_holds_then_resumes_when_weights_return():
+    ctx, node = _controller(watchdog_samples=2)
+    weights = np.zeros((3, 26))
+    for k in range(3):  # normal samples
+        ctx.deliver(contract.WEIGHTS, k, 5.0 * k, weights)
+        ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
+    assert ctx.last("flows").sample == 2
+    ctx.deliver(contract.LEVELS, 3, 15.0, LEVELS)  # estimator silent from here
+    ctx.deliver(contract.LEVELS, 4, 20.0, LEVELS)
+    assert ctx.last("flows").sample == 2  # still waiting
+    ctx.deliver(contract.LEVELS, 5, 25.0, LEVELS)  # 2 samples behind: watchdog
+    diag = _diag(ctx, "controller/diagnostics", contract.CONTROLLER_FIELDS)
+    assert ctx.last("flows").sample == 5 and LAW[diag["law"]] == "hold" and diag["watchdog"] == 1.0
+    ctx.deliver(contract.LEVELS, 6, 30.0, LEVELS)  # engaged: acts at once
+    assert ctx.last("flows").sample == 6
+    ctx.deliver(contract.WEIGHTS, 6, 30.0, weights)  # the estimator is back
+    ctx.deliver(contract.LEVELS, 7, 35.0, LEVELS)
+    assert ctx.last("flows").sample == 6  # waits for weights_7 again
+    ctx.deliver(contract.WEIGHTS, 7, 35.0, weights)
+    diag = _diag(ctx, "controller/diagnostics", contract.CONTROLLER_FIELDS)
+    assert ctx.last("flows").sample == 7 and diag["watchdog"] == 0.0 and LAW[diag["law"]] == "training"
+
+
+def test_watchdog_shuts_the_pumps_near_h_max():
+    ctx, node = _controller(watchdog_samples=1, pumps_off_level=0.5)
+    ctx.deliver(contract.WEIGHTS, 0, 0.0, np.zeros((3, 26)))
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
+    ctx.deliver(contract.LEVELS, 1, 5.0, np.array([0.58, 0.2, 0.3]))
+    ctx.deliver(contract.LEVELS, 2, 10.0, np.array([0.58, 0.2, 0.3]))
+    diag = _diag(ctx, "controller/diagnostics", contract.CONTROLLER_FIELDS)
+    assert LAW[diag["law"]] == "pumps_off"
+    np.testing.assert_array_equal(ctx.last("flows").values, [0.0, 0.0])
+
+
+def test_controller_warms_up_after_starting_in_the_middle_of_a_run():
+    ctx, node = _controller()
+    ctx.deliver(contract.PLANT_DIAGNOSTICS, 99, 495.0, [3e-5, 4e-5] + [0.0] * (len(contract.PLANT_FIELDS) - 2))
+    for k in range(100, 106):
+        ctx.deliver(contract.WEIGHTS, k, 5.0 * k, np.zeros((3, 26)))
+        ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
+        diag = _diag(ctx, "controller/diagnostics", contract.CONTROLLER_FIELDS)
+        if k < 105:
+            assert STATUS[diag["status"]] == "warming_up"
+            np.testing.assert_allclose(ctx.last("flows").values, [3e-5, 4e-5])  # what the plant applied
+    assert STATUS.get(diag["status"]) != "warming_up"  # sample 105: the law again
+
+
+def test_estimator_resyncs_after_a_gap_in_realtime():
+    ctx = FakeContext(ESTIMATOR_PARAMETERS, mode="realtime")
+    node = EstimatorNode(ctx)
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
+    ctx.deliver(contract.FLOWS, 0, 0.0, [1e-4, 1e-4])
+    ctx.deliver(contract.LEVELS, 1, 5.0, LEVELS)
+    ctx.deliver(contract.LEVELS, 40, 200.0, LEVELS)  # samples 2..39 missed
+    assert ctx.last("weights").sample == 40
+    diag = _diag(ctx, "estimator/diagnostics", contract.ESTIMATOR_FIELDS)
+    assert diag["updated"] == 0.0 and diag["warming_up"] == 5.0
+    for k in range(41, 47):
+        ctx.deliver(contract.FLOWS, k - 1, 5.0 * (k - 1), [1e-4, 1e-4])
+        ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
+    assert _diag(ctx, "estimator/diagnostics", contract.ESTIMATOR_FIELDS)["updated"] == 1.0
+    assert node.next_sample == 47
+
+
+def test_estimator_checkpoint_resumes_the_learned_weights(tmp_path):
+    path = str(tmp_path / "estimator.npz")
+    ctx = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, mode="realtime")
+    node = EstimatorNode(ctx)
+    rng = np.random.default_rng(0)
+    for k in range(20):
+        if k:
+            ctx.deliver(contract.FLOWS, k - 1, 5.0 * (k - 1), rng.uniform(0, 1e-4, 2))
+        ctx.deliver(contract.LEVELS, k, 5.0 * k, rng.uniform(0, 0.3, 3))
+    learned = node.estimator.filter.weights
+    again = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, mode="realtime")
+    resumed = EstimatorNode(again)  # a restart after SIGKILL
+    np.testing.assert_array_equal(resumed.estimator.filter.weights, learned)
+    assert resumed.next_sample == 20
+    again.deliver(contract.LEVELS, 31, 155.0, LEVELS)
+    np.testing.assert_array_equal(again.last("weights").values, learned)
+
+
+@pytest.mark.parametrize("name, value, words", [
+    ("horizon", 0, ["horizon", "[2, 500]"]),
+    ("horizon", 10, ["read at start-up"]),
+    ("bogus", 1, ["unknown parameter"]),
+])
+def test_runtime_parameter_changes_are_refused_with_a_reason(name, value, words):
+    reason = check_runtime_change(CONTROLLER_PARAMETERS, name, value)
+    for word in words:
+        assert word in reason
