@@ -8,6 +8,8 @@
     ddpc.py report BAG                                    metrics recomputed from a bag alone
     ddpc.py plot BAG [BAG ...] [--out DIR]                Figures 2 and 3 from bags
     ddpc.py demo [--out DIR]                              min-LS, PC 20, PC 20 with h3 <= 0.3 m: bags, figures, table
+    ddpc.py record BAG [--namespace NS] [--samples N]     record every ddpc topic until N samples, Ctrl-C or SIGTERM
+    ddpc.py recover BAG [--out DIR]                       rebuild a complete bag from what a killed recorder left
 """
 
 from __future__ import annotations
@@ -206,6 +208,53 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_record(args) -> int:
+    """A standalone recorder: SIGTERM and Ctrl-C close the bag cleanly."""
+    import signal
+
+    from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+    from ddpc_experiment.bag import BagWriter
+    from ddpc_experiment.recorder import RecorderNode
+    from ddpc_experiment.scenario_file import load_scenario, scenario_to_yaml
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+    scenario_yaml = scenario_to_yaml(load_scenario(args.config)) if args.config else ""
+    try:
+        bag = BagWriter(args.bag, args.namespace, scenario_yaml)
+    except FileExistsError as error:
+        print(f"ddpc.py record: {error}", file=sys.stderr)
+        return 1
+    executor = CycloneExecutor()
+    recorder = RecorderNode(CycloneNodeContext("ddpc_recorder", args.namespace, {}), args.samples, bag)
+    executor.add_node(recorder)
+    print(f"recording into {args.bag}", flush=True)
+    try:
+        while not (args.samples and recorder.complete()):
+            executor.spin_once(0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bag.close()
+    print(f"bag closed: {sum(bag.counts.values())} messages in {args.bag}", flush=True)
+    return 0
+
+
+def cmd_recover(args) -> int:
+    from ddpc_experiment.bag import recover_bag
+
+    target = args.out or str(args.bag).rstrip("/") + "-recovered"
+    try:
+        count = recover_bag(args.bag, target)
+    except (FileNotFoundError, FileExistsError) as error:
+        print(f"ddpc.py recover: {error}", file=sys.stderr)
+        return 1
+    print(f"recovered {count} messages into {target} (the chunk being written when the recorder died is lost)")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="ddpc.py", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -244,6 +293,16 @@ def main(argv=None) -> int:
     demo = sub.add_parser("demo", help="the paper experiment through the node stack: bags, figures, table")
     demo.add_argument("--out", default="out")
     demo.set_defaults(func=cmd_demo)
+    record = sub.add_parser("record", help="record every ddpc topic into a bag")
+    record.add_argument("bag")
+    record.add_argument("--namespace", default="")
+    record.add_argument("--samples", type=int, default=0, help="stop once this many samples are in (0: never)")
+    record.add_argument("--config", help="scenario YAML to store in the bag (for report)")
+    record.set_defaults(func=cmd_record)
+    recover = sub.add_parser("recover", help="rebuild a complete bag from a killed recorder's file")
+    recover.add_argument("bag")
+    recover.add_argument("--out", help="new bag directory (default BAG-recovered)")
+    recover.set_defaults(func=cmd_recover)
     args = parser.parse_args(argv)
     return args.func(args)
 

@@ -172,3 +172,20 @@ def test_runtime_parameter_changes_are_refused_with_a_reason(name, value, words)
     reason = check_runtime_change(CONTROLLER_PARAMETERS, name, value)
     for word in words:
         assert word in reason
+
+
+def test_realtime_plant_refuses_stale_and_future_flows():
+    from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS, PlantNode
+
+    ctx = FakeContext(PLANT_PARAMETERS, mode="realtime", wait_for_subscribers=0)
+    node = PlantNode(ctx)
+    tick = ctx.timers[0][1]
+    tick()  # start: levels_0
+    for _ in range(3):
+        tick()  # samples 1..3 with zero flows
+    ctx.deliver(contract.FLOWS, 3, 15.0, [5e-5, 5e-5])
+    ctx.deliver(contract.FLOWS, 1, 5.0, [1e-4, 1e-4])  # older than what is held
+    ctx.deliver(contract.FLOWS, 9, 45.0, [1e-4, 1e-4])  # from the future
+    assert node.rejected["stale"] == 1 and node.rejected["sample"] == 1
+    tick()
+    np.testing.assert_allclose(ctx.last("plant/diagnostics").values[:2], [5e-5, 5e-5])

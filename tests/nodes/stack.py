@@ -28,11 +28,11 @@ def _context(name, namespace, specs, values):
     return CycloneNodeContext(name, namespace, resolve_parameters(specs, RosArguments(parameters=values), full))
 
 
-def run_in_process(scenario, timeout=120.0, mode="lockstep", rate=1.0):
+def run_in_process(scenario, timeout=120.0, mode="lockstep", rate=1.0, namespace=None, extra_readers=0):
     """Plant, estimator, controller and a collector spun by one executor; returns the collector."""
-    namespace = fresh_namespace()
+    namespace = namespace or fresh_namespace()
     params = node_parameters(scenario, mode, rate)
-    params["plant"]["wait_for_subscribers"] = 3  # estimator, controller, collector
+    params["plant"]["wait_for_subscribers"] = 3 + extra_readers  # estimator, controller, collector, others
     executor = CycloneExecutor()
     collector = CollectorNode(CycloneNodeContext("collector", namespace, {}), scenario.samples)
     executor.add_node(collector)

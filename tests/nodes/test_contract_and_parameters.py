@@ -16,11 +16,13 @@ BIN = Path(sys.executable).parent
 
 
 def test_encode_decode_round_trip_with_labels_and_header():
-    dims, offset, data = contract.encode(contract.WEIGHTS, 7, 35.0, np.arange(6.0).reshape(2, 3))
-    assert dims == [("output", 2, 6), ("regressor", 3, 3)] and offset == 2 and data[:2] == [7.0, 35.0]
-    message = contract.decode(contract.WEIGHTS, dims, offset, data, (2, 3))
+    dims, offset, data = contract.encode(contract.WEIGHTS, 7, 35.0, np.arange(12.0).reshape(3, 4))
+    assert dims == [("output", 3, 12), ("regressor", 4, 4)] and offset == 2 and data[:2] == [7.0, 35.0]
+    message = contract.decode(contract.WEIGHTS, dims, offset, data, (3, 4))
     assert message.sample == 7 and message.time == 35.0
-    np.testing.assert_array_equal(message.values, np.arange(6.0).reshape(2, 3))
+    np.testing.assert_array_equal(message.values, np.arange(12.0).reshape(3, 4))
+    with pytest.raises(contract.ContractError, match="contract"):  # weights always have r = 3 rows
+        contract.decode(contract.WEIGHTS, [("output", 2, 6), ("regressor", 3, 3)], 2, [0.0] * 8)
 
 
 @pytest.mark.parametrize("dims, offset, data, kind", [

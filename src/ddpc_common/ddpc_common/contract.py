@@ -33,6 +33,7 @@ class TopicSpec:
     unit: str
     minimum: float = -math.inf
     maximum: float = math.inf
+    sizes: tuple[int | None, ...] | None = None
 
 
 @dataclass
@@ -48,15 +49,6 @@ class ArrayMessage:
         return tuple(self.values.shape)
 
 
-LEVELS = TopicSpec("levels", ("tank",), "m", 0.0, 10.0)
-FLOWS = TopicSpec("flows", ("pump",), "m^3/s", 0.0, 1.0)
-WEIGHTS = TopicSpec("weights", ("output", "regressor"), "1")
-REFERENCE = TopicSpec("reference", ("controlled_output",), "m")
-PLANT_DIAGNOSTICS = TopicSpec("plant/diagnostics", ("field",), "mixed")
-ESTIMATOR_DIAGNOSTICS = TopicSpec("estimator/diagnostics", ("field",), "mixed")
-CONTROLLER_DIAGNOSTICS = TopicSpec("controller/diagnostics", ("field",), "mixed")
-ALL_TOPICS = (LEVELS, FLOWS, WEIGHTS, REFERENCE, PLANT_DIAGNOSTICS, ESTIMATOR_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS)
-
 # Kinds of rejected message; every diagnostics payload ends with one count per kind.
 REJECT_KINDS = ("layout", "shape", "non_finite", "range", "sample", "duplicate", "stale")
 REJECT_FIELDS = tuple(f"rejected_{kind}" for kind in REJECT_KINDS)
@@ -68,6 +60,14 @@ ESTIMATOR_FIELDS = ("innovation_h1", "innovation_h2", "innovation_h3", "covarian
                     "warming_up") + REJECT_FIELDS
 CONTROLLER_FIELDS = ("law", "status", "rank", "iterations", "solve_time", "slack", "saturated", "fallback",
                      "watchdog") + REJECT_FIELDS
+LEVELS = TopicSpec("levels", ("tank",), "m", 0.0, 10.0, (3,))
+FLOWS = TopicSpec("flows", ("pump",), "m^3/s", 0.0, 1.0, (2,))
+WEIGHTS = TopicSpec("weights", ("output", "regressor"), "1", sizes=(3, None))  # columns: n = 3 n_y + 2 n_u + 1
+REFERENCE = TopicSpec("reference", ("controlled_output",), "m", sizes=(2,))
+PLANT_DIAGNOSTICS = TopicSpec("plant/diagnostics", ("field",), "mixed", sizes=(len(PLANT_FIELDS),))
+ESTIMATOR_DIAGNOSTICS = TopicSpec("estimator/diagnostics", ("field",), "mixed", sizes=(len(ESTIMATOR_FIELDS),))
+CONTROLLER_DIAGNOSTICS = TopicSpec("controller/diagnostics", ("field",), "mixed", sizes=(len(CONTROLLER_FIELDS),))
+ALL_TOPICS = (LEVELS, FLOWS, WEIGHTS, REFERENCE, PLANT_DIAGNOSTICS, ESTIMATOR_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS)
 LAW_CODES = {"training": 0, "minls": 1, "mpc": 2, "hold": 3, "pumps_off": 4}
 STATUS_CODES = {"ok": 0, "solved": 0, "unconstrained": 1, "rank_deficient": 2, "fallback": 3, "hold": 4,
                 "watchdog": 5, "warming_up": 6}
@@ -99,6 +99,8 @@ def decode(spec: TopicSpec, dims, data_offset: int, data, shape: tuple[int, ...]
         raise ContractError("layout", f"{spec.name}: data_offset {data_offset} != {HEADER}")
     if shape is not None and sizes != tuple(shape):
         raise ContractError("shape", f"{spec.name}: sizes {sizes} != expected {tuple(shape)}")
+    if spec.sizes is not None and any(want is not None and got != want for got, want in zip(sizes, spec.sizes)):
+        raise ContractError("shape", f"{spec.name}: sizes {sizes} != contract {spec.sizes}")
     expected_len = HEADER + int(np.prod(sizes, dtype=np.int64))
     if len(data) != expected_len:
         raise ContractError("shape", f"{spec.name}: {len(data)} data values, layout needs {expected_len}")

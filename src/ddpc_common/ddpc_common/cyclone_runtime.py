@@ -26,7 +26,8 @@ from .dds_config import domain_id, effective_config
 from .ros_types import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 FLOAT64_MULTI_ARRAY_TYPEHASH = "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f"
-QUEUE_DEPTH = 10
+QUEUE_DEPTH = 10  # writers, as rclpy's default
+READER_DEPTH = 100  # readers: a burst from another writer on the topic must not evict real samples
 
 
 def to_dds(dims, data_offset, data) -> Float64MultiArray:
@@ -36,12 +37,12 @@ def to_dds(dims, data_offset, data) -> Float64MultiArray:
     )
 
 
-def endpoint_qos(keep_all: bool = False) -> Qos:
+def endpoint_qos(keep_all: bool = False, depth: int = QUEUE_DEPTH) -> Qos:
     """The QoS of every ddpc endpoint; ``keep_all`` for readers that must not drop (recorders)."""
     return Qos(
         Policy.Reliability.Reliable(duration(milliseconds=100)),
         Policy.Durability.Volatile,
-        Policy.History.KeepAll if keep_all else Policy.History.KeepLast(QUEUE_DEPTH),
+        Policy.History.KeepAll if keep_all else Policy.History.KeepLast(depth),
         Policy.Userdata(f"typehash={FLOAT64_MULTI_ARRAY_TYPEHASH};".encode()),
         Policy.DataRepresentation(use_cdrv0_representation=True),
     )
@@ -101,9 +102,9 @@ class CycloneNodeContext:
         """``callback(dims, data_offset, data)`` for every valid sample received.
 
         ``keep_all``: the reader keeps every sample until it is taken (a recorder
-        that falls behind then loses nothing); otherwise the newest 10.
+        that falls behind then loses nothing); otherwise the newest READER_DEPTH.
         """
-        reader = DataReader(self._participant, self._topic(spec.name), qos=endpoint_qos(keep_all))
+        reader = DataReader(self._participant, self._topic(spec.name), qos=endpoint_qos(keep_all, READER_DEPTH))
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         self.readers.append((reader, condition, callback))
 

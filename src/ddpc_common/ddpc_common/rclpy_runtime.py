@@ -20,12 +20,18 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import contract
-from .cyclone_runtime import QUEUE_DEPTH
+from .cyclone_runtime import QUEUE_DEPTH, READER_DEPTH
 from .parameters import EXIT_BAD_PARAMETER, ParameterError, ParameterSpec, check_runtime_change
 
 QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=QUEUE_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+READER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=READER_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -87,7 +93,7 @@ class RclpyNodeContext:
             callback([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.layout.data_offset, list(msg.data))
 
         qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE) if keep_all else QOS
+                         durability=DurabilityPolicy.VOLATILE) if keep_all else READER_QOS
         self.node.create_subscription(Float64MultiArray, spec.name, on_message, qos)
 
     def timer(self, period: float, callback) -> None:

@@ -83,7 +83,10 @@ class BagWriter:
 
     def write(self, topic: str, dims, data_offset: int, data, sample_time: float) -> None:
         stamp = self.start_ns + int(round(sample_time * 1e9))
-        payload = to_dds(dims, data_offset, data).serialize()
+        self.write_serialized(topic, to_dds(dims, data_offset, data).serialize(), stamp)
+
+    def write_serialized(self, topic: str, payload: bytes, stamp: int) -> None:
+        """One CDR message at log time ``stamp`` (ns); ``topic`` relative (``levels``)."""
         self._writer.add_message(self._channels[topic], log_time=stamp, publish_time=stamp, data=payload,
                                  sequence=self.counts[topic])
         self.counts[topic] += 1
@@ -122,6 +125,44 @@ class BagWriter:
         }
         text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
         (self.directory / "metadata.yaml").write_text(text, encoding="utf-8")
+
+
+def recover_bag(source: str | os.PathLike, target: str | os.PathLike) -> int:
+    """Rewrite what a killed recorder left (an MCAP file without summary) as a complete bag.
+
+    Every message of every complete chunk is kept; the chunk being written when the
+    process died (at most CHUNK_SIZE bytes) is lost. Returns the messages recovered.
+    """
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Metadata
+    from mcap.stream_reader import StreamReader
+
+    path = find_mcap(source)
+    channels: dict[int, str] = {}
+    scenario_yaml, namespace = "", ""
+    pending = []
+    with open(path, "rb") as handle:
+        try:
+            for record in StreamReader(handle).records:
+                if isinstance(record, Metadata) and record.name == "ddpc":
+                    scenario_yaml = record.metadata.get("scenario", "")
+                    namespace = record.metadata.get("namespace", "")
+                elif isinstance(record, Channel):
+                    channels[record.id] = record.topic
+                elif isinstance(record, Message):
+                    pending.append((channels[record.channel_id], record.data, record.log_time))
+        except (McapError, EOFError, ValueError):
+            pass  # the tail the process did not finish
+    writer = BagWriter(target, namespace, scenario_yaml)
+    prefix = full_topic(namespace, "")
+    kept = 0
+    for topic, payload, stamp in pending:
+        relative = topic[len(prefix):] if topic.startswith(prefix) else topic
+        if relative in writer.counts:
+            writer.write_serialized(relative, payload, stamp)
+            kept += 1
+    writer.close()
+    return kept
 
 
 def find_mcap(bag: str | os.PathLike) -> Path:

@@ -96,8 +96,9 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
             if namespace:
                 args += ["-r", f"__ns:={namespace}"]
             logs[executable] = open(os.path.join(log_dir, f"{executable}.log"), "w", encoding="utf-8")
+            # own session: a terminal's Ctrl-C reaches only this process, which then stops the nodes in order
             procs[executable] = subprocess.Popen(node_command(package, executable, args), stdout=logs[executable],
-                                                 stderr=subprocess.STDOUT)
+                                                 stderr=subprocess.STDOUT, start_new_session=True)
         while not recorder.complete():
             executor.spin_once(0.05)
             progress.update(max(recorder.store.measured - 1, 0))

@@ -60,6 +60,7 @@ class PlantNode(DdpcNode):
         self.sample = 0
         self.started = False
         self.flows = np.zeros(2)  # zero-order hold
+        self.flows_sample = -1  # sample index of the flows held (realtime)
         self.last_sent = 0.0
         self.publish_levels = context.publisher(contract.LEVELS)
         self.publish_diagnostics = context.publisher(contract.PLANT_DIAGNOSTICS)
@@ -112,7 +113,10 @@ class PlantNode(DdpcNode):
             if message.sample > self.sample:
                 self.reject("sample", f"flows for future sample {message.sample} (now {self.sample})")
                 return
-            self.flows = message.values
+            if message.sample < self.flows_sample:
+                self.reject("stale", f"flows for sample {message.sample}, already holding those of {self.flows_sample}")
+                return
+            self.flows, self.flows_sample = message.values, message.sample
 
     def on_lockstep_timer(self) -> None:
         if not self.started:

@@ -1,0 +1,15 @@
+"""Prints the fault suite's summary line at the end of the run."""
+
+from .harness import RESULTS
+
+
+def pytest_terminal_summary(terminalreporter):
+    if not RESULTS["faults"]:
+        return
+    terminalreporter.write_sep("=", "fault injection summary")
+    terminalreporter.write_line(
+        f"bad inputs tried: {RESULTS['bad_tried']} messages ({RESULTS.get('expected_rejections', 0)} deliveries "
+        f"to nodes), rejected: {RESULTS['bad_rejected']}, node crashes: {RESULTS['crashes']}, "
+        f"samples lost in bag: {RESULTS['lost']}, faults survived: {RESULTS['survived']}/{RESULTS['faults']}")
+    for fault, cost in RESULTS["costs"].items():
+        terminalreporter.write_line(f"extra tracking error, {fault}: {cost:+.3e} m^2 (Σe²/N over the run)")

@@ -1,0 +1,67 @@
+"""The recorder under SIGTERM, Ctrl-C and SIGKILL: what is left is readable (or recoverable)."""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rosbags.highlevel import AnyReader
+
+from ddpc_experiment.table2 import scenario_for
+
+from tests.nodes.stack import fresh_namespace, run_in_process
+
+ROOT = Path(__file__).resolve().parents[2]
+CLI = [sys.executable, str(ROOT / "scripts" / "ddpc.py")]
+SCENARIO = scenario_for("minls")  # 321 samples
+PUBLISHED = 322 + 6 * 321  # levels 0..321 and six topics of 321 samples
+
+
+def _record_then_signal(bag: Path, how: int) -> subprocess.CompletedProcess:
+    namespace = fresh_namespace()
+    recorder = subprocess.Popen([*CLI, "record", str(bag), "--namespace", namespace],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert recorder.stdout.readline().startswith("recording into")
+        collector = run_in_process(SCENARIO, namespace=namespace, extra_readers=1)  # the plant waits for the recorder
+        assert collector.complete()
+        time.sleep(1.0)  # let the recorder take what is on the wire
+        recorder.send_signal(how)
+        out, err = recorder.communicate(timeout=30)
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+            recorder.wait()
+    return subprocess.CompletedProcess(recorder.args, recorder.returncode, out, err)
+
+
+def _count(bag: Path) -> int:
+    with AnyReader([bag]) as reader:
+        return sum(1 for _ in reader.messages())
+
+
+@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT])
+def test_sigterm_and_ctrl_c_leave_a_complete_bag(tmp_path, how):
+    bag = tmp_path / "bag"
+    run = _record_then_signal(bag, how)
+    assert run.returncode == 0, run.stderr
+    assert f"bag closed: {PUBLISHED} messages" in run.stdout
+    assert (bag / "metadata.yaml").is_file()
+    assert _count(bag) == PUBLISHED
+
+
+def test_after_sigkill_the_complete_chunks_are_recovered(tmp_path):
+    bag = tmp_path / "bag"
+    run = _record_then_signal(bag, signal.SIGKILL)
+    assert run.returncode == -9
+    assert not (bag / "metadata.yaml").exists()  # nothing was closed
+    with pytest.raises(FileNotFoundError):
+        _count(bag)  # no metadata.yaml: not a bag the readers accept as it is
+    recovered = subprocess.run([*CLI, "recover", str(bag)], capture_output=True, text=True, timeout=60, check=True)
+    fixed = Path(str(bag) + "-recovered")
+    count = _count(fixed)
+    assert f"recovered {count} messages" in recovered.stdout
+    # only the chunk being written can be lost: 64 KiB, about 50 messages (~7 samples of every topic)
+    assert PUBLISHED - 100 <= count < PUBLISHED

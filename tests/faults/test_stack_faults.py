@@ -1,0 +1,90 @@
+"""Faults injected into a running realtime stack over DDS (three processes)."""
+
+import time
+
+import pytest
+
+from ddpc_common import contract
+
+from .harness import RESULTS, SCENARIO, Stack, bad_messages, publish_garbage
+
+REJECT = [k for k in contract.REJECT_KINDS if k not in ("duplicate", "stale")]
+
+
+@pytest.fixture(scope="module")
+def baseline(tmp_path_factory):
+    stack = Stack(tmp_path_factory.mktemp("baseline"))
+    for name in ("estimator", "controller", "plant"):
+        stack.start(name)
+    codes = stack.finish()
+    assert codes == {"estimator": 0, "controller": 0, "plant": 0}
+    assert stack.levels_lost() == 0
+    return stack.tracking_error()
+
+
+def _run_with_kill(tmp_path, victim: str, at: int = 50, down: float = 1.0):
+    stack = Stack(tmp_path)
+    for name in ("estimator", "controller", "plant"):
+        stack.start(name)
+    assert stack.spin_until(lambda: stack.sample >= at, 60)
+    code = stack.kill(victim)
+    stack.spin_until(lambda: False, down)  # the loop goes on without it
+    stack.start(victim)
+    codes = stack.finish()
+    return stack, code, codes
+
+
+@pytest.mark.parametrize("victim", ["estimator", "controller"])
+def test_sigkill_and_restart_mid_run(tmp_path, baseline, victim):
+    RESULTS["faults"] += 1
+    stack, killed, codes = _run_with_kill(tmp_path, victim)
+    assert killed == -9
+    assert codes == {"estimator": 0, "controller": 0, "plant": 0}, f"logs in {tmp_path}"
+    lost = stack.levels_lost()
+    assert lost == 0
+    e2 = stack.tracking_error()
+    assert e2 < 3 * baseline  # the loop resumed and tracks again
+    ctl = stack.last_diagnostics("controller/diagnostics", contract.CONTROLLER_FIELDS)
+    assert ctl["watchdog"] == 0.0 and ctl["law"] == contract.LAW_CODES["mpc"]
+    if victim == "estimator":
+        log = (tmp_path / "estimator-2.log").read_text()
+        assert "resumed from checkpoint" in log
+    RESULTS["survived"] += 1
+    RESULTS["lost"] += lost
+    RESULTS["costs"][f"SIGKILL {victim} (~1 s down)"] = e2 - baseline
+
+
+def test_bad_input_into_a_running_stack_is_rejected_and_counted(tmp_path, baseline):
+    RESULTS["faults"] += 1
+    stack = Stack(tmp_path)
+    send, _ = publish_garbage(stack.recorder.context)
+    for name in ("estimator", "controller", "plant"):
+        stack.start(name)
+    assert stack.spin_until(lambda: stack.sample >= 30, 60)
+    stack.spin_until(lambda: False, 0.5)  # let the rogue writers match
+    expected = 0
+    tried = 0
+    for round_ in range(5):
+        for topic, dims, offset, data, subscribers in bad_messages(stack.sample):
+            send(topic, dims, offset, data)
+            tried += 1
+            expected += subscribers
+        stack.spin_until(lambda: False, 0.3)
+    codes = stack.finish()
+    assert codes == {"estimator": 0, "controller": 0, "plant": 0}
+    rejected = 0
+    for topic, fields in (("plant/diagnostics", contract.PLANT_FIELDS),
+                          ("estimator/diagnostics", contract.ESTIMATOR_FIELDS),
+                          ("controller/diagnostics", contract.CONTROLLER_FIELDS)):
+        diag = stack.last_diagnostics(topic, fields)
+        rejected += int(sum(diag[f"rejected_{kind}"] for kind in REJECT))
+    assert rejected == expected
+    assert stack.levels_lost() == 0
+    # nothing of it reached the recorder's valid data or the loop
+    assert all(m.values.min() >= 0 for m in stack.recorder.store.messages["levels"].values())
+    assert stack.tracking_error() <= 1.01 * baseline  # the loop never saw any of it
+    RESULTS["bad_tried"] += tried
+    RESULTS["bad_rejected"] += rejected
+    RESULTS["expected_rejections"] = RESULTS.get("expected_rejections", 0) + expected
+    RESULTS["survived"] += 1
+    RESULTS["costs"]["bad input"] = stack.tracking_error() - baseline
