@@ -82,6 +82,7 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     if timeout is None:
         timeout = 300.0 if mode == "lockstep" else scenario.samples * scenario.sample_time / rate + 120.0
     bag = BagWriter(bag_dir, namespace, scenario_to_yaml(scenario))
+    params["estimator"]["checkpoint"] = os.path.join(bag_dir, "estimator_checkpoint.npz")  # a restart resumes
     executor = CycloneExecutor()
     recorder = RecorderNode(CycloneNodeContext("ddpc_recorder", namespace, {}), scenario.samples, bag)
     executor.add_node(recorder)
