@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PACKAGES := src/ddpc_common src/ddpc_plant src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
 STAMP := $(VENV)/.ddpc-installed
 
-.PHONY: venv test demo table2 clean
+.PHONY: venv test demo table2 bench clean
 
 venv: $(STAMP)
 
@@ -26,3 +26,6 @@ table2: demo
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis
+
+bench: $(STAMP)
+	$(PY) scripts/ddpc.py bench --out out/bench.json

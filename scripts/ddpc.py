@@ -10,6 +10,7 @@
     ddpc.py demo [--out DIR]                              min-LS, PC 20, PC 20 with h3 <= 0.3 m: bags, figures, table
     ddpc.py record BAG [--namespace NS] [--samples N]     record every ddpc topic until N samples, Ctrl-C or SIGTERM
     ddpc.py recover BAG [--out DIR]                       rebuild a complete bag from what a killed recorder left
+    ddpc.py bench [--quick] [--out FILE]                  benchmarks: estimator, control cycle, stack, memory, DDS
 """
 
 from __future__ import annotations
@@ -130,7 +131,8 @@ def cmd_run(args) -> int:
         print(f"ddpc.py run failed: {error}", file=sys.stderr)
         return 1
     _print_metrics(describe(scenario), result.metrics)
-    print(f"bag: {result.bag} ({result.wall_time:.1f} s wall)")
+    late = f", {result.late_samples} late samples held by the plant" if args.mode == "realtime" else ""
+    print(f"bag: {result.bag} ({result.wall_time:.1f} s wall{late})")
     return 0
 
 
@@ -255,6 +257,41 @@ def cmd_recover(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    import json
+    import os
+    import platform
+    import time as _time
+    from pathlib import Path
+
+    from ddpc_experiment import bench_core, bench_stack
+    from ddpc_experiment.bench_report import format_bench
+
+    quick = args.quick
+    started = _time.time()
+    result = {
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform()},
+        "quick": quick,
+    }
+    print("estimator update ...", file=sys.stderr, flush=True)
+    result["estimator"] = bench_core.estimator_update(300 if quick else 5000)
+    print("control cycle ...", file=sys.stderr, flush=True)
+    result["control_cycle"] = bench_core.control_cycle((5, 20) if quick else (5, 10, 15, 20, 25), 1 if quick else 3)
+    print("whole stack ...", file=sys.stderr, flush=True)
+    result["stack"] = bench_stack.whole_stack(1 if quick else 3)
+    print("messaging ...", file=sys.stderr, flush=True)
+    result["messaging"] = bench_stack.messaging(200 if quick else 3000)
+    samples = args.soak_samples or (500 if quick else 10**5)
+    print(f"memory soak ({samples} samples, realtime) ...", file=sys.stderr, flush=True)
+    result["memory_soak"] = bench_stack.memory_soak(samples, args.soak_rate)
+    result["wall_s"] = _time.time() - started
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(result, indent=2), encoding="utf-8")
+    print(format_bench(result))
+    print(f"\nwritten: {args.out}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="ddpc.py", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -303,6 +340,12 @@ def main(argv=None) -> int:
     recover.add_argument("bag")
     recover.add_argument("--out", help="new bag directory (default BAG-recovered)")
     recover.set_defaults(func=cmd_recover)
+    bench = sub.add_parser("bench", help="benchmarks, printed and written to out/bench.json")
+    bench.add_argument("--quick", action="store_true", help="few repetitions (a smoke run)")
+    bench.add_argument("--out", default="out/bench.json")
+    bench.add_argument("--soak-samples", type=int, help="samples of the realtime memory soak (default 1e5)")
+    bench.add_argument("--soak-rate", type=float, default=1000.0, help="realtime speed-up of the soak")
+    bench.set_defaults(func=cmd_bench)
     args = parser.parse_args(argv)
     return args.func(args)
 

@@ -109,3 +109,33 @@ def test_invalid_horizons_are_named():
         PredictiveController(DIMS, SELECT, lower=0, upper=1, horizon=5, control_horizon=5)
     with pytest.raises(ControllerParameterError, match="horizon n_p"):
         PredictiveController(DIMS, SELECT, lower=0, upper=1, horizon=1)
+
+
+@pytest.mark.parametrize("horizon, control_horizon", [(2, 1), (6, 5), (8, 3)])
+def test_qp_equals_the_literal_augmented_model_of_eq_30(horizon, control_horizon):
+    """build_qp forms (31) from the output prediction; the augmented state of (30) must give the same G and f."""
+    from ddpc_estimator.realization import realize, state_vector
+
+    weights, history = _model()
+    reference = np.array([0.05, -0.03])
+    law = PredictiveController(DIMS, SELECT, lower=-0.5, upper=0.5, horizon=horizon, control_horizon=control_horizon,
+                               input_weight=0.1 * np.eye(2))
+    hessian, linear, *_ = law.build_qp(weights, history.outputs, history.inputs, reference)
+    model = realize(DIMS, weights)
+    ns = model.state_size
+    aug_a = np.block([[model.state_matrix, np.zeros((ns, 2))], [np.zeros((2, ns)), np.eye(2)]])  # (30)
+    aug_n = np.vstack([model.input_matrix, np.zeros((2, 2))])
+    error_c = np.hstack([SELECT @ model.output_matrix, -np.eye(2)])
+    x_aug = np.concatenate([state_vector(DIMS, history.outputs, history.inputs, weights), reference])
+    free = np.vstack([error_c @ np.linalg.matrix_power(aug_a, i) for i in range(horizon)])  # (31)
+    forced = np.zeros((2 * horizon, 2 * (horizon - 1)))
+    for i in range(1, horizon):
+        for j in range(i):
+            forced[2 * i:2 * i + 2, 2 * j:2 * j + 2] = error_c @ np.linalg.matrix_power(aug_a, i - 1 - j) @ aug_n
+    scale = np.diag(np.full(2 * control_horizon, 1.0))  # upper - lower = 1
+    m_blk = blocking_matrix(horizon, control_horizon, 2)
+    offset = np.full(2 * control_horizon, -0.5)
+    g = (forced @ m_blk @ scale).T @ (forced @ m_blk @ scale) + 0.1 * scale @ scale  # (32)
+    f = (forced @ m_blk @ scale).T @ (free @ x_aug + forced @ m_blk @ offset) + 0.1 * scale @ offset
+    np.testing.assert_allclose(hessian, g, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(linear, f, rtol=1e-10, atol=1e-12)

@@ -71,21 +71,29 @@ def prediction_matrices(state_matrix, input_matrix, output_matrix, horizon):
     """Stacked free and forced responses of w_i = C A^i x + sum_j C A^{i-1-j} B u_j, i = 0..n_p-1 (eq. 31).
 
     Returns (F ((n_p q) x ns), Phi ((n_p q) x ((n_p - 1) m))) for C of q rows.
+    Phi is block lower-triangular Toeplitz in the Markov parameters C A^i B,
+    assembled with one gather instead of a loop over its blocks.
     """
     q = output_matrix.shape[0]
     m = input_matrix.shape[1]
-    free = np.zeros((horizon * q, state_matrix.shape[0]))
-    forced = np.zeros((horizon * q, max(horizon - 1, 0) * m))
-    power = output_matrix.copy()  # C A^i
-    markov = []  # C A^i B
-    for i in range(horizon):
-        free[i * q : (i + 1) * q] = power
-        markov.append(power @ input_matrix)
-        power = power @ state_matrix
-    for i in range(1, horizon):
-        for j in range(i):
-            forced[i * q : (i + 1) * q, j * m : (j + 1) * m] = markov[i - 1 - j]
-    return free, forced
+    moves = max(horizon - 1, 0)
+    ns = state_matrix.shape[0]
+    powers = np.empty((horizon, q, ns))
+    powers[0] = output_matrix
+    # C A^i for i < horizon by doubling: rows [C; ...; C A^(h-1)] times A^h give the next h powers
+    done, square = 1, state_matrix
+    while done < horizon:
+        take = min(done, horizon - done)
+        powers[done : done + take] = (powers[:take].reshape(take * q, ns) @ square).reshape(take, q, ns)
+        done += take
+        if done < horizon:
+            square = square @ square
+    markov = np.zeros((horizon, q, m))  # markov[i] = C A^i B; the last one stays zero (the "no effect" block)
+    markov[: horizon - 1] = powers[: horizon - 1] @ input_matrix
+    rows, cols = np.indices((horizon, moves))
+    index = np.where(cols < rows, rows - 1 - cols, horizon - 1)
+    forced = markov[index].transpose(0, 2, 1, 3).reshape(horizon * q, moves * m)
+    return powers.reshape(horizon * q, -1), forced
 
 
 class PredictiveController:
@@ -121,6 +129,15 @@ class PredictiveController:
         self.soft_bounds = tuple(soft_bounds)
         self.blocking = blocking_matrix(self.horizon, self.control_horizon, m)
         self.scale = self.upper - self.lower  # u = diag(scale) v per input
+        # Constant parts of the QP, built once
+        self._scale_matrix = np.diag(np.tile(self.scale, self.control_horizon))
+        self._blocked_scaled = self.blocking @ self._scale_matrix  # M D
+        self._offset = np.tile(self.lower, self.control_horizon)  # u = D v + offset keeps v in [0, 1]
+        self._offset_np = self.blocking @ self._offset
+        self._weight_q = np.kron(np.eye(self.horizon), self.output_weight)  # Qt
+        self._input_cost = self._scale_matrix @ np.kron(np.eye(self.control_horizon), self.input_weight)
+        self._hessian_r = self._input_cost @ self._scale_matrix  # D Rt D
+        self._linear_r = self._input_cost @ self._offset  # D Rt offset
         self._fallback = MinNormLeastSquaresController(dims, self.selection, self.lower, self.upper)
         self._rows = self._constraint_rows()
         n_var = self.control_horizon * m + len(self._rows)
@@ -148,27 +165,29 @@ class PredictiveController:
         return rows
 
     def build_qp(self, weights, outputs_history, inputs_history, reference):
-        """The scaled QP (P, q, A, l, u) of eq. 32 plus the soft bounds; see the module docstring."""
+        """The scaled QP (P, q, A, l, u) of eq. 32 plus the soft bounds; see the module docstring.
+
+        The error prediction (31) of the augmented model (30) is formed from the
+        output prediction of (19), since e_i = L y_i - z_ref with z_ref constant
+        over the horizon: F xt = (I kron L) F_y xbar - 1 kron z_ref and
+        Phi = (I kron L) Phi_y. The same output prediction serves the soft bounds.
+        """
         dims, m = self.dims, self.dims.inputs
         l = self.selection.shape[0]
+        r = dims.outputs
         model = realize(dims, weights)  # (19)
         xbar = state_vector(dims, outputs_history, inputs_history, weights)
-        ns = model.state_size
-        aug_state = np.block([[model.state_matrix, np.zeros((ns, l))], [np.zeros((l, ns)), np.eye(l)]])  # (30)
-        aug_input = np.vstack([model.input_matrix, np.zeros((l, m))])
-        error_matrix = np.hstack([self.selection @ model.output_matrix, -np.eye(l)])
-        aug_x = np.concatenate([xbar, np.asarray(reference, dtype=float)])
-        free, forced = prediction_matrices(aug_state, aug_input, error_matrix, self.horizon)  # (31)
-        weight_q = np.kron(np.eye(self.horizon), self.output_weight)
-        weight_r = np.kron(np.eye(self.control_horizon), self.input_weight)
-        scale = np.diag(np.tile(self.scale, self.control_horizon))
-        forced_blocked = forced @ self.blocking @ scale
-        # u = D v + u_lo: the offset keeps v in [0, 1] for the bounds.
-        offset = np.tile(self.lower, self.control_horizon)
-        offset_np = self.blocking @ offset
-        residual0 = free @ aug_x + forced @ offset_np
-        hessian_u = forced_blocked.T @ weight_q @ forced_blocked + scale @ weight_r @ scale  # G (32), scaled
-        linear_u = forced_blocked.T @ weight_q @ residual0 + scale @ weight_r @ offset  # f (32), scaled
+        y_free, y_forced = prediction_matrices(model.state_matrix, model.input_matrix, model.output_matrix,
+                                               self.horizon)  # y_k .. y_k+n_p-1
+        horizon = self.horizon
+        free_outputs = (y_free @ xbar).reshape(horizon, r)
+        errors0 = (free_outputs @ self.selection.T - np.asarray(reference, dtype=float)).reshape(-1)  # (30), (31)
+        forced = np.einsum("lr,irj->ilj", self.selection, y_forced.reshape(horizon, r, -1)).reshape(horizon * l, -1)
+        forced_blocked = forced @ self._blocked_scaled
+        residual0 = errors0 + forced @ self._offset_np
+        weighted = self._weight_q @ forced_blocked
+        hessian_u = forced_blocked.T @ weighted + self._hessian_r  # G (32), scaled
+        linear_u = weighted.T @ residual0 + self._linear_r  # f (32), scaled
         n_u = self.control_horizon * m
         n_s = len(self._rows)
         n_var = n_u + n_s
@@ -179,22 +198,18 @@ class PredictiveController:
         constraints = [np.eye(n_var)]
         lower = [np.zeros(n_u), np.zeros(n_s)]
         upper = [np.ones(n_u), np.full(n_s, np.inf)]
-        if n_s:
-            y_free, y_forced = prediction_matrices(model.state_matrix, model.input_matrix, model.output_matrix,
-                                                   self.horizon)
-            r = dims.outputs
-            for index, (output, sign, bound, w2, w1) in enumerate(self._rows):
-                hessian[n_u + index, n_u + index] = w2
-                linear[n_u + index] = w1
-                rows = np.arange(1, self.horizon) * r + output  # y_{k+1} .. y_{k+n_p-1}
-                gain = y_forced[rows] @ self.blocking
-                block = np.zeros((self.horizon - 1, n_var))
-                block[:, :n_u] = sign * gain @ scale
-                block[:, n_u + index] = -1.0  # sign (y - bound) - eps <= 0
-                constraints.append(block)
-                predicted = y_free[rows] @ xbar + gain @ offset
-                lower.append(np.full(self.horizon - 1, -np.inf))
-                upper.append(sign * (bound - predicted))
+        for index, (output, sign, bound, w2, w1) in enumerate(self._rows):
+            hessian[n_u + index, n_u + index] = w2
+            linear[n_u + index] = w1
+            rows = np.arange(1, horizon) * r + output  # y_{k+1} .. y_{k+n_p-1}
+            gain = y_forced[rows] @ self.blocking
+            block = np.zeros((horizon - 1, n_var))
+            block[:, :n_u] = sign * gain @ self._scale_matrix
+            block[:, n_u + index] = -1.0  # sign (y - bound) - eps <= 0
+            constraints.append(block)
+            predicted = free_outputs[1:, output] + gain @ self._offset
+            lower.append(np.full(horizon - 1, -np.inf))
+            upper.append(sign * (bound - predicted))
         return hessian, linear, np.vstack(constraints), np.concatenate(lower), np.concatenate(upper)
 
     def unconstrained_solution(self, hessian, linear, constraints, lower, upper) -> QpSolution | None:

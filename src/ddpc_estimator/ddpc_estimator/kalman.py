@@ -23,6 +23,7 @@ Two implementations share one interface:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,7 +82,9 @@ def _check_sample(dims: NetworkDimensions, regressor, output) -> tuple[np.ndarra
         raise NetworkShapeError(f"regressor has shape {regressor.shape}, expected ({dims.regressor_size},)")
     if output.shape != (dims.outputs,):
         raise NetworkShapeError(f"output has shape {output.shape}, expected ({dims.outputs},)")
-    if not (np.all(np.isfinite(regressor)) and np.all(np.isfinite(output))):
+    # NaN and Inf survive a sum: one cheap test, the element-wise one only to confirm
+    if not math.isfinite(float(regressor.sum() + output.sum())) and not (
+            np.isfinite(regressor).all() and np.isfinite(output).all()):
         raise ValueError("regressor and output must be finite (no NaN or Inf)")
     return regressor, output
 
@@ -138,6 +141,7 @@ class FastKalmanFilter:
         x0 = self.settings.initial_vector(self.dims) if weights is None else vec(self.dims.check_weights(weights))
         self._weights = unvec(x0, self.dims.outputs).copy()  # X (r x n)
         self.pi = self.settings.initial_covariance * np.eye(n)  # Pi (n x n)
+        self._process_noise = self.settings.alpha * np.eye(n)  # Q = alpha I in the Pi form
 
     @property
     def weights(self) -> np.ndarray:
@@ -159,16 +163,17 @@ class FastKalmanFilter:
     def make_step(self, regressor, output) -> np.ndarray:
         """Update with the pair (p_k, y_{k+1}); return the innovation y - X p (r,)."""
         regressor, output = _check_sample(self.dims, regressor, output)
-        s = self.settings
-        pi = self.pi
-        pi.flat[:: pi.shape[0] + 1] += s.alpha  # (10) with Q = alpha I
+        beta = self.settings.beta
+        pi = self.pi + self._process_noise  # (9), (10): P_k+1|k = P_k|k + alpha I
         pi_p = pi @ regressor
-        scale = float(regressor @ pi_p) + s.beta  # H P H^T + R = scale I_r
+        scale = float(regressor @ pi_p) + beta  # H P H^T + R = scale I_r
         gain = pi_p / scale  # K = gain kron I_r (12)
         innovation = output - self._weights @ regressor
-        self._weights += np.outer(innovation, gain)  # (11)
-        # Joseph form (13-14): (I - k p^T) Pi (I - k p^T)^T + beta k k^T
-        left = pi - np.outer(gain, regressor @ pi)  # (I - k p^T) Pi
-        pi_new = left - np.outer(left @ regressor, gain) + s.beta * np.outer(gain, gain)
-        self.pi = 0.5 * (pi_new + pi_new.T)  # keep exactly symmetric
+        self._weights += innovation[:, None] * gain[None, :]  # (11)
+        # Joseph form (13-14): (I - k p^T) Pi (I - k p^T)^T + beta k k^T, Pi symmetric so p^T Pi = (Pi p)^T
+        left = pi - gain[:, None] * pi_p[None, :]  # (I - k p^T) Pi
+        pi_new = left - (left @ regressor - beta * gain)[:, None] * gain[None, :]
+        pi_new += pi_new.T.copy()
+        pi_new *= 0.5  # keep exactly symmetric
+        self.pi = pi_new
         return innovation

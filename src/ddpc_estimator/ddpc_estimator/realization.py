@@ -13,6 +13,7 @@ n_u = 2 S is empty (A22 = 0).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,31 +44,42 @@ class StateSpaceModel:
         return self.state_matrix.shape[0]
 
 
-def realize(dims: NetworkDimensions, weights: np.ndarray) -> StateSpaceModel:
-    """Build (Abar, Nbar, C) of eq. 19 from X_hat = [A N B b]."""
-    a_hat, n_hat, b_hat, _ = dims.split(weights)
+@functools.lru_cache(maxsize=32)
+def _template(dims: NetworkDimensions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The constant blocks of (Abar, Nbar, C) for ``dims``: T, S, the identities; weights go in per sample."""
     r, m = dims.outputs, dims.inputs
     ny_block = r * dims.output_lags
     nu_block = m * (dims.input_lags - 1)
     ns = ny_block + nu_block + r
     state = np.zeros((ns, ns))
     inputs = np.zeros((ns, m))
-    # First block row: [A11 A12 A13]
-    state[:r, :ny_block] = a_hat
     state[r:ny_block, :ny_block] = shift_matrix(r, dims.output_lags)  # T (20)
-    state[:r, ny_block : ny_block + nu_block] = b_hat  # A12
     state[:r, ny_block + nu_block :] = np.eye(r)  # A13: the bias enters y_{k+1}
-    # Second block row: A22 = [0; S]
     if nu_block:
         state[ny_block + m : ny_block + nu_block, ny_block : ny_block + nu_block] = shift_matrix(
             m, dims.input_lags - 1
-        )  # S (21)
+        )  # A22 = [0; S] (21)
         inputs[ny_block : ny_block + m, :] = np.eye(m)  # Nbar2
-    # Third block row: b_{k+1} = b_k
-    state[ny_block + nu_block :, ny_block + nu_block :] = np.eye(r)
-    inputs[:r, :] = n_hat  # Nbar1
+    state[ny_block + nu_block :, ny_block + nu_block :] = np.eye(r)  # b_{k+1} = b_k
     output = np.zeros((r, ns))
     output[:, :r] = np.eye(r)
+    for array in (state, inputs, output):
+        array.setflags(write=False)
+    return state, inputs, output
+
+
+def realize(dims: NetworkDimensions, weights: np.ndarray) -> StateSpaceModel:
+    """Build (Abar, Nbar, C) of eq. 19 from X_hat = [A N B b]."""
+    a_hat, n_hat, b_hat, _ = dims.split(weights)
+    template_state, template_inputs, output = _template(dims)
+    r = dims.outputs
+    ny_block = r * dims.output_lags
+    nu_block = dims.inputs * (dims.input_lags - 1)
+    state = template_state.copy()
+    inputs = template_inputs.copy()
+    state[:r, :ny_block] = a_hat  # A11 first block row
+    state[:r, ny_block : ny_block + nu_block] = b_hat  # A12
+    inputs[:r, :] = n_hat  # Nbar1
     return StateSpaceModel(state, inputs, output)
 
 

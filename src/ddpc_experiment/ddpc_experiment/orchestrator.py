@@ -39,6 +39,7 @@ class RunResult:
     bag: str
     wall_time: float
     exit_codes: dict[str, int] = field(default_factory=dict)
+    late_samples: int = 0  # realtime: samples the controller missed (the plant held the flows)
 
 
 def node_command(package: str, executable: str, arguments: list[str]) -> list[str]:
@@ -100,7 +101,13 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
             # own session: a terminal's Ctrl-C reaches only this process, which then stops the nodes in order
             procs[executable] = subprocess.Popen(node_command(package, executable, args), stdout=logs[executable],
                                                  stderr=subprocess.STDOUT, start_new_session=True)
-        while not recorder.complete():
+        def finished() -> bool:
+            if mode == "lockstep":
+                return recorder.complete()
+            # realtime: the plant's clock rules; a sample the controller missed was held by the plant
+            return recorder.store.plant_complete() and procs["plant_node"].poll() is not None
+
+        while not finished():
             executor.spin_once(0.05)
             progress.update(max(recorder.store.measured - 1, 0))
             for name, proc in procs.items():
@@ -122,7 +129,8 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
             handle.close()
         bag.close()
     wall = time.monotonic() - start
-    return RunResult(compute_metrics(recorder.trajectory(), scenario), bag_dir, wall, codes)
+    return RunResult(compute_metrics(recorder.trajectory(), scenario), bag_dir, wall, codes,
+                     recorder.store.late_samples())
 
 
 def stop_processes(procs: dict[str, subprocess.Popen], grace: float = 5.0) -> None:

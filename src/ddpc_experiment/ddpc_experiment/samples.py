@@ -38,11 +38,28 @@ class SampleStore:
                 "controller/diagnostics": self.samples}
         return {t: n - len(set(range(n)) & set(self.messages[t])) for t, n in need.items()}
 
+    def plant_complete(self) -> bool:
+        """Every measurement is in (realtime: the controller may have missed samples; the plant held)."""
+        return len(self.messages["levels"]) > self.samples
+
+    def late_samples(self) -> int:
+        """Samples with no flows from the controller (the plant held the previous ones)."""
+        return sum(1 for k in range(self.samples) if k not in self.messages["flows"])
+
     def trajectory(self) -> Trajectory:
+        """Row k for sample k. A sample the controller missed (realtime) takes the previous
+        sample's flows, reference and diagnostics: what the plant's zero-order hold applied."""
         m, n = self.messages, self.samples
 
         def stack(topic):
-            return np.array([m[topic][k].values for k in range(n)])
+            rows, last = [], None
+            for k in range(n):
+                message = m[topic].get(k)
+                if message is None and last is None:
+                    message = m[topic][min(m[topic])]  # nothing before: the first one there is
+                last = message if message is not None else last
+                rows.append(last.values)
+            return np.array(rows)
 
         laws = {code: name for name, code in contract.LAW_CODES.items()}
         diag = stack("controller/diagnostics")

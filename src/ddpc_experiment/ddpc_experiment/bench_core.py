@@ -1,0 +1,154 @@
+"""Benchmarks of the numerical core: estimator update and control cycle.
+
+Every figure is a median and a p99 over many repetitions, measured side by
+side in one run, so ratios compare like with like on a noisy machine.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ddpc_controller import predictive
+from ddpc_controller.minls import MinNormLeastSquaresController
+from ddpc_controller.predictive import PredictiveController
+from ddpc_controller.qp import DaqpBackend, OsqpBackend, QpError
+from ddpc_estimator.kalman import FastKalmanFilter, FilterSettings, FullKalmanFilter
+from ddpc_estimator.network import NetworkDimensions
+from ddpc_estimator.realization import realize
+
+from .closed_loop import simulate
+from .table2 import scenario_for
+
+SELECTION = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+
+
+def stats(seconds) -> dict:
+    """median and p99 in microseconds."""
+    values = np.asarray(seconds) * 1e6
+    return {"median_us": float(np.median(values)), "p99_us": float(np.percentile(values, 99)), "count": len(values)}
+
+
+def _time_calls(function, arguments, warmup: int = 100) -> list[float]:
+    """Wall time of each call; the first ``warmup`` calls (caches, allocator) are run but not counted."""
+    for args in arguments[:warmup]:
+        function(*args)
+    out = []
+    for args in arguments[warmup:]:
+        start = time.perf_counter()
+        function(*args)
+        out.append(time.perf_counter() - start)
+    return out
+
+
+def estimator_update(repetitions: int = 3000) -> list[dict]:
+    """Fast (Pi kron I_r) against full (nr x nr) Joseph update, for several sizes."""
+    rows = []
+    for outputs, lags in ((3, 5), (6, 10), (1, 5), (6, 5)):
+        dims = NetworkDimensions(outputs, 2, lags, lags)
+        rng = np.random.default_rng(0)
+        data = [(np.append(rng.normal(size=dims.regressor_size - 1), 1.0), rng.normal(size=outputs))
+                for _ in range(repetitions + 100)]
+        settings = FilterSettings(initial_covariance=100.0)
+        fast = stats(_time_calls(FastKalmanFilter(dims, settings).make_step, data))
+        full_reps = max(20, repetitions // (10 if dims.weight_count > 100 else 3))
+        full = stats(_time_calls(FullKalmanFilter(dims, settings).make_step, data[:full_reps + 20], warmup=20))
+        rows.append({"r": outputs, "n_y": lags, "n_u": lags, "n": dims.regressor_size, "nr": dims.weight_count,
+                     "fast": fast, "full": full, "speedup": full["median_us"] / fast["median_us"]})
+    return rows
+
+
+def control_states(horizon: int = 20):
+    """(weights, ybar, ubar, reference) at every PC sample of the paper run: realistic QPs."""
+    states = []
+    original = predictive.PredictiveController.make_step
+
+    def capture(self, weights, outputs_history, inputs_history, reference):
+        states.append((weights.copy(), outputs_history.copy(), inputs_history.copy(), np.array(reference)))
+        return original(self, weights, outputs_history, inputs_history, reference)
+
+    predictive.PredictiveController.make_step = capture
+    try:
+        simulate(scenario_for("mpc", horizon))
+    finally:
+        predictive.PredictiveController.make_step = original
+    return states
+
+
+def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
+    """Time from a sample to the flows, split into realization, QP build and solve.
+
+    The states come from the paper run (300 samples each), replayed ``rounds`` times.
+    ``solve`` is the product path (the exact unconstrained optimum when it is
+    feasible, else OSQP set up once and updated). Side by side on the same QPs:
+    OSQP updated every sample, OSQP set up from scratch every sample, and DAQP;
+    the first moves are compared with DAQP's (in units of Q_max).
+    """
+    dims = NetworkDimensions(3, 2, 5, 5)
+    states = control_states(20)
+    rows = []
+    minls = MinNormLeastSquaresController(dims, SELECTION, [0, 0], [1e-4, 1e-4])
+    reference = [(s[0], s[1], s[2], s[3]) for s in states] * rounds
+    rows.append({"law": "minls", "np": None, "total": stats(_time_calls(minls.make_step, reference, warmup=20))})
+    for horizon in horizons:
+        law = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
+        exact = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon,
+                                     backend_factory=DaqpBackend)
+        always = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
+        realization, build, solve, total, scratch, update, daqp_solve = [], [], [], [], [], [], []
+        move_gaps, failures = [], {"product": 0, "osqp_update": 0, "osqp_from_scratch": 0, "daqp": 0}
+
+        def timed(key, function, *args):
+            start = time.perf_counter()
+            try:
+                result = function(*args)
+            except QpError:
+                failures[key] += 1
+                result = None
+            return result, time.perf_counter() - start
+
+        for _ in range(rounds):
+            for weights, ybar, ubar, ref in states:
+                t0 = time.perf_counter()
+                realize(dims, weights)
+                t1 = time.perf_counter()
+                qp = law.build_qp(weights, ybar, ubar, ref)
+                t2 = time.perf_counter()
+                shortcut = law.unconstrained_solution(*qp)
+                solution, dt = (shortcut, 0.0) if shortcut else timed("product", law.backend.solve, *qp)
+                realization.append(t1 - t0)
+                build.append(t2 - t1)
+                solve.append(time.perf_counter() - t2)
+                total.append(time.perf_counter() - t1)
+                updated, dt = timed("osqp_update", always.backend.solve, *qp)  # set up once, updated, warm-started
+                update.append(dt)
+                _, dt = timed("osqp_from_scratch", OsqpBackend(*_masks(law)).solve, *qp)  # set up every sample
+                scratch.append(dt)
+                other, dt = timed("daqp", exact.backend.solve, *qp)
+                daqp_solve.append(dt)
+                if solution is not None and other is not None:
+                    move_gaps.append(float(np.max(np.abs(solution.x[:2] - other.x[:2]))))  # scaled: fraction of Q_max
+        rows.append({
+            "law": "mpc", "np": horizon, "nc": horizon - 1, "realization": stats(realization),
+            "build": stats(build), "solve": stats(solve), "total": stats(total),
+            "osqp_update": stats(update), "osqp_from_scratch": stats(scratch), "daqp": stats(daqp_solve),
+            "first_move_gap_vs_daqp": {"median": float(np.median(move_gaps)), "max": float(np.max(move_gaps))},
+            "solver_failures": failures,
+        })
+    return rows
+
+
+def _masks(law: PredictiveController):
+    """The sparsity masks the controller set its backend up with (for a fresh OSQP)."""
+    n_var = law.control_horizon * law.dims.inputs + len(law._rows)
+    hessian = np.ones((n_var, n_var), dtype=bool)
+    constraints = np.zeros((n_var + len(law._rows) * (law.horizon - 1), n_var), dtype=bool)
+    constraints[:n_var, :n_var] = np.eye(n_var, dtype=bool)
+    constraints[n_var:, :] = True
+    return hessian, constraints
+
+
+def _objective(qp):
+    hessian, linear = qp[0], qp[1]
+    return lambda x: 0.5 * x @ hessian @ x + linear @ x

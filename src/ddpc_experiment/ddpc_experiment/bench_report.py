@@ -1,0 +1,73 @@
+"""The benchmark results as a readable table, with each target beside its figure."""
+
+from __future__ import annotations
+
+
+def _check(ok: bool) -> str:
+    return "meets" if ok else "MISSES"
+
+
+def format_bench(result: dict) -> str:
+    m = result["machine"]
+    lines = [f"ddpc benchmarks: {m['cpus']} cores, Python {m['python']} ({m['platform']})", ""]
+    lines += ["1. Estimator update per sample (median / p99 µs)", "",
+              "| r | n_y = n_u | n | nr | fast (Π ⊗ I_r) | full (nr × nr) | speed-up |", "|---|---|---|---|---|---|---|"]
+    for row in result["estimator"]:
+        lines.append(f"| {row['r']} | {row['n_y']} | {row['n']} | {row['nr']} | {row['fast']['median_us']:.1f} / "
+                     f"{row['fast']['p99_us']:.1f} | {row['full']['median_us']:.1f} / {row['full']['p99_us']:.1f} | "
+                     f"{row['speedup']:.1f}× |")
+    paper = result["estimator"][0]
+    lines += ["", f"target (paper size): fast ≤ 30 µs median → {paper['fast']['median_us']:.1f} µs "
+                  f"({_check(paper['fast']['median_us'] <= 30)}); ≥ 5× the full filter → {paper['speedup']:.1f}× "
+                  f"({_check(paper['speedup'] >= 5)})", ""]
+    lines += ["2. Control cycle, sample in → flows out (median / p99 µs)", "",
+              "| law | n_p | realization | QP build | solve (product) | total | OSQP updated | OSQP from scratch | DAQP | max first-move gap to DAQP (× Q_max) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+
+    def ms(entry):
+        return f"{entry['median_us']:.0f} / {entry['p99_us']:.0f}"
+
+    for row in result["control_cycle"]:
+        if row["law"] == "minls":
+            lines.append(f"| min-LS | – | – | – | – | {ms(row['total'])} | – | – | – | – |")
+            continue
+        lines.append(f"| PC | {row['np']} | {ms(row['realization'])} | {ms(row['build'])} | {ms(row['solve'])} | "
+                     f"{ms(row['total'])} | {ms(row['osqp_update'])} | {ms(row['osqp_from_scratch'])} | "
+                     f"{ms(row['daqp'])} | {row['first_move_gap_vs_daqp']['max']:.1e} |")
+    pc20 = next((r for r in result["control_cycle"] if r.get("np") == 20), None)
+    if pc20:
+        lines += ["", f"target PC n_p = 20: median ≤ 300 µs → {pc20['total']['median_us']:.0f} µs "
+                      f"({_check(pc20['total']['median_us'] <= 300)}); p99 ≤ 1 ms → {pc20['total']['p99_us']:.0f} µs "
+                      f"({_check(pc20['total']['p99_us'] <= 1000)}); OSQP set up once vs from scratch: "
+                      f"{pc20['osqp_from_scratch']['median_us'] / pc20['osqp_update']['median_us']:.1f}× faster"]
+    s = result["stack"]
+    lines += ["", f"3. Whole stack, paper scenario ({s['samples']} samples, lockstep)", "",
+              "| run | wall (s, incl. start-up) | samples/s | × real time | overhead vs plain loop |", "|---|---|---|---|---|"]
+    for key, label, overhead in (("plain_loop", "plain in-process loop", 1.0),
+                                 ("one_process", "three nodes, one process, DDS", s["overhead_one_process"]),
+                                 ("three_processes", "three processes, DDS", s["overhead_three_processes"])):
+        row = s[key]
+        lines.append(f"| {label} | {row['wall_s']:.2f} | {row['samples_per_s']:.0f} | {row['faster_than_real_time']:.0f} | "
+                     f"{overhead:.1f}× |")
+    three = s["three_processes"]
+    lines += ["", f"target: three processes ≤ 5 s → {three['wall_s']:.2f} s ({_check(three['wall_s'] <= 5)}), "
+                  f"> 300× real time → {three['faster_than_real_time']:.0f}× ({_check(three['faster_than_real_time'] > 300)})"]
+    lines += ["", "4. Memory (peak resident, MB)", "",
+              "| process | paper scenario peak | soak: early (20-30 pct) | soak: end (last 10 pct) | soak: growth |", "|---|---|---|---|---|"]
+    soak = result["memory_soak"]
+    for name, peak in s["peak_rss_mb"].items():
+        node = soak["nodes"].get(name, {})
+        lines.append(f"| {name} | {peak:.1f} | {node.get('rss_early_mb', float('nan')):.1f} | "
+                     f"{node.get('rss_end_mb', float('nan')):.1f} | {node.get('growth_mb', float('nan')):+.1f} |")
+    worst = max(v for k, v in s["peak_rss_mb"].items() if k != "orchestrator")
+    growth = max((n["growth_mb"] for k, n in soak["nodes"].items() if k != "orchestrator"), default=float("nan"))
+    lines += ["", f"soak: {soak['samples']} samples in realtime mode at {soak['rate']:g}× ({soak['wall_s']:.0f} s wall). "
+                  f"target ≤ 80 MB per node → {worst:.1f} MB ({_check(worst <= 80)}); "
+                  f"largest node growth over the soak {growth:+.1f} MB"]
+    msg = result["messaging"]
+    lines += ["", f"5. Messaging: one {msg['payload_bytes']}-byte sample, round trip on loopback (µs)", "",
+              "| path | median | p99 |", "|---|---|---|",
+              f"| DDS (ddpc runtime, two processes) | {msg['dds']['median_us']:.0f} | {msg['dds']['p99_us']:.0f} |",
+              f"| raw UDP, same payload (Python) | {msg['udp']['median_us']:.0f} | {msg['udp']['p99_us']:.0f} |",
+              "", f"target ≤ 5× the raw floor → {msg['ratio_median']:.1f}× ({_check(msg['ratio_median'] <= 5)})"]
+    return "\n".join(lines)

@@ -1,0 +1,230 @@
+"""Benchmarks of the whole stack: wall time against the in-process loop, memory, DDS latency."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+import numpy as np
+import psutil
+
+from ddpc_common import contract
+from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext, to_dds
+
+from .closed_loop import simulate
+from .orchestrator import run_scenario
+from .table2 import scenario_for
+
+SCENARIO = scenario_for("mpc", 20)
+
+
+def _in_one_process(scenario) -> float:
+    """Plant, estimator, controller and a collector in this process, over DDS (lockstep)."""
+    from ddpc_common.parameters import RosArguments, resolve_parameters
+    from ddpc_controller.controller_node import PARAMETERS as CP, ControllerNode
+    from ddpc_estimator.estimator_node import PARAMETERS as EP, EstimatorNode
+    from ddpc_plant.plant_node import PARAMETERS as PP, PlantNode
+
+    from .collector import CollectorNode
+    from .node_parameters import node_parameters
+
+    namespace = f"/bench{os.getpid()}_{time.monotonic_ns()}"
+    params = node_parameters(scenario)
+    params["plant"]["wait_for_subscribers"] = 3
+    start = time.perf_counter()
+    executor = CycloneExecutor()
+    collector = CollectorNode(CycloneNodeContext("collector", namespace, {}), scenario.samples)
+    executor.add_node(collector)
+    for cls, specs, key in ((PlantNode, PP, "plant"), (EstimatorNode, EP, "estimator"),
+                            (ControllerNode, CP, "controller")):
+        values = resolve_parameters(specs, RosArguments(parameters=params[key]), f"{namespace}/{key}")
+        executor.add_node(cls(CycloneNodeContext(f"{key}_node", namespace, values)))
+    while not collector.complete():
+        executor.spin_once(0.05)
+    return time.perf_counter() - start
+
+
+def whole_stack(repetitions: int = 3) -> dict:
+    """The 1500 s paper scenario (PC n_p = 20, lockstep): processes, one process, plain loop."""
+    plain, single, processes = [], [], []
+    peaks: dict[str, list[float]] = {}
+    for _ in range(repetitions):
+        start = time.perf_counter()
+        simulate(SCENARIO)
+        plain.append(time.perf_counter() - start)
+        single.append(_in_one_process(SCENARIO))
+        directory = tempfile.mkdtemp(prefix="ddpc-bench-")
+        try:
+            sampler = _PeakMemory()
+            sampler.start()
+            start = time.perf_counter()
+            run_scenario(SCENARIO, os.path.join(directory, "bag"), label="bench")
+            processes.append(time.perf_counter() - start)
+            sampler.stop()
+            for name, peak in sampler.peaks.items():
+                peaks.setdefault(name, []).append(peak)
+        finally:
+            shutil.rmtree(directory, ignore_errors=True)
+    samples = SCENARIO.samples
+    out = {"samples": samples}
+    for name, values in (("plain_loop", plain), ("one_process", single), ("three_processes", processes)):
+        wall = float(np.median(values))
+        out[name] = {"wall_s": wall, "samples_per_s": samples / wall,
+                     "faster_than_real_time": samples * SCENARIO.sample_time / wall}
+    out["overhead_one_process"] = out["one_process"]["wall_s"] / out["plain_loop"]["wall_s"]
+    out["overhead_three_processes"] = out["three_processes"]["wall_s"] / out["plain_loop"]["wall_s"]
+    out["peak_rss_mb"] = {name: float(max(values)) for name, values in peaks.items()}
+    return out
+
+
+class _PeakMemory(threading.Thread):
+    """Samples the resident memory of this process and its children every 50 ms."""
+
+    def __init__(self):
+        super().__init__(daemon=True)
+        self.peaks: dict[str, float] = {}
+        self.series: dict[str, list[float]] = {}
+        self._halt = threading.Event()
+
+    def run(self) -> None:
+        me = psutil.Process()
+        while not self._halt.is_set():
+            for process in [me, *me.children()]:
+                try:
+                    command = " ".join(process.cmdline())
+                    rss = process.memory_info().rss / 2**20
+                except psutil.Error:
+                    continue
+                name = "orchestrator" if process.pid == me.pid else next(
+                    (n for n in ("plant_node", "estimator_node", "controller_node") if n in command), None)
+                if name:
+                    self.peaks[name] = max(self.peaks.get(name, 0.0), rss)
+                    self.series.setdefault(name, []).append(rss)
+            self._halt.wait(0.05)
+
+    def stop(self) -> None:
+        self._halt.set()
+        self.join()
+
+
+def memory_soak(samples: int, rate: float) -> dict:
+    """A realtime run of ``samples`` samples: RSS of each node early (20-30 % of the run, past
+    start-up) against the end (last 10 %), medians of 50 ms readings."""
+    duration = samples * SCENARIO.sample_time - SCENARIO.time_offset
+    scenario = dataclasses.replace(SCENARIO, duration=duration)
+    directory = tempfile.mkdtemp(prefix="ddpc-soak-")
+    sampler = _PeakMemory()
+    sampler.start()
+    try:
+        result = run_scenario(scenario, os.path.join(directory, "bag"), mode="realtime", rate=rate, label="soak")
+    finally:
+        sampler.stop()
+        shutil.rmtree(directory, ignore_errors=True)
+    out = {"samples": scenario.samples, "rate": rate, "wall_s": result.wall_time, "nodes": {}}
+    for name, series in sampler.series.items():
+        count = len(series)
+        early = float(np.median(series[count // 5 : max(count // 5 + 1, 3 * count // 10)]))  # 20-30 %: past start-up
+        late = float(np.median(series[max(0, count - count // 10 - 1):]))  # the last 10 %
+        out["nodes"][name] = {"rss_early_mb": early, "rss_end_mb": late, "peak_mb": max(series),
+                              "growth_mb": late - early}
+    return out
+
+
+ECHO = r"""
+import sys
+from ddpc_common import contract
+from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+ns = sys.argv[1]
+ping = contract.TopicSpec("bench_ping", ("x",), "1")
+pong = contract.TopicSpec("bench_pong", ("x",), "1")
+ctx = CycloneNodeContext("echo", ns, {})
+send = ctx.publisher(pong)
+ctx.subscription(ping, lambda dims, off, data: send(int(data[0]), data[1], data[off:]))
+class N: pass
+node = N(); node.context = ctx
+ex = CycloneExecutor(); ex.add_node(node)
+print("ready", flush=True)
+ex.spin()
+"""
+
+UDP_ECHO = r"""
+import socket, sys
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.bind(("127.0.0.1", 0))
+print(s.getsockname()[1], flush=True)
+while True:
+    data, peer = s.recvfrom(65536)
+    if data == b"stop":
+        break
+    s.sendto(data, peer)
+"""
+
+
+def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
+    """Round trip of one weights-sized sample through DDS on loopback against raw UDP, both in Python."""
+    namespace = f"/lat{os.getpid()}"
+    ping = contract.TopicSpec("bench_ping", ("x",), "1")
+    pong = contract.TopicSpec("bench_pong", ("x",), "1")
+    echo = subprocess.Popen([sys.executable, "-c", ECHO, namespace], stdout=subprocess.PIPE, text=True)
+    try:
+        assert echo.stdout.readline().strip() == "ready"
+        context = CycloneNodeContext("pinger", namespace, {})
+        send = context.publisher(ping)
+        got = []
+        context.subscription(pong, lambda dims, off, data: got.append(int(data[0])))
+
+        class _Node:
+            pass
+
+        node = _Node()
+        node.context = context
+        executor = CycloneExecutor()
+        executor.add_node(node)
+        values = np.zeros(payload)
+        deadline = time.monotonic() + 30
+        while context.subscriber_count(ping) < 1 and time.monotonic() < deadline:
+            executor.spin_once(0.05)
+        warm = 0
+        while not got and time.monotonic() < deadline:  # the echo's writer must match us too
+            send(warm, 0.0, values)
+            warm += 1
+            executor.spin_once(0.05)
+        dds = []
+        for k in range(round_trips):
+            index = 10**6 + k
+            start = time.perf_counter()
+            send(index, 0.0, values)
+            while not got or got[-1] != index:
+                executor.spin_once(0.01)
+            dds.append(time.perf_counter() - start)
+    finally:
+        echo.kill()
+        echo.wait()
+    size = len(to_dds(*contract.encode(ping, 0, 0.0, values)).serialize())
+    udp_echo = subprocess.Popen([sys.executable, "-c", UDP_ECHO], stdout=subprocess.PIPE, text=True)
+    try:
+        port = int(udp_echo.stdout.readline())
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.settimeout(5.0)
+        message = bytes(size)
+        udp = []
+        for _ in range(round_trips):
+            start = time.perf_counter()
+            sock.sendto(message, ("127.0.0.1", port))
+            sock.recvfrom(65536)
+            udp.append(time.perf_counter() - start)
+        sock.sendto(b"stop", ("127.0.0.1", port))
+    finally:
+        udp_echo.wait(timeout=5)
+    from .bench_core import stats
+
+    dds_stats, udp_stats = stats(dds), stats(udp)
+    return {"payload_bytes": size, "dds": dds_stats, "udp": udp_stats,
+            "ratio_median": dds_stats["median_us"] / udp_stats["median_us"]}
