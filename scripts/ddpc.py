@@ -3,6 +3,7 @@
 
     ddpc.py table2 [--json] [--qp-backend osqp|daqp]   Table 2 beside the paper's values
     ddpc.py conventions                                  how each open convention moves Table 2
+    ddpc.py sensitivity                                  how much of Table 2 is round-off
     ddpc.py echo TOPIC [--namespace NS] [--count N]      print a ddpc topic (no ROS 2 needed)
     ddpc.py run [--controller minls|mpc] [--np N] ...    the experiment through the node stack, into a bag
     ddpc.py report BAG                                    metrics recomputed from a bag alone
@@ -32,6 +33,14 @@ def cmd_table2(args) -> int:
     return 0
 
 
+def cmd_sensitivity(args) -> int:
+    from ddpc_experiment.table2 import roundoff_sensitivity
+
+    print("Σe²/N with h1(0) moved by 0 ... 5 pm (1e-12 m), six runs each:\n")
+    print(roundoff_sensitivity())
+    return 0
+
+
 def cmd_conventions(args) -> int:
     from ddpc_experiment.table2 import convention_table
 
@@ -43,7 +52,7 @@ def cmd_conventions(args) -> int:
 def cmd_echo(args) -> int:
     """Like `ros2 topic echo`, on the Cyclone runtime (loopback by default)."""
     from ddpc_common import contract
-    from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+    from ddpc_common.cyclone_runtime import ContextNode, CycloneExecutor, CycloneNodeContext
 
     specs = {spec.name: spec for spec in contract.ALL_TOPICS}
     if args.topic.strip("/") not in specs:
@@ -61,19 +70,7 @@ def cmd_echo(args) -> int:
             context.done = True
 
     context.subscription(spec, show)
-
-    class _Echo:
-        pass
-
-    node = _Echo()
-    node.context = context
-    executor = CycloneExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except KeyboardInterrupt:
-        return 130
-    return 0
+    return CycloneExecutor(ContextNode(context)).spin_until_interrupted()
 
 
 def _scenario_from_args(args):
@@ -301,6 +298,8 @@ def main(argv=None) -> int:
     table2.set_defaults(func=cmd_table2)
     conventions = sub.add_parser("conventions", help="sensitivity of Table 2 to the paper's open conventions")
     conventions.set_defaults(func=cmd_conventions)
+    sensitivity = sub.add_parser("sensitivity", help="how much of Table 2 is round-off (picometre perturbations)")
+    sensitivity.set_defaults(func=cmd_sensitivity)
     echo = sub.add_parser("echo", help="print the messages of one ddpc topic")
     echo.add_argument("topic", help="levels, flows, weights, reference, plant/diagnostics, ...")
     echo.add_argument("--namespace", default="", help="node namespace, e.g. /tank1")

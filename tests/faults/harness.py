@@ -82,22 +82,21 @@ class Stack:
         return codes
 
     def levels_lost(self) -> int:
-        return (SCENARIO.samples + 1) - len(self.recorder.store.messages["levels"])
+        return (SCENARIO.samples + 1) - self.recorder.store.count("levels")
 
     def tracking_error(self) -> float:
         """Sigma ||e||^2 / N over every sample, from the recorded levels and the scenario's references."""
         references = controller_settings_for(SCENARIO).references
         total = 0.0
-        levels = self.recorder.store.messages["levels"]
+        store = self.recorder.store
         for k in range(SCENARIO.samples):
-            message = levels[k + 1]  # e_k = z_k+1 - z_ref(t_k+1), the scenario's alignment
-            target = np.array([ref(message.time) for ref in references])
-            total += float(np.sum((message.values[:2] - target) ** 2))
+            # e_k = z_k+1 - z_ref(t_k+1), the scenario's alignment
+            target = np.array([ref(store.times[k + 1]) for ref in references])
+            total += float(np.sum((store.levels[k + 1, :2] - target) ** 2))
         return total / SCENARIO.samples
 
     def last_diagnostics(self, topic: str, fields) -> dict:
-        store = self.recorder.store.messages[topic]
-        return dict(zip(fields, store[max(store)].values))
+        return dict(zip(fields, self.recorder.store.last[topic].values))
 
 
 def publish_garbage(context: CycloneNodeContext):

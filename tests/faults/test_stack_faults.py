@@ -81,7 +81,7 @@ def test_bad_input_into_a_running_stack_is_rejected_and_counted(tmp_path, baseli
     assert rejected == expected
     assert stack.levels_lost() == 0
     # nothing of it reached the recorder's valid data or the loop
-    assert all(m.values.min() >= 0 for m in stack.recorder.store.messages["levels"].values())
+    assert stack.recorder.store.levels.min() >= 0
     assert stack.tracking_error() <= 1.01 * baseline  # the loop never saw any of it
     RESULTS["bad_tried"] += tried
     RESULTS["bad_rejected"] += rejected

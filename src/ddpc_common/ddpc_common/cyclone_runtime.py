@@ -125,14 +125,23 @@ class CycloneNodeContext:
         self.done = True
 
 
+class ContextNode:
+    """The smallest node: a context and nothing else (tools that only publish or subscribe)."""
+
+    def __init__(self, context: CycloneNodeContext):
+        self.context = context
+
+
 class CycloneExecutor:
     """Spins nodes (objects with a ``context``) until all of them asked to shut down."""
 
-    def __init__(self):
+    def __init__(self, *nodes):
         self.nodes = []
         self._waitset = WaitSet(participant())
         self._guard = GuardCondition(participant())
         self._waitset.attach(self._guard)
+        for node in nodes:
+            self.add_node(node)
 
     def add_node(self, node) -> None:
         self.nodes.append(node)
@@ -164,3 +173,11 @@ class CycloneExecutor:
     def spin(self) -> None:
         while self.nodes:
             self.spin_once()
+
+    def spin_until_interrupted(self) -> int:
+        """``spin()`` for a command's main: 0 when every node is done, 130 on Ctrl-C."""
+        try:
+            self.spin()
+        except KeyboardInterrupt:
+            return 130
+        return 0

@@ -99,10 +99,4 @@ def run_node(node_class, default_name: str, specs: list[ParameterSpec], argv=Non
     except (ParameterError, ValueError) as error:  # the pure classes raise ValueError subclasses
         print(f"[{default_name}] invalid parameter: {error}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
-    executor = CycloneExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except KeyboardInterrupt:
-        return 130
-    return 0
+    return CycloneExecutor(node).spin_until_interrupted()

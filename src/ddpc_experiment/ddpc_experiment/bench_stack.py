@@ -16,7 +16,7 @@ import numpy as np
 import psutil
 
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext, to_dds
+from ddpc_common.cyclone_runtime import ContextNode, CycloneExecutor, CycloneNodeContext, to_dds
 
 from .closed_loop import simulate
 from .orchestrator import run_scenario
@@ -140,18 +140,15 @@ def memory_soak(samples: int, rate: float) -> dict:
 ECHO = r"""
 import sys
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.cyclone_runtime import ContextNode, CycloneExecutor, CycloneNodeContext
 ns = sys.argv[1]
 ping = contract.TopicSpec("bench_ping", ("x",), "1")
 pong = contract.TopicSpec("bench_pong", ("x",), "1")
 ctx = CycloneNodeContext("echo", ns, {})
 send = ctx.publisher(pong)
 ctx.subscription(ping, lambda dims, off, data: send(int(data[0]), data[1], data[off:]))
-class N: pass
-node = N(); node.context = ctx
-ex = CycloneExecutor(); ex.add_node(node)
 print("ready", flush=True)
-ex.spin()
+CycloneExecutor(ContextNode(ctx)).spin()
 """
 
 UDP_ECHO = r"""
@@ -179,14 +176,7 @@ def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
         send = context.publisher(ping)
         got = []
         context.subscription(pong, lambda dims, off, data: got.append(int(data[0])))
-
-        class _Node:
-            pass
-
-        node = _Node()
-        node.context = context
-        executor = CycloneExecutor()
-        executor.add_node(node)
+        executor = CycloneExecutor(ContextNode(context))
         values = np.zeros(payload)
         deadline = time.monotonic() + 30
         while context.subscriber_count(ping) < 1 and time.monotonic() < deadline:

@@ -20,7 +20,7 @@ def load_run(bag):
     store = SampleStore(scenario.samples)
     for topic, message, _ in messages:
         store.add(topic, message)
-    if not store.plant_complete() or not store.messages["flows"]:
+    if not store.plant_complete() or not store.count("flows"):
         raise ScenarioError(f"{bag}: the bag is incomplete, missing {store.missing()}")
     trajectory = store.trajectory()
     return scenario, trajectory, compute_metrics(trajectory, scenario), store

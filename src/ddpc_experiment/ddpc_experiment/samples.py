@@ -1,7 +1,10 @@
-"""Messages of a run kept by sample index, turned back into a :class:`Trajectory`.
+"""What a run needs for its metrics, kept by sample index in preallocated arrays.
 
 Used live (the recorder in ``ddpc.py run``) and offline (``ddpc.py report BAG``),
-so both compute the metrics from the same data in the same way.
+so both compute the metrics from the same data in the same way. Memory is
+O(samples) floats, about 100 bytes a sample: a 10^5-sample run needs ~10 MB.
+Weights and diagnostics go to the bag only; of those the store keeps the
+sample indices seen and the last message.
 """
 
 from __future__ import annotations
@@ -13,59 +16,83 @@ from ddpc_common import contract
 from .closed_loop import Trajectory
 
 TOPICS = {spec.name: spec for spec in contract.ALL_TOPICS}
+LAW_FIELD = contract.CONTROLLER_FIELDS.index("law")
+SLACK_FIELD = contract.CONTROLLER_FIELDS.index("slack")
 
 
 class SampleStore:
     def __init__(self, samples: int):
         self.samples = samples
-        self.messages: dict[str, dict[int, contract.ArrayMessage]] = {name: {} for name in TOPICS}
+        self.times = np.zeros(samples + 1)
+        self.levels = np.zeros((samples + 1, 3))
+        self.flows = np.zeros((samples, 2))
+        self.references = np.zeros((samples, 2))
+        self.laws = np.zeros(samples)
+        self.slacks = np.zeros(samples)
+        self.present = {name: np.zeros(samples + 1, dtype=bool) for name in TOPICS}
+        self.last: dict[str, contract.ArrayMessage] = {}
 
     def add(self, topic: str, message: contract.ArrayMessage) -> None:
-        self.messages[topic][message.sample] = message
+        k = message.sample
+        limit = self.samples + 1 if topic == "levels" else self.samples
+        if k >= limit:
+            return  # beyond the run (a node that goes on)
+        self.present[topic][k] = True
+        self.last[topic] = message
+        if topic == "levels":
+            self.levels[k], self.times[k] = message.values, message.time
+        elif topic == "flows":
+            self.flows[k] = message.values
+        elif topic == "reference":
+            self.references[k] = message.values
+        elif topic == "controller/diagnostics":
+            self.laws[k], self.slacks[k] = message.values[LAW_FIELD], message.values[SLACK_FIELD]
+
+    def count(self, topic: str) -> int:
+        return int(self.present[topic].sum())
 
     @property
     def measured(self) -> int:
         """How many samples of levels have arrived."""
-        return len(self.messages["levels"])
+        return self.count("levels")
 
     def complete(self) -> bool:
-        m = self.messages
-        return (len(m["levels"]) > self.samples
-                and all(len(m[t]) >= self.samples for t in ("flows", "reference", "controller/diagnostics")))
+        return self.measured > self.samples and all(
+            self.count(t) >= self.samples for t in ("flows", "reference", "controller/diagnostics"))
+
+    def plant_complete(self) -> bool:
+        """Every measurement is in (realtime: the controller may have missed samples; the plant held)."""
+        return self.measured > self.samples
 
     def missing(self) -> dict[str, int]:
         need = {"levels": self.samples + 1, "flows": self.samples, "reference": self.samples,
                 "controller/diagnostics": self.samples}
-        return {t: n - len(set(range(n)) & set(self.messages[t])) for t, n in need.items()}
-
-    def plant_complete(self) -> bool:
-        """Every measurement is in (realtime: the controller may have missed samples; the plant held)."""
-        return len(self.messages["levels"]) > self.samples
+        return {t: n - self.count(t) for t, n in need.items()}
 
     def late_samples(self) -> int:
         """Samples with no flows from the controller (the plant held the previous ones)."""
-        return sum(1 for k in range(self.samples) if k not in self.messages["flows"])
+        return self.samples - self.count("flows")
+
+    def _held(self, topic: str, values: np.ndarray) -> np.ndarray:
+        """``values`` with each missing sample taken from the one before (the first present for a leading gap)."""
+        present = self.present[topic][: len(values)]
+        if not present.any():
+            raise ValueError(f"no {topic} messages in this run")
+        index = np.where(present, np.arange(len(values)), -1)
+        index = np.maximum.accumulate(index)
+        index[index < 0] = int(np.argmax(present))
+        return values[index]
 
     def trajectory(self) -> Trajectory:
         """Row k for sample k. A sample the controller missed (realtime) takes the previous
-        sample's flows, reference and diagnostics: what the plant's zero-order hold applied."""
-        m, n = self.messages, self.samples
-
-        def stack(topic):
-            rows, last = [], None
-            for k in range(n):
-                message = m[topic].get(k)
-                if message is None and last is None:
-                    message = m[topic][min(m[topic])]  # nothing before: the first one there is
-                last = message if message is not None else last
-                rows.append(last.values)
-            return np.array(rows)
-
-        laws = {code: name for name, code in contract.LAW_CODES.items()}
-        diag = stack("controller/diagnostics")
+        sample's flows, reference and law: what the plant's zero-order hold applied."""
+        n = self.samples
+        laws_by_code = {code: name for name, code in contract.LAW_CODES.items()}
+        laws = self._held("controller/diagnostics", self.laws)
         return Trajectory(
-            times=np.array([m["levels"][k].time for k in range(n)]), levels=stack("levels"), flows=stack("flows"),
-            references=stack("reference"), training=diag[:, 0] == contract.LAW_CODES["training"],
-            laws=[laws[int(code)] for code in diag[:, 0]], statuses=[], slacks=diag[:, 5],
-            final_levels=m["levels"][n].values,
+            times=self.times[:n].copy(), levels=self.levels[:n].copy(), flows=self._held("flows", self.flows),
+            references=self._held("reference", self.references),
+            training=laws == contract.LAW_CODES["training"], laws=[laws_by_code[int(c)] for c in laws],
+            statuses=[], slacks=self._held("controller/diagnostics", self.slacks),
+            final_levels=self.levels[n].copy(),
         )
