@@ -48,10 +48,11 @@ def test_bag_reads_back_with_rosbags(runs):
     bag, _, _ = runs["pc20"]
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts == TOPICS
+        assert set(counts) == set(TOPICS)
         assert {c.msgtype for c in reader.connections} == {"std_msgs/msg/Float64MultiArray"}
         start = None
         seen = 0
+        samples = {topic: set() for topic in TOPICS}
         for connection, timestamp, raw in reader.messages():
             msg = reader.deserialize(raw, connection.msgtype)
             sample, time_s = msg.data[0], msg.data[1]
@@ -61,9 +62,12 @@ def test_bag_reads_back_with_rosbags(runs):
             if connection.topic == "/weights":
                 assert [d.label for d in msg.layout.dim] == ["output", "regressor"]
                 assert len(msg.data) == 2 + 3 * 26
+            samples[connection.topic].add(int(sample))
             seen += 1
-        assert seen == sum(TOPICS.values())
-        assert sample >= 0
+        # every sample once; a lockstep re-send (logged by the nodes) would add a repeat, never lose one
+        assert {topic: len(s) for topic, s in samples.items()} == TOPICS
+        assert all(s == set(range(n)) for (topic, s), n in zip(samples.items(), TOPICS.values()))
+        assert seen == sum(counts.values()) >= sum(TOPICS.values())
 
 
 def test_bag_reads_back_with_mcap_and_the_ros2_decoder(runs):
@@ -72,15 +76,15 @@ def test_bag_reads_back_with_mcap_and_the_ros2_decoder(runs):
     with open(mcap_file, "rb") as handle:
         reader = make_reader(handle, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
-        assert summary.statistics.message_count == sum(TOPICS.values())
+        assert summary.statistics.message_count >= sum(TOPICS.values())
         assert {s.name for s in summary.schemas.values()} == {"std_msgs/msg/Float64MultiArray"}
         assert all(c.message_encoding == "cdr" and "offered_qos_profiles" in c.metadata
                    for c in summary.channels.values())
         assert reader.get_header().profile == "ros2"
         levels = [m for _, c, _, m in reader.iter_decoded_messages(topics=["/levels"])]
-    assert len(levels) == 322
     np.testing.assert_allclose(levels[0].data[2:], [0.0, 0.0, 0.0])
-    assert [m.data[0] for m in levels] == list(range(322))
+    assert sorted(set(int(m.data[0]) for m in levels)) == list(range(322))
+    assert [m.data[0] for m in levels] == sorted(m.data[0] for m in levels)  # in sample order
 
 
 def test_report_recomputes_the_live_metrics_from_the_bag(runs):

@@ -77,6 +77,7 @@ class Stack:
             codes[name] = proc.wait()
         RESULTS["crashes"] += sum(1 for code in codes.values() if code != 0)  # the SIGKILLs we sent are not here
         self.bag.close()
+        self.executor.shutdown()
         if not done:
             raise AssertionError(f"run did not finish: at sample {self.sample}, logs in {self.logs}")
         return codes

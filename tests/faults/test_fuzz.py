@@ -18,7 +18,7 @@ MESSAGE = st.tuples(DIMS, st.integers(0, 5), st.lists(FLOATS, max_size=90))
 
 
 def _nodes():
-    plant_ctx = FakeContext(PLANT_PARAMETERS, wait_for_subscribers=0)
+    plant_ctx = FakeContext(PLANT_PARAMETERS, wait_for_subscribers=0, start_delay=0.0)
     plant = PlantNode(plant_ctx)
     plant_ctx.timers[0][1]()  # start: levels_0 out, waiting for flows_0
     est_ctx = FakeContext(ESTIMATOR_PARAMETERS)

@@ -177,7 +177,7 @@ def test_runtime_parameter_changes_are_refused_with_a_reason(name, value, words)
 def test_realtime_plant_refuses_stale_and_future_flows():
     from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS, PlantNode
 
-    ctx = FakeContext(PLANT_PARAMETERS, mode="realtime", wait_for_subscribers=0)
+    ctx = FakeContext(PLANT_PARAMETERS, mode="realtime", wait_for_subscribers=0, start_delay=0.0)
     node = PlantNode(ctx)
     tick = ctx.timers[0][1]
     tick()  # start: levels_0

@@ -42,6 +42,7 @@ def run_in_process(scenario, timeout=120.0, mode="lockstep", rate=1.0, namespace
     deadline = time.monotonic() + timeout
     while not collector.complete() and time.monotonic() < deadline:
         executor.spin_once(0.05)
+    executor.shutdown()  # the collector keeps what it stored
     return collector
 
 
@@ -73,4 +74,5 @@ def run_processes(scenario, timeout=120.0, command=venv_command):
                 proc.kill()
                 proc.wait()
     outputs = [proc.stdout.read() for proc in procs]
+    executor.shutdown()
     return collector, codes, outputs

@@ -55,7 +55,7 @@ def test_controller_rejects_weights_of_the_wrong_size():
 
 
 def test_plant_lockstep_steps_on_flows_and_stops_after_the_last_sample():
-    ctx = FakeContext(PLANT_PARAMETERS, samples=2, wait_for_subscribers=1)
+    ctx = FakeContext(PLANT_PARAMETERS, samples=2, wait_for_subscribers=1, start_delay=0.0)
     node = PlantNode(ctx)
     _, tick = ctx.timers[0]
     tick()
@@ -71,3 +71,17 @@ def test_plant_lockstep_steps_on_flows_and_stops_after_the_last_sample():
     assert ctx.done
     diag = ctx.last("plant/diagnostics")
     np.testing.assert_allclose(diag.values[:2], [1e-4, 1e-4])
+
+
+def test_plant_waits_start_delay_after_its_readers_matched():
+    import time
+
+    ctx = FakeContext(PLANT_PARAMETERS, wait_for_subscribers=1, start_delay=0.2)
+    PlantNode(ctx)
+    _, tick = ctx.timers[0]
+    ctx.readers = 1
+    tick()
+    assert ctx.sent["levels"] == []  # matched, but the others may not have matched each other yet
+    time.sleep(0.25)
+    tick()
+    assert ctx.last("levels").sample == 0

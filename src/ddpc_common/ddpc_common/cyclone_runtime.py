@@ -114,6 +114,18 @@ class CycloneNodeContext:
     def subscriber_count(self, spec: contract.TopicSpec) -> int:
         return self.writers[spec.name].get_publication_matched_status().current_count
 
+    def close(self) -> None:
+        """Delete this node's DDS entities now (cyclonedds-python deletes an entity in ``__del__``
+        and offers no other call; waiting for the garbage collector would leave a KEEP_ALL reader
+        filling up behind a finished node)."""
+        for reader, condition, _ in self.readers:
+            condition.__del__()
+            reader.__del__()
+        for writer in self.writers.values():
+            writer.__del__()
+        self.readers, self.writers = [], {}
+        self.timers = []
+
     def shutdown(self) -> None:
         """Stop after the current callback, once every reader has acknowledged what was written."""
         for name, writer in self.writers.items():
@@ -168,7 +180,20 @@ class CycloneExecutor:
                 if entry[1] <= now:
                     entry[1] = max(entry[1] + entry[0], now)
                     entry[2]()
-        self.nodes = [n for n in self.nodes if not n.context.done]
+        for node in [n for n in self.nodes if n.context.done]:
+            self._retire(node)
+
+    def _retire(self, node) -> None:
+        """Take a finished node off the waitset and delete its entities."""
+        for _, condition, _ in node.context.readers:
+            self._waitset.detach(condition)
+        node.context.close()
+        self.nodes.remove(node)
+
+    def shutdown(self) -> None:
+        """Retire every node (for ``finally`` blocks of tools and tests)."""
+        for node in list(self.nodes):
+            self._retire(node)
 
     def spin(self) -> None:
         while self.nodes:

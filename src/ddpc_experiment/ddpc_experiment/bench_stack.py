@@ -48,7 +48,9 @@ def _in_one_process(scenario) -> float:
         executor.add_node(cls(CycloneNodeContext(f"{key}_node", namespace, values)))
     while not collector.complete():
         executor.spin_once(0.05)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    executor.shutdown()
+    return wall
 
 
 def whole_stack(repetitions: int = 3) -> dict:
@@ -65,7 +67,8 @@ def whole_stack(repetitions: int = 3) -> dict:
             sampler = _PeakMemory()
             sampler.start()
             start = time.perf_counter()
-            run_scenario(SCENARIO, os.path.join(directory, "bag"), label="bench")
+            run_scenario(SCENARIO, os.path.join(directory, "bag"), namespace=f"/stack{os.getpid()}_{len(processes)}",
+                         label="bench")
             processes.append(time.perf_counter() - start)
             sampler.stop()
             for name, peak in sampler.peaks.items():
@@ -123,7 +126,8 @@ def memory_soak(samples: int, rate: float) -> dict:
     sampler = _PeakMemory()
     sampler.start()
     try:
-        result = run_scenario(scenario, os.path.join(directory, "bag"), mode="realtime", rate=rate, label="soak")
+        result = run_scenario(scenario, os.path.join(directory, "bag"), namespace=f"/soak{os.getpid()}",
+                              mode="realtime", rate=rate, label="soak")
     finally:
         sampler.stop()
         shutil.rmtree(directory, ignore_errors=True)
@@ -197,6 +201,7 @@ def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
     finally:
         echo.kill()
         echo.wait()
+    executor.shutdown()
     size = len(to_dds(*contract.encode(ping, 0, 0.0, values)).serialize())
     udp_echo = subprocess.Popen([sys.executable, "-c", UDP_ECHO], stdout=subprocess.PIPE, text=True)
     try:

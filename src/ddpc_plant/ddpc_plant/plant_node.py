@@ -26,6 +26,8 @@ PARAMETERS = [
     ParameterSpec("rate", 1.0, "Realtime speed-up: the plant samples every sample_time / rate seconds", 1e-3, 1e4),
     ParameterSpec("samples", 0, "Stop after this many samples (0: run until stopped)", 0, 2**31),
     ParameterSpec("wait_for_subscribers", 2, "Start once this many readers match the levels topic", 0, 100),
+    ParameterSpec("start_delay", 0.5, "Wait this long after the readers matched before sample 0, s "
+                  "(lets the other nodes match each other too)", 0.0, 60.0),
     ParameterSpec("resend_timeout", 1.0, "Lockstep: re-send levels if no flows arrive within this, s", 0.01, 60.0),
     ParameterSpec("initial_levels", [0.0, 0.0, 0.0], "Initial levels h1, h2, h3, m", 0.0, 10.0),
     ParameterSpec("integrator", "euler", "euler (the paper) or rk4 (sub-stepped truth)", choices=("euler", "rk4")),
@@ -62,6 +64,7 @@ class PlantNode(DdpcNode):
         self.flows = np.zeros(2)  # zero-order hold
         self.flows_sample = -1  # sample index of the flows held (realtime)
         self.last_sent = 0.0
+        self._matched_at: float | None = None
         self.publish_levels = context.publisher(contract.LEVELS)
         self.publish_diagnostics = context.publisher(contract.PLANT_DIAGNOSTICS)
         context.subscription(contract.FLOWS, self.on_flows)
@@ -75,7 +78,13 @@ class PlantNode(DdpcNode):
         return self.sample * self.parameters["sample_time"]
 
     def _ready(self) -> bool:
-        return self.context.subscriber_count(contract.LEVELS) >= self.parameters["wait_for_subscribers"]
+        """True once enough readers matched and start_delay has passed since (checked on the timer)."""
+        if self.context.subscriber_count(contract.LEVELS) < self.parameters["wait_for_subscribers"]:
+            self._matched_at = None
+            return False
+        if self._matched_at is None:
+            self._matched_at = time.monotonic()
+        return time.monotonic() - self._matched_at >= self.parameters["start_delay"]
 
     def _send(self) -> None:
         self.publish_levels(self.sample, self.time, self.plant.levels)
