@@ -173,7 +173,6 @@ def cmd_plot(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    import dataclasses
     import shutil
     from pathlib import Path
 

@@ -1,12 +1,11 @@
 """Faults injected into a running realtime stack over DDS (three processes)."""
 
-import time
 
 import pytest
 
 from ddpc_common import contract
 
-from .harness import RESULTS, SCENARIO, Stack, bad_messages, publish_garbage
+from .harness import RESULTS, Stack, bad_messages, publish_garbage
 
 REJECT = [k for k in contract.REJECT_KINDS if k not in ("duplicate", "stale")]
 
