@@ -12,6 +12,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- cyclonedds (the runtime where rclpy is absent) comes from PyPI: requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -14,6 +14,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-osqp</exec_depend>
+  <!-- daqp (optional second QP backend) comes from PyPI: requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

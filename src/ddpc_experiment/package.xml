@@ -12,6 +12,11 @@
   <exec_depend>ddpc_estimator</exec_depend>
   <exec_depend>ddpc_controller</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-psutil</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- mcap (bag writing) comes from PyPI: requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 
