@@ -75,3 +75,39 @@ def test_domain_id_from_environment():
         assert "ROS_DOMAIN_ID" in str(error)
     else:
         raise AssertionError("an out-of-range domain id was accepted")
+
+
+def test_invalid_samples_of_a_disposed_writer_are_ignored():
+    import time
+
+    from cyclonedds.pub import DataWriter
+
+    from ddpc_common.cyclone_runtime import ContextNode, CycloneExecutor, CycloneNodeContext
+
+    from .stack import fresh_namespace
+
+    namespace = fresh_namespace()
+    context = CycloneNodeContext("listener", namespace, {})
+    received = []
+    context.subscription(contract.LEVELS, lambda dims, offset, data: received.append(list(data)))
+    executor = CycloneExecutor(ContextNode(context))
+    writer = DataWriter(context._participant, context._topic("levels"), qos=endpoint_qos())
+    deadline = time.monotonic() + 10
+    while writer.get_publication_matched_status().current_count < 1 and time.monotonic() < deadline:
+        executor.spin_once(0.05)
+    sample = to_dds(*contract.encode(contract.LEVELS, 0, 0.0, [0.1, 0.2, 0.3]))
+    def settle(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            executor.spin_once(0.05)
+
+    writer.write(sample)
+    settle(0.5)  # taken: an invalid sample is only added once no unread sample is left
+    writer.dispose(sample)  # NOT_ALIVE_DISPOSED: an invalid sample
+    settle(0.5)
+    writer.write(sample)
+    settle(0.5)
+    writer.__del__()  # NOT_ALIVE_NO_WRITERS: another one
+    settle(0.5)
+    executor.shutdown()
+    assert received == [[0.0, 0.0, 0.1, 0.2, 0.3]] * 2
