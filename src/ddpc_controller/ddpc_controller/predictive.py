@@ -152,7 +152,8 @@ class PredictiveController:
             rows = slice(n_var + index * (self.horizon - 1), n_var + (index + 1) * (self.horizon - 1))
             constraint_mask[rows, : self.control_horizon * m] = True
             constraint_mask[rows, self.control_horizon * m + index] = True
-        self.backend = backend_factory(hessian_mask, constraint_mask)
+        self.qp_masks = (hessian_mask, constraint_mask)  # the sparsity of (P, A), fixed for the controller's life
+        self.backend = backend_factory(*self.qp_masks)
 
     def _constraint_rows(self) -> list[tuple[int, float, float, float, float]]:
         """(output, sign, bound, w2, w1) per soft bound: sign +1 upper, -1 lower."""

@@ -19,7 +19,7 @@ from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode, run_node
 from ddpc_common.parameters import ParameterSpec
 
-from .estimator import NetworkEstimator
+from .estimator import EstimatorStep, NetworkEstimator
 from .kalman import FilterSettings
 from .network import NetworkDimensions
 
@@ -153,8 +153,6 @@ class EstimatorNode(DdpcNode):
 
     def _finish(self, sample: int, time_s: float, step) -> bool:
         """Publish sample's output, checkpoint, advance; True when the run is over."""
-        from .estimator import EstimatorStep
-
         if step is None:
             step = EstimatorStep(self.estimator.filter.weights, np.zeros(OUTPUTS),
                                  self.estimator.filter.covariance_trace, False)

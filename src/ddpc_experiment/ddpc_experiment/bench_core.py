@@ -123,7 +123,7 @@ def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
                 total.append(time.perf_counter() - t1)
                 updated, dt = timed("osqp_update", always.backend.solve, *qp)  # set up once, updated, warm-started
                 update.append(dt)
-                _, dt = timed("osqp_from_scratch", OsqpBackend(*_masks(law)).solve, *qp)  # set up every sample
+                _, dt = timed("osqp_from_scratch", OsqpBackend(*law.qp_masks).solve, *qp)  # set up every sample
                 scratch.append(dt)
                 other, dt = timed("daqp", exact.backend.solve, *qp)
                 daqp_solve.append(dt)
@@ -137,16 +137,6 @@ def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
             "solver_failures": failures,
         })
     return rows
-
-
-def _masks(law: PredictiveController):
-    """The sparsity masks the controller set its backend up with (for a fresh OSQP)."""
-    n_var = law.control_horizon * law.dims.inputs + len(law._rows)
-    hessian = np.ones((n_var, n_var), dtype=bool)
-    constraints = np.zeros((n_var + len(law._rows) * (law.horizon - 1), n_var), dtype=bool)
-    constraints[:n_var, :n_var] = np.eye(n_var, dtype=bool)
-    constraints[n_var:, :] = True
-    return hessian, constraints
 
 
 def _objective(qp):

@@ -19,6 +19,7 @@ from ddpc_common import contract
 from ddpc_common.cyclone_runtime import ContextNode, CycloneExecutor, CycloneNodeContext, to_dds
 
 from .closed_loop import simulate
+from .in_process import run_in_process
 from .orchestrator import run_scenario
 from .table2 import scenario_for
 
@@ -26,31 +27,12 @@ SCENARIO = scenario_for("mpc", 20)
 
 
 def _in_one_process(scenario) -> float:
-    """Plant, estimator, controller and a collector in this process, over DDS (lockstep)."""
-    from ddpc_common.parameters import RosArguments, resolve_parameters
-    from ddpc_controller.controller_node import PARAMETERS as CP, ControllerNode
-    from ddpc_estimator.estimator_node import PARAMETERS as EP, EstimatorNode
-    from ddpc_plant.plant_node import PARAMETERS as PP, PlantNode
-
-    from .collector import CollectorNode
-    from .node_parameters import node_parameters
-
-    namespace = f"/bench{os.getpid()}_{time.monotonic_ns()}"
-    params = node_parameters(scenario)
-    params["plant"]["wait_for_subscribers"] = 3
+    """Wall time of the three nodes and a collector in this process, over DDS (lockstep)."""
     start = time.perf_counter()
-    executor = CycloneExecutor()
-    collector = CollectorNode(CycloneNodeContext("collector", namespace, {}), scenario.samples)
-    executor.add_node(collector)
-    for cls, specs, key in ((PlantNode, PP, "plant"), (EstimatorNode, EP, "estimator"),
-                            (ControllerNode, CP, "controller")):
-        values = resolve_parameters(specs, RosArguments(parameters=params[key]), f"{namespace}/{key}")
-        executor.add_node(cls(CycloneNodeContext(f"{key}_node", namespace, values)))
-    while not collector.complete():
-        executor.spin_once(0.05)
-    wall = time.perf_counter() - start
-    executor.shutdown()
-    return wall
+    collector = run_in_process(scenario, f"/bench{os.getpid()}_{time.monotonic_ns()}")
+    if not collector.complete():
+        raise RuntimeError(f"in-process run did not finish: missing {collector.store.missing()}")
+    return time.perf_counter() - start
 
 
 def whole_stack(repetitions: int = 3) -> dict:

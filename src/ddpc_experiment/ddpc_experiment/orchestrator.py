@@ -128,11 +128,10 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
         for handle in logs.values():
             handle.close()
         bag.close()
-        trajectory_source = recorder.store
-        executor.shutdown()
+        executor.shutdown()  # the recorder's store keeps what it received
     wall = time.monotonic() - start
-    return RunResult(compute_metrics(trajectory_source.trajectory(), scenario), bag_dir, wall, codes,
-                     trajectory_source.late_samples())
+    return RunResult(compute_metrics(recorder.trajectory(), scenario), bag_dir, wall, codes,
+                     recorder.store.late_samples())
 
 
 def stop_processes(procs: dict[str, subprocess.Popen], grace: float = 5.0) -> None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode, run_node
-from ddpc_common.parameters import ParameterSpec
+from ddpc_common.parameters import ParameterError, ParameterSpec
 
 from .three_tank import ThreeTankParameters, ThreeTankPlant
 
@@ -55,8 +55,6 @@ class PlantNode(DdpcNode):
         super().__init__(context)
         p = self.parameters
         if len(p["initial_levels"]) != 3:
-            from ddpc_common.parameters import ParameterError
-
             raise ParameterError(f"parameter 'initial_levels' = {p['initial_levels']} is invalid: valid is 3 levels in m")
         self.plant = plant_from_parameters(p)
         self.sample = 0
