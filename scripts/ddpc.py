@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 
@@ -50,16 +51,16 @@ def cmd_conventions(args) -> int:
 
 
 def cmd_echo(args) -> int:
-    """Like `ros2 topic echo`, on the Cyclone runtime (loopback by default)."""
-    from ddpc_common import contract
-    from ddpc_common.cyclone_runtime import ContextNode, CycloneExecutor, CycloneNodeContext
+    """Like `ros2 topic echo`, on the current runtime (loopback by default)."""
+    from ddpc_common import contract, runtime
+    from ddpc_common.node_base import ContextNode
 
     specs = {spec.name: spec for spec in contract.ALL_TOPICS}
     if args.topic.strip("/") not in specs:
         print(f"unknown topic {args.topic!r}: valid topics are {sorted(specs)}", file=sys.stderr)
         return 2
     spec = specs[args.topic.strip("/")]
-    context = CycloneNodeContext("ddpc_echo", args.namespace, {})
+    context = runtime.node_context("ddpc_echo", args.namespace)
     seen = [0]
 
     def show(dims, data_offset, data):
@@ -70,7 +71,7 @@ def cmd_echo(args) -> int:
             context.done = True
 
     context.subscription(spec, show)
-    return CycloneExecutor(ContextNode(context)).spin_until_interrupted()
+    return runtime.executor(ContextNode(context)).spin_until_interrupted()
 
 
 def _scenario_from_args(args):
@@ -108,9 +109,9 @@ def cmd_run(args) -> int:
     import time as _time
     from pathlib import Path
 
-    from ddpc_experiment.orchestrator import RunError, run_scenario
+    from ddpc_experiment.errors import RunError, ScenarioError
+    from ddpc_experiment.orchestrator import run_scenario
     from ddpc_experiment.report import describe
-    from ddpc_experiment.scenario import ScenarioError
 
     try:
         scenario = _scenario_from_args(args)
@@ -133,22 +134,40 @@ def cmd_run(args) -> int:
     return 0
 
 
-def cmd_report(args) -> int:
-    from ddpc_experiment.report import describe, load_run
+def _load_runs(args):
+    """Every bag of ``args.bags`` scored (report, plot); a bad bag or config is a one-line error."""
+    from ddpc_experiment.report import load_run
 
+    runs = []
     for bag in args.bags:
-        scenario, _, metrics, _ = load_run(bag)
-        _print_metrics(f"{bag} [{describe(scenario)}]", metrics)
+        run = load_run(bag, args.config, args.namespace)
+        if run.scenario_source != "bag":
+            print(f"{bag}: no ddpc scenario in the bag: scenario {run.scenario_source}, "
+                  "references from its reference topic", file=sys.stderr)
+        if run.rejected:
+            print(f"{bag}: {run.rejected} message(s) break the topic contract and were left out", file=sys.stderr)
+        runs.append(run)
+    return runs
+
+
+BAG_ERRORS = (OSError, ValueError, KeyError)  # missing or unreadable bag or config, bad scenario, bad MCAP
+
+
+def cmd_report(args) -> int:
+    from ddpc_experiment.report import describe
+
+    for bag, run in zip(args.bags, _load_runs(args)):
+        _print_metrics(f"{bag} [{describe(run.scenario)}]", run.metrics)
     return 0
 
 
-def _plot(bags, out_dir):
+def _plot(runs, out_dir):
     from pathlib import Path
 
     from ddpc_experiment.figures import figure2, figure3
-    from ddpc_experiment.report import describe, load_run
+    from ddpc_experiment.report import describe
 
-    runs = [(describe(s), s, t) for s, t, _, _ in (load_run(b) for b in bags)]
+    runs = [(describe(run.scenario), run.scenario, run.trajectory) for run in runs]
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     written = []
     free = [(label, t) for label, s, t in runs if not s.controller.soft_bounds]
@@ -162,7 +181,7 @@ def _plot(bags, out_dir):
 
 
 def cmd_plot(args) -> int:
-    written = _plot(args.bags, args.out)
+    written = _plot(_load_runs(args), args.out)
     if not written:
         print("nothing to plot: Figure 2 needs an unconstrained run, Figure 3 a PC run with an h3 bound",
               file=sys.stderr)
@@ -176,7 +195,8 @@ def cmd_demo(args) -> int:
     import shutil
     from pathlib import Path
 
-    from ddpc_experiment.orchestrator import RunError, run_scenario
+    from ddpc_experiment.errors import RunError
+    from ddpc_experiment.orchestrator import run_scenario
     from ddpc_experiment.report import describe, load_run
     from ddpc_experiment.table2 import format_table, scenario_for, table2_rows
 
@@ -194,11 +214,11 @@ def cmd_demo(args) -> int:
         except RunError as error:
             print(f"demo: {name} failed: {error}", file=sys.stderr)
             return 1
-        _, _, replay, _ = load_run(bags / name)
+        replay = load_run(bags / name).metrics
         _print_metrics(describe(scenario), result.metrics)
         lines.append(f"| {describe(scenario)} | {result.metrics.u2:.6e} | {result.metrics.e2:.6e} | "
                      f"{result.metrics.h3_max:.4f} | {replay.u2:.6e} | {replay.e2:.6e} | {result.wall_time:.1f} |")
-    figures = _plot([bags / name for name, _ in runs], out)
+    figures = _plot([load_run(bags / name) for name, _ in runs], out)
     lines += ["", "## Table 2 (in-process core, every horizon) beside the paper", "", format_table(table2_rows())]
     (out / "table2.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines[-10:]))
@@ -210,7 +230,7 @@ def cmd_record(args) -> int:
     """A standalone recorder: SIGTERM and Ctrl-C close the bag cleanly."""
     import signal
 
-    from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+    from ddpc_common import runtime
     from ddpc_experiment.bag import BagWriter
     from ddpc_experiment.recorder import RecorderNode
     from ddpc_experiment.scenario_file import load_scenario, scenario_to_yaml
@@ -225,8 +245,8 @@ def cmd_record(args) -> int:
     except FileExistsError as error:
         print(f"ddpc.py record: {error}", file=sys.stderr)
         return 1
-    executor = CycloneExecutor()
-    recorder = RecorderNode(CycloneNodeContext("ddpc_recorder", args.namespace, {}), args.samples, bag)
+    executor = runtime.executor()
+    recorder = RecorderNode(runtime.node_context("ddpc_recorder", args.namespace), args.samples, bag)
     executor.add_node(recorder)
     print(f"recording into {args.bag}", flush=True)
     try:
@@ -318,13 +338,16 @@ def main(argv=None) -> int:
     run.add_argument("--namespace", default="", help="ROS namespace of the nodes, e.g. /tank1")
     run.add_argument("--timeout", type=float, help="give up after this many seconds of wall time")
     run.set_defaults(func=cmd_run)
-    report = sub.add_parser("report", help="metrics recomputed from bags")
-    report.add_argument("bags", nargs="+")
-    report.set_defaults(func=cmd_report)
+    report = sub.add_parser("report", help="metrics recomputed from bags (any rosbag2 MCAP bag of ddpc topics)")
     plot = sub.add_parser("plot", help="Figures 2 and 3 (PNG) from bags")
-    plot.add_argument("bags", nargs="+")
+    for command in (report, plot):
+        command.add_argument("bags", nargs="+")
+        command.add_argument("--config", help="scenario YAML for bags without a ddpc scenario record "
+                                              "(ros2 bag record); default: the paper's")
+        command.add_argument("--namespace", help="the loop's namespace, for a bag with several")
     plot.add_argument("--out", default="out")
-    plot.set_defaults(func=cmd_plot)
+    report.set_defaults(func=cmd_report, one_line_errors=BAG_ERRORS)
+    plot.set_defaults(func=cmd_plot, one_line_errors=BAG_ERRORS)
     demo = sub.add_parser("demo", help="the paper experiment through the node stack: bags, figures, table")
     demo.add_argument("--out", default="out")
     demo.set_defaults(func=cmd_demo)
@@ -345,7 +368,13 @@ def main(argv=None) -> int:
     bench.add_argument("--soak-rate", type=float, default=1000.0, help="realtime speed-up of the soak")
     bench.set_defaults(func=cmd_bench)
     args = parser.parse_args(argv)
-    return args.func(args)
+    # Nodes, recorder and tools stay on this host unless the user chose otherwise (docs: README, Loopback)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    try:
+        return args.func(args)
+    except getattr(args, "one_line_errors", ()) as error:
+        print(f"ddpc.py {args.command}: {error}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

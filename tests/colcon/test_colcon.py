@@ -54,7 +54,7 @@ def test_colcon_installs_every_package_the_ros_way(install):
 def test_installed_executables_answer_help(install, executable):
     run = subprocess.run(_in_workspace(install)(executable, ["--help"]), capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr
-    assert "parameters:" in run.stdout and "samples" in run.stdout
+    assert "parameters (read at start-up):" in run.stdout and "samples" in run.stdout
 
 
 def test_installed_executables_close_a_short_loop(install):

@@ -5,7 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ddpc_estimator.kalman import EstimatorParameterError, FastKalmanFilter, FilterSettings, FullKalmanFilter
+from ddpc_estimator.errors import EstimatorParameterError
+from ddpc_estimator.kalman import FastKalmanFilter, FilterSettings, FullKalmanFilter
 from ddpc_estimator.network import NetworkDimensions, RegressorHistory
 from ddpc_plant.three_tank import ThreeTankPlant
 
@@ -37,7 +38,7 @@ def _paper_data(steps, seed=0):
         flows = rng.uniform(0.0, 1e-4, size=2)
         p = history.regressor(flows)
         history.push_input(flows)
-        y = plant.make_step(flows)
+        y = plant.make_step(flows).levels
         history.push_output(y)
         pairs.append((p, y))
     return dims, pairs

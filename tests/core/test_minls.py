@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from ddpc_controller.minls import ControllerParameterError, MinNormLeastSquaresController, min_norm_solution
+from ddpc_controller.errors import ControllerParameterError
+from ddpc_controller.minls import MinNormLeastSquaresController, min_norm_solution
 from ddpc_estimator.network import NetworkDimensions, RegressorHistory, predict
 
 DIMS = NetworkDimensions(outputs=3, inputs=2, output_lags=2, input_lags=2)

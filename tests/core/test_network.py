@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from ddpc_estimator.network import NetworkDimensions, NetworkShapeError, RegressorHistory, predict, unvec, vec
+from ddpc_estimator.errors import NetworkShapeError
+from ddpc_estimator.network import (
+    NetworkDimensions,
+    RegressorHistory,
+    predict,
+    unvec,
+    vec,
+)
 
 
 def test_paper_sizes():

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from ddpc_plant.three_tank import PlantParameterError, ThreeTankParameters, ThreeTankPlant
+from ddpc_plant.errors import PlantParameterError
+from ddpc_plant.three_tank import ThreeTankParameters, ThreeTankPlant
 
 
 def test_derivative_matches_hand_worked_case():
@@ -33,28 +34,28 @@ def test_euler_step_is_one_explicit_step_of_5_s():
     start = plant.levels.copy()
     flows = np.array([6e-5, 3e-5])
     expected = start + 5.0 * plant.derivative(start, flows)
-    np.testing.assert_allclose(plant.make_step(flows), expected, rtol=1e-15)
+    np.testing.assert_allclose(plant.make_step(flows).levels, expected, rtol=1e-15)
 
 
 def test_first_step_from_empty_tanks_only_fills_by_pumps():
     plant = ThreeTankPlant()
-    levels = plant.make_step([1e-4, 5e-5])
+    levels = plant.make_step([1e-4, 5e-5]).levels
     np.testing.assert_allclose(levels, [5 * 1e-4 / 0.0154, 5 * 5e-5 / 0.0154, 0.0], rtol=1e-15)
 
 
 def test_flows_saturate_to_bounds_and_say_so():
     plant = ThreeTankPlant()
-    plant.make_step([2e-4, -1e-5])
-    np.testing.assert_array_equal(plant.last_step.applied_flows, [1e-4, 0.0])
-    assert plant.last_step.flows_saturated
+    step = plant.make_step([2e-4, -1e-5])
+    np.testing.assert_array_equal(step.applied_flows, [1e-4, 0.0])
+    assert step.flows_saturated
 
 
 def test_overflow_is_clipped_and_flagged():
     plant = ThreeTankPlant(initial_levels=(0.599, 0.0, 0.0))
-    plant.make_step([1e-4, 0.0])
+    step = plant.make_step([1e-4, 0.0])
     assert plant.levels[0] == 0.6
-    assert plant.last_step.overflow == [0]
-    assert plant.last_step.empty == []
+    assert step.overflow == [0]
+    assert step.empty == []
 
 
 def test_rk4_truth_is_close_to_euler_and_converges():
@@ -63,7 +64,7 @@ def test_rk4_truth_is_close_to_euler_and_converges():
     fine = ThreeTankPlant(ThreeTankParameters(integrator="rk4", substeps=200), initial_levels=(0.2, 0.1, 0.15))
     finer = ThreeTankPlant(ThreeTankParameters(integrator="rk4", substeps=400), initial_levels=(0.2, 0.1, 0.15))
     for _ in range(20):
-        a, b, c = euler.make_step(flows), fine.make_step(flows), finer.make_step(flows)
+        a, b, c = (plant.make_step(flows).levels for plant in (euler, fine, finer))
     assert np.max(np.abs(b - c)) < 1e-9  # RK4 converged
     gap = np.max(np.abs(a - b))
     assert 1e-5 < gap < 5e-3  # Euler at 5 s is close but not exact

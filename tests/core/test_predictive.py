@@ -3,9 +3,14 @@
 import numpy as np
 import pytest
 
-from ddpc_controller.minls import ControllerParameterError
-from ddpc_controller.predictive import PredictiveController, SoftOutputBound, blocking_matrix, prediction_matrices
-from ddpc_controller.qp import DaqpBackend, OsqpBackend, QpError
+from ddpc_controller.errors import ControllerParameterError, QpError
+from ddpc_controller.predictive import (
+    PredictiveController,
+    SoftOutputBound,
+    blocking_matrix,
+    prediction_matrices,
+)
+from ddpc_controller.qp import DaqpBackend, OsqpBackend
 from ddpc_estimator.network import NetworkDimensions, RegressorHistory, predict
 
 DIMS = NetworkDimensions(outputs=3, inputs=2, output_lags=2, input_lags=2)

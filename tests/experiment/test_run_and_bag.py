@@ -93,13 +93,13 @@ def test_report_recomputes_the_live_metrics_from_the_bag(runs):
     live = re.search(rf"Σu²/N = {NUMBER} m⁶/s², Σe²/N = {NUMBER}", stdout).groups()
     replay = re.search(rf"Σu²/N = {NUMBER} m⁶/s², Σe²/N = {NUMBER}", report.stdout).groups()
     assert live == replay
-    _, _, metrics, _ = load_run(bag)
+    metrics = load_run(bag).metrics
     _, core = simulate(scenario_for("mpc", 20))
     assert metrics.e2 == pytest.approx(core.e2, rel=1e-12)
 
 
 def test_constrained_run_keeps_h3_under_its_bound(runs):
-    _, _, metrics, _ = load_run(runs["pc20_h3"][0])
+    metrics = load_run(runs["pc20_h3"][0]).metrics
     assert metrics.h3_max <= 0.305
 
 

@@ -5,8 +5,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ddpc_experiment.scenario import Scenario, ScenarioError
-from ddpc_experiment.scenario_file import load_scenario, scenario_from_dict, scenario_to_yaml
+from ddpc_experiment.errors import ScenarioError
+from ddpc_experiment.scenario import Scenario
+from ddpc_experiment.scenario_file import (
+    load_scenario,
+    scenario_from_dict,
+    scenario_to_yaml,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 

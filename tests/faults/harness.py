@@ -17,7 +17,6 @@ from ddpc_experiment.closed_loop import controller_settings_for
 from ddpc_experiment.node_parameters import node_parameters, ros_arguments
 from ddpc_experiment.recorder import RecorderNode
 from ddpc_experiment.table2 import scenario_for
-
 from tests.nodes.stack import fresh_namespace
 
 RATE = 50.0  # the plant samples every 0.1 s
@@ -101,10 +100,9 @@ class Stack:
 
 def publish_garbage(context: CycloneNodeContext):
     """Raw writers for the three input topics, bypassing the contract's encoder."""
-    from ddpc_common.cyclone_runtime import to_dds
     from cyclonedds.pub import DataWriter
 
-    from ddpc_common.cyclone_runtime import endpoint_qos
+    from ddpc_common.cyclone_participant import endpoint_qos, to_dds
 
     writers = {spec.name: DataWriter(context._participant, context._topic(spec.name), qos=endpoint_qos())
                for spec in (contract.LEVELS, contract.FLOWS, contract.WEIGHTS)}

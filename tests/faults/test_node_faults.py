@@ -1,17 +1,16 @@
 """Faults met by the node logic alone (no DDS): health resets, fallbacks, watchdog, gaps, checkpoints."""
 
 import numpy as np
-import pytest
 
 from ddpc_common import contract
-from ddpc_common.parameters import check_runtime_change
 from ddpc_controller.controller import AdaptiveController, ControllerSettings
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS, ControllerNode
+from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
+from ddpc_controller.controller_node import ControllerNode
 from ddpc_estimator.estimator import NetworkEstimator
-from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS, EstimatorNode
+from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_estimator.estimator_node import EstimatorNode
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_estimator.network import NetworkDimensions
-
 from tests.nodes.fake_context import FakeContext
 
 DIMS = NetworkDimensions(3, 2, 5, 5)
@@ -57,8 +56,8 @@ def test_controller_holds_when_weights_are_not_finite_or_the_model_has_rank_zero
 
 
 def test_pc_falls_back_to_min_ls_then_hold():
+    from ddpc_controller.errors import QpError
     from ddpc_controller.predictive import SoftOutputBound
-    from ddpc_controller.qp import QpError
 
     class Broken:
         def solve(self, *_):
@@ -163,19 +162,9 @@ def test_estimator_checkpoint_resumes_the_learned_weights(tmp_path):
     np.testing.assert_array_equal(again.last("weights").values, learned)
 
 
-@pytest.mark.parametrize("name, value, words", [
-    ("horizon", 0, ["horizon", "[2, 500]"]),
-    ("horizon", 10, ["read at start-up"]),
-    ("bogus", 1, ["unknown parameter"]),
-])
-def test_runtime_parameter_changes_are_refused_with_a_reason(name, value, words):
-    reason = check_runtime_change(CONTROLLER_PARAMETERS, name, value)
-    for word in words:
-        assert word in reason
-
-
 def test_realtime_plant_refuses_stale_and_future_flows():
-    from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS, PlantNode
+    from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
+    from ddpc_plant.plant_node import PlantNode
 
     ctx = FakeContext(PLANT_PARAMETERS, mode="realtime", wait_for_subscribers=0, start_delay=0.0)
     node = PlantNode(ctx)

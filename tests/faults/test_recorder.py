@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
+from ddpc_experiment.in_process import run_stack_in_process
 from ddpc_experiment.table2 import scenario_for
-
-from tests.nodes.stack import fresh_namespace, run_in_process
+from tests.nodes.stack import fresh_namespace
 
 ROOT = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, str(ROOT / "scripts" / "ddpc.py")]
@@ -25,7 +25,7 @@ def _record_then_signal(bag: Path, how: int) -> subprocess.CompletedProcess:
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert recorder.stdout.readline().startswith("recording into")
-        collector = run_in_process(SCENARIO, namespace=namespace, extra_readers=1)  # the plant waits for the recorder
+        collector = run_stack_in_process(SCENARIO, namespace, extra_readers=1)  # the plant waits for the recorder
         assert collector.complete()
         time.sleep(1.0)  # let the recorder take what is on the wire
         recorder.send_signal(how)

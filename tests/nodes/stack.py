@@ -7,8 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
-from ddpc_experiment import in_process
+from ddpc_common import runtime
 from ddpc_experiment.collector import CollectorNode
 from ddpc_experiment.node_parameters import node_parameters, ros_arguments
 
@@ -20,11 +19,6 @@ def fresh_namespace() -> str:
     return f"/t{os.getpid()}_{next(_namespaces)}"
 
 
-def run_in_process(scenario, timeout=120.0, mode="lockstep", rate=1.0, namespace=None, extra_readers=0):
-    """The three nodes and a collector in this process (ddpc_experiment.in_process) on a fresh namespace."""
-    return in_process.run_in_process(scenario, namespace or fresh_namespace(), timeout, mode, rate, extra_readers)
-
-
 def venv_command(executable: str, arguments: list[str]) -> list[str]:
     return [str(BIN / executable), *arguments]
 
@@ -34,8 +28,8 @@ def run_processes(scenario, timeout=120.0, command=venv_command):
     namespace = fresh_namespace()
     params = node_parameters(scenario)
     params["plant"]["wait_for_subscribers"] = 3
-    executor = CycloneExecutor()
-    collector = CollectorNode(CycloneNodeContext("collector", namespace, {}), scenario.samples)
+    executor = runtime.executor()
+    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples)
     executor.add_node(collector)
     procs = [
         subprocess.Popen(command(exe, [*ros_arguments(params[key]), "-r", f"__ns:={namespace}"]),

@@ -8,8 +8,13 @@ import numpy as np
 import pytest
 
 from ddpc_common import contract
-from ddpc_common.parameters import (ParameterError, ParameterSpec, RosArguments, parse_ros_arguments,
-                                    resolve_parameters)
+from ddpc_common.parameters import (
+    ParameterError,
+    ParameterSpec,
+    RosArguments,
+    parse_ros_arguments,
+    resolve_parameters,
+)
 from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 
 BIN = Path(sys.executable).parent

@@ -3,9 +3,12 @@
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS, ControllerNode
-from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS, EstimatorNode
-from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS, PlantNode
+from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
+from ddpc_controller.controller_node import ControllerNode
+from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_estimator.estimator_node import EstimatorNode
+from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
+from ddpc_plant.plant_node import PlantNode
 
 from .fake_context import FakeContext
 

@@ -3,10 +3,11 @@
 import pytest
 
 from ddpc_experiment.closed_loop import simulate
+from ddpc_experiment.in_process import run_stack_in_process
 from ddpc_experiment.metrics import compute_metrics
 from ddpc_experiment.table2 import scenario_for
 
-from .stack import run_in_process, run_processes
+from .stack import fresh_namespace, run_processes
 
 
 def _assert_same(live, core):
@@ -18,7 +19,7 @@ def _assert_same(live, core):
 @pytest.mark.parametrize("law, constrained", [("minls", False), ("mpc", False), ("mpc", True)])
 def test_three_nodes_in_one_process_match_the_core(law, constrained):
     scenario = scenario_for(law, 20, constrained)
-    collector = run_in_process(scenario)
+    collector = run_stack_in_process(scenario, fresh_namespace())
     assert collector.complete()
     trajectory = collector.trajectory()
     _, core = simulate(scenario)
@@ -41,7 +42,7 @@ def test_realtime_mode_samples_on_the_plant_timer_and_tracks():
 
     scenario = dataclasses.replace(scenario_for("minls"), duration=100.0)  # 41 samples
     start = time.monotonic()
-    collector = run_in_process(scenario, mode="realtime", rate=100.0)  # Ts / rate = 0.05 s
+    collector = run_stack_in_process(scenario, fresh_namespace(), mode="realtime", rate=100.0)  # Ts / rate = 0.05 s
     elapsed = time.monotonic() - start
     assert collector.complete()
     assert elapsed >= 40 * 0.05 * 0.9  # paced by the timer, not as fast as possible

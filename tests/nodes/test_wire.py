@@ -6,8 +6,9 @@ from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_typestore
 
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import FLOAT64_MULTI_ARRAY_TYPEHASH, dds_topic_name, endpoint_qos, to_dds
+from ddpc_common.cyclone_participant import dds_topic_name, endpoint_qos, to_dds
 from ddpc_common.dds_config import LOOPBACK_XML, domain_id, effective_config
+from ddpc_common.qos import FLOAT64_MULTI_ARRAY_TYPEHASH
 from ddpc_common.ros_types import Float64MultiArray
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -82,7 +83,8 @@ def test_invalid_samples_of_a_disposed_writer_are_ignored():
 
     from cyclonedds.pub import DataWriter
 
-    from ddpc_common.cyclone_runtime import ContextNode, CycloneExecutor, CycloneNodeContext
+    from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+    from ddpc_common.node_base import ContextNode
 
     from .stack import fresh_namespace
 

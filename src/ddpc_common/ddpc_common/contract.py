@@ -12,16 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import ContractError
+
 HEADER = 2  # data_offset: [sample index, sample time]
 MAX_SAMPLE = 2**53  # sample indices are exact in a float64 up to here
-
-
-class ContractError(ValueError):
-    """A message does not follow the contract; ``kind`` names the defect for counting."""
-
-    def __init__(self, kind: str, message: str):
-        super().__init__(message)
-        self.kind = kind
 
 
 @dataclass(frozen=True)

@@ -1,72 +1,43 @@
 """Runtime on the PyPI ``cyclonedds`` package, wire-compatible with ROS 2 (rmw_cyclonedds_cpp).
 
-* DDS topic ``rt/<namespace>/<topic>``, type ``std_msgs::msg::dds_::Float64MultiArray_``
-  (final structs, so XCDR1 as rmw_cyclonedds writes it).
-* QoS as the rclpy adapter requests: RELIABLE, VOLATILE, KEEP_LAST(10), plus the
-  USER_DATA ``typehash=...;`` entry ROS 2 Jazzy puts on every endpoint.
-* Loopback-only domain configuration unless the user configured Cyclone (dds_config.py).
-* One participant per process; :class:`CycloneExecutor` spins any number of nodes with a
-  Cyclone WaitSet and their timers.
+One participant per process (cyclone_participant.py); :class:`CycloneNodeContext`
+gives a node its publishers, subscriptions and timers; :class:`CycloneExecutor`
+spins any number of nodes with a Cyclone WaitSet and their timers. Every node
+appears in the ROS 2 graph (``ros_discovery_info``).
 """
 
 from __future__ import annotations
 
 import logging
 import time
-from cyclonedds.core import DDSException, GuardCondition, InstanceState, ReadCondition, SampleState, ViewState, WaitSet
-from cyclonedds.domain import Domain, DomainParticipant
+
+from cyclonedds.core import (
+    DDSException,
+    InstanceState,
+    ReadCondition,
+    SampleState,
+    ViewState,
+    WaitSet,
+)
 from cyclonedds.pub import DataWriter
-from cyclonedds.qos import Policy, Qos
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 from . import contract
-from .dds_config import domain_id, effective_config
-from .ros_types import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from .cyclone_participant import (
+    dds_topic_name,
+    endpoint_qos,
+    participant,
+    ros_graph,
+    to_dds,
+)
+from .node_base import NodeExecutor
+from .parameters import RosArguments, parse_ros_arguments, resolve_parameters
+from .qos import READER_DEPTH
+from .ros_types import Float64MultiArray
 
-FLOAT64_MULTI_ARRAY_TYPEHASH = "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f"
-QUEUE_DEPTH = 10  # writers, as rclpy's default
-READER_DEPTH = 100  # readers: a burst from another writer on the topic must not evict real samples
-
-
-def to_dds(dims, data_offset, data) -> Float64MultiArray:
-    return Float64MultiArray(
-        MultiArrayLayout([MultiArrayDimension(label, size, stride) for label, size, stride in dims], data_offset),
-        list(data),
-    )
-
-
-def endpoint_qos(keep_all: bool = False, depth: int = QUEUE_DEPTH) -> Qos:
-    """The QoS of every ddpc endpoint; ``keep_all`` for readers that must not drop (recorders)."""
-    return Qos(
-        Policy.Reliability.Reliable(duration(milliseconds=100)),
-        Policy.Durability.Volatile,
-        Policy.History.KeepAll if keep_all else Policy.History.KeepLast(depth),
-        Policy.Userdata(f"typehash={FLOAT64_MULTI_ARRAY_TYPEHASH};".encode()),
-        Policy.DataRepresentation(use_cdrv0_representation=True),
-    )
-
-
-def dds_topic_name(namespace: str, topic: str) -> str:
-    namespace = namespace.strip("/")
-    return "rt/" + (f"{namespace}/" if namespace else "") + topic
-
-
-_participant: DomainParticipant | None = None
-_domain: Domain | None = None
-
-
-def participant() -> DomainParticipant:
-    """The process's participant, created once with the loopback configuration by default."""
-    global _participant, _domain
-    if _participant is None:
-        ident = domain_id()
-        config = effective_config()
-        if config is not None:
-            _domain = Domain(ident, config)
-        _participant = DomainParticipant(ident)
-    return _participant
+NAME = "cyclonedds"
 
 
 class CycloneNodeContext:
@@ -76,13 +47,19 @@ class CycloneNodeContext:
         self.name = name
         self.namespace = namespace
         self.parameters = parameters
-        self.logger = logging.getLogger(f"{namespace.strip('/').replace('/', '.') + '.' if namespace.strip('/') else ''}{name}")
+        prefix = namespace.strip("/").replace("/", ".")
+        self.logger = logging.getLogger(f"{prefix}.{name}" if prefix else name)
         self._participant = participant()
+        self._graph = ros_graph()
         self._topics: dict[str, Topic] = {}
         self.writers: dict[str, DataWriter] = {}
         self.readers: list[tuple[DataReader, ReadCondition, object]] = []
         self.timers: list[list] = []  # [period, next_due, callback]
         self.done = False
+        self._publish_graph()
+
+    def _publish_graph(self) -> None:
+        self._graph.update(id(self), self.namespace, self.name, [r for r, _, _ in self.readers], self.writers.values())
 
     def _topic(self, name: str) -> Topic:
         if name not in self._topics:
@@ -92,6 +69,7 @@ class CycloneNodeContext:
     def publisher(self, spec: contract.TopicSpec):
         writer = DataWriter(self._participant, self._topic(spec.name), qos=endpoint_qos())
         self.writers[spec.name] = writer
+        self._publish_graph()
 
         def publish(sample: int, time_s: float, values) -> None:
             writer.write(to_dds(*contract.encode(spec, sample, time_s, values)))
@@ -107,6 +85,7 @@ class CycloneNodeContext:
         reader = DataReader(self._participant, self._topic(spec.name), qos=endpoint_qos(keep_all, READER_DEPTH))
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         self.readers.append((reader, condition, callback))
+        self._publish_graph()
 
     def timer(self, period: float, callback) -> None:
         self.timers.append([period, time.monotonic() + period, callback])
@@ -118,6 +97,7 @@ class CycloneNodeContext:
         """Delete this node's DDS entities now (cyclonedds-python deletes an entity in ``__del__``
         and offers no other call; waiting for the garbage collector would leave a KEEP_ALL reader
         filling up behind a finished node)."""
+        self._graph.remove(id(self))
         for reader, condition, _ in self.readers:
             condition.__del__()
             reader.__del__()
@@ -137,38 +117,26 @@ class CycloneNodeContext:
         self.done = True
 
 
-class ContextNode:
-    """The smallest node: a context and nothing else (tools that only publish or subscribe)."""
-
-    def __init__(self, context: CycloneNodeContext):
-        self.context = context
-
-
-class CycloneExecutor:
-    """Spins nodes (objects with a ``context``) until all of them asked to shut down."""
+class CycloneExecutor(NodeExecutor):
+    """Spins nodes on one Cyclone WaitSet plus their timers."""
 
     def __init__(self, *nodes):
-        self.nodes = []
         self._waitset = WaitSet(participant())
-        self._guard = GuardCondition(participant())
-        self._waitset.attach(self._guard)
-        for node in nodes:
-            self.add_node(node)
+        super().__init__(*nodes)
 
-    def add_node(self, node) -> None:
-        self.nodes.append(node)
+    def _attach(self, node) -> None:
         for _, condition, _ in node.context.readers:
             self._waitset.attach(condition)
 
-    def wake(self) -> None:
-        self._guard.set(True)
+    def _detach(self, node) -> None:
+        for _, condition, _ in node.context.readers:
+            self._waitset.detach(condition)
 
-    def spin_once(self, timeout: float = 0.1) -> None:
+    def _dispatch(self, timeout: float) -> None:
         now = time.monotonic()
         due = [t[1] for n in self.nodes for t in n.context.timers]
         wait = max(0.0, min([timeout, *(d - now for d in due)]))
         self._waitset.wait(duration(microseconds=int(wait * 1e6)))
-        self._guard.set(False)
         for node in list(self.nodes):
             for reader, _, callback in node.context.readers:
                 for sample in reader.take(N=64):
@@ -180,29 +148,26 @@ class CycloneExecutor:
                 if entry[1] <= now:
                     entry[1] = max(entry[1] + entry[0], now)
                     entry[2]()
-        for node in [n for n in self.nodes if n.context.done]:
-            self._retire(node)
 
-    def _retire(self, node) -> None:
-        """Take a finished node off the waitset and delete its entities."""
-        for _, condition, _ in node.context.readers:
-            self._waitset.detach(condition)
-        node.context.close()
-        self.nodes.remove(node)
 
-    def shutdown(self) -> None:
-        """Retire every node (for ``finally`` blocks of tools and tests)."""
-        for node in list(self.nodes):
-            self._retire(node)
+def node_context(name: str, namespace: str = "", specs=(), overrides: dict | None = None) -> CycloneNodeContext:
+    """A context with ``specs`` resolved from their defaults and ``overrides`` (validated)."""
+    values = resolve_parameters(list(specs), RosArguments(parameters=dict(overrides or {})),
+                                f"{namespace.rstrip('/')}/{name}")
+    return CycloneNodeContext(name, namespace, values)
 
-    def spin(self) -> None:
-        while self.nodes:
-            self.spin_once()
 
-    def spin_until_interrupted(self) -> int:
-        """``spin()`` for a command's main: 0 when every node is done, 130 on Ctrl-C."""
-        try:
-            self.spin()
-        except KeyboardInterrupt:
-            return 130
-        return 0
+def executor(*nodes) -> CycloneExecutor:
+    return CycloneExecutor(*nodes)
+
+
+def build_node(node_class, default_name: str, specs, argv: list[str]):
+    """Parse the ROS command line, validate parameters and build ``node_class`` on Cyclone DDS."""
+    args = parse_ros_arguments(argv)
+    name = args.node_name or default_name
+    values = resolve_parameters(list(specs), args, f"{args.namespace.rstrip('/')}/{name}")
+    return node_class(CycloneNodeContext(name, args.namespace, values))
+
+
+def configure_logging() -> None:
+    logging.basicConfig(level=logging.INFO, format="[%(levelname)s] [%(name)s]: %(message)s")

@@ -1,21 +1,31 @@
-"""What every ddpc node shares: receiving with validation and counting, and ``main``.
+"""What every ddpc node shares: receiving with validation and counting, and an executor base.
 
 A node is a small class over a pure block. It talks only to a *context*
-(publisher, subscription, timer, logger, parameters, shutdown) that one of the
-runtimes provides: rclpy where it imports, Cyclone DDS otherwise.
+(:class:`~ddpc_common.context.NodeContext`: publisher, subscription, timer,
+logger, parameters, shutdown) that one of the runtimes provides: rclpy where
+it imports, Cyclone DDS otherwise. ``node_main.run_node`` is the executables' main.
 """
 
 from __future__ import annotations
 
 import collections
-import os
-import sys
+import contextlib
 import time
 
 from . import contract
-from .parameters import EXIT_BAD_PARAMETER, ParameterError, ParameterSpec, parse_ros_arguments, resolve_parameters
+from .errors import ParameterError
 
 LOG_INTERVAL = 1.0  # s: at most one log line per kind of rejected message per second
+
+
+@contextlib.contextmanager
+def configuration(*error_types: type[Exception]):
+    """Turn the pure blocks' own validation errors, raised while a node builds them from
+    its parameters, into :class:`ParameterError` (exit status 2 at start-up)."""
+    try:
+        yield
+    except error_types as error:
+        raise ParameterError(str(error)) from error
 
 
 class DdpcNode:
@@ -26,6 +36,14 @@ class DdpcNode:
         self.parameters = context.parameters
         self.rejected = collections.Counter()
         self._last_log: dict[str, float] = {}
+
+    def describe(self) -> str:
+        """One line for the start-up log: what this node runs (subclasses say more)."""
+        return ""
+
+    def summary(self) -> str:
+        """One line for the log at the end."""
+        return f"rejected {self.rejected_total} message(s)"
 
     def receive(self, spec: contract.TopicSpec, dims, data_offset, data, shape=None):
         """The decoded :class:`~ddpc_common.contract.ArrayMessage`, or None if rejected (and counted)."""
@@ -55,48 +73,62 @@ class DdpcNode:
         return [float(self.rejected[kind]) for kind in contract.REJECT_KINDS]
 
 
-def rclpy_available() -> bool:
-    if os.environ.get("DDPC_RUNTIME", "").lower() == "cyclonedds":
-        return False
-    try:
-        import rclpy  # noqa: F401
-    except ImportError:
-        return False
-    return True
+class ContextNode:
+    """The smallest node: a context and nothing else (tools that only publish or subscribe)."""
+
+    def __init__(self, context):
+        self.context = context
 
 
-def build_cyclone_node(node_class, default_name: str, specs: list[ParameterSpec], argv: list[str]):
-    """Parse the ROS command line, validate parameters and build ``node_class`` on Cyclone DDS."""
-    from .cyclone_runtime import CycloneNodeContext
+class NodeExecutor:
+    """Spins nodes (objects with a ``context``) until all of them asked to shut down.
 
-    args = parse_ros_arguments(argv)
-    name = args.node_name or default_name
-    full_name = f"{args.namespace.rstrip('/')}/{name}"
-    values = resolve_parameters(specs, args, full_name)
-    return node_class(CycloneNodeContext(name, args.namespace, values))
+    A runtime implements ``_attach(node)``, ``_detach(node)`` and ``_dispatch(timeout)``
+    (wait up to ``timeout`` s and run what is due).
+    """
 
+    def __init__(self, *nodes):
+        self.nodes = []
+        for node in nodes:
+            self.add_node(node)
 
-def run_node(node_class, default_name: str, specs: list[ParameterSpec], argv=None) -> int:
-    """``main()`` body shared by the three executables: rclpy if present, else Cyclone DDS."""
-    argv = sys.argv[1:] if argv is None else argv
-    if "-h" in argv or "--help" in argv:
-        print(f"usage: {default_name} [--ros-args -p name:=value ... -r __ns:=/ns -r __node:=name "
-              f"--params-file file.yaml]\n\nparameters:")
-        for spec in specs:
-            print(f"  {spec.name} (default {spec.default!r}; {spec.valid_range()}): {spec.description}")
+    def add_node(self, node) -> None:
+        self.nodes.append(node)
+        self._attach(node)
+
+    def spin_once(self, timeout: float = 0.1) -> None:
+        self._dispatch(timeout)
+        for node in [n for n in self.nodes if n.context.done]:
+            self._retire(node)
+
+    def _retire(self, node) -> None:
+        """Take a finished node off the executor and delete its entities."""
+        self._detach(node)
+        node.context.close()
+        self.nodes.remove(node)
+
+    def shutdown(self) -> None:
+        """Retire every node (for ``finally`` blocks of tools and tests)."""
+        for node in list(self.nodes):
+            self._retire(node)
+
+    def spin(self) -> None:
+        while self.nodes:
+            self.spin_once()
+
+    def spin_until_interrupted(self) -> int:
+        """``spin()`` for a command's main: 0 when every node is done, 130 on Ctrl-C."""
+        try:
+            self.spin()
+        except KeyboardInterrupt:
+            return 130
         return 0
-    if rclpy_available():
-        from .rclpy_runtime import run_rclpy_node
 
-        return run_rclpy_node(node_class, default_name, specs, argv)
-    import logging
+    def _attach(self, node) -> None:
+        raise NotImplementedError
 
-    from .cyclone_runtime import CycloneExecutor
+    def _detach(self, node) -> None:
+        raise NotImplementedError
 
-    logging.basicConfig(level=logging.INFO, format="[%(levelname)s] [%(name)s]: %(message)s")
-    try:
-        node = build_cyclone_node(node_class, default_name, specs, argv)
-    except (ParameterError, ValueError) as error:  # the pure classes raise ValueError subclasses
-        print(f"[{default_name}] invalid parameter: {error}", file=sys.stderr)
-        return EXIT_BAD_PARAMETER
-    return CycloneExecutor(node).spin_until_interrupted()
+    def _dispatch(self, timeout: float) -> None:
+        raise NotImplementedError

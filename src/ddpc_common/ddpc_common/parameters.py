@@ -10,11 +10,9 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from .errors import ParameterError
+
 EXIT_BAD_PARAMETER = 2
-
-
-class ParameterError(ValueError):
-    """A parameter value is invalid; the message names the parameter, the value and the valid range."""
 
 
 @dataclass(frozen=True)
@@ -101,7 +99,6 @@ class RosArguments:
     namespace: str = ""
     node_name: str | None = None
     params_files: list[str] = field(default_factory=list)
-    rest: list[str] = field(default_factory=list)
 
 
 def _yaml_value(text: str):
@@ -155,9 +152,7 @@ def parse_ros_arguments(argv: list[str]) -> RosArguments:
                     raise ParameterError(f"remapping {value!r} is not supported: use __ns:= or __node:=")
         elif in_ros and token.startswith("-"):
             raise ParameterError(f"unsupported ROS argument {token!r}")
-        else:
-            args.rest.append(token)
-        i += 1
+        i += 1  # arguments outside --ros-args are the executable's own (ros2 run passes none)
     if args.namespace and not args.namespace.startswith("/"):
         args.namespace = "/" + args.namespace
     return args
@@ -194,19 +189,3 @@ def resolve_parameters(specs: list[ParameterSpec], args: RosArguments, full_name
             raise ParameterError(f"unknown parameter '{name}': valid names are {sorted(by_name)}")
         values[name] = by_name[name].coerce(value)
     return values
-
-
-def check_runtime_change(specs: list[ParameterSpec], name: str, value) -> str:
-    """Why a parameter change at run time is refused (always: parameters are read at start-up).
-
-    An invalid value is refused with the same message as at start-up, a valid
-    one because the running loop is never changed under way.
-    """
-    by_name = {spec.name: spec for spec in specs}
-    if name not in by_name:
-        return f"unknown parameter '{name}': valid names are {sorted(by_name)}"
-    try:
-        by_name[name].coerce(value)
-    except ParameterError as error:
-        return str(error)
-    return f"parameter '{name}' is read at start-up: restart the node to use {value!r}"

@@ -1,81 +1,85 @@
 """Runtime on rclpy (ROS 2 Jazzy). Deliberately thin: the node logic is shared
 with the Cyclone runtime, this file only maps the node context onto rclpy.
 
-It cannot run where ROS 2 is not installed; it is written against the Jazzy
-rclpy API (Node.declare_parameter with ParameterDescriptor, QoSProfile,
-add_on_set_parameters_callback, spin_once, try_shutdown).
+It imports only rclpy, rcl_interfaces, std_msgs and middleware-free ddpc_common
+modules: nothing a ROS 2 machine without PyPI ``cyclonedds`` lacks
+(tests/nodes/test_rclpy_imports.py checks that with cyclonedds blocked).
+
+Parameters are declared read-only (they are read at start-up), with their
+description and range; numbers and lists of numbers with dynamic typing, so
+``-p rate:=10`` is read as 10.0 as on the Cyclone runtime, and then checked by
+the same :meth:`ParameterSpec.coerce`.
 """
 
 from __future__ import annotations
 
-import sys
+import atexit
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import contract
-from .cyclone_runtime import QUEUE_DEPTH, READER_DEPTH
-from .parameters import EXIT_BAD_PARAMETER, ParameterError, ParameterSpec, check_runtime_change
+from .node_base import NodeExecutor
+from .parameters import ParameterSpec
+from .qos import QUEUE_DEPTH, READER_DEPTH
 
-QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=QUEUE_DEPTH,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-READER_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=READER_DEPTH,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+NAME = "rclpy"
 
 
-def _descriptor(spec: ParameterSpec) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=spec.description)
-    if spec.minimum is not None and spec.maximum is not None:
-        if spec.kind is int:
-            descriptor.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
-        elif spec.kind is float:
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)
-            ]
-    if spec.choices:
-        descriptor.additional_constraints = f"one of {list(spec.choices)}"
-    return descriptor
+def _qos(depth: int | None) -> QoSProfile:
+    """RELIABLE, VOLATILE, KEEP_LAST(depth), or KEEP_ALL for ``depth=None``."""
+    if depth is None:
+        return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    """Read-only, with the spec's description and range (what ``ros2 param describe`` shows)."""
+    result = ParameterDescriptor(description=spec.description, read_only=True,
+                                 dynamic_typing=spec.kind in (float, list))
+    if spec.minimum is not None and spec.maximum is not None and spec.kind is int:
+        result.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
+    elif spec.minimum is not None and spec.maximum is not None and spec.kind is float:
+        result.floating_point_range = [FloatingPointRange(from_value=float(spec.minimum),
+                                                          to_value=float(spec.maximum), step=0.0)]
+    if spec.kind in (float, list) or spec.choices:
+        result.additional_constraints = spec.valid_range()
+    return result
+
+
+def ensure_init(args=None) -> None:
+    """rclpy.init() once per process (tools and tests create several contexts)."""
+    if not rclpy.ok():
+        rclpy.init(args=args)
+        atexit.register(rclpy.try_shutdown)
 
 
 class RclpyNodeContext:
-    """The node context of node_base.DdpcNode on an rclpy Node."""
+    """The node context of a ddpc node on an rclpy Node."""
 
-    def __init__(self, node: Node, specs: list[ParameterSpec]):
+    def __init__(self, node: Node, specs=()):
         self.node = node
         self.name = node.get_name()
         self.namespace = node.get_namespace()
         self.logger = node.get_logger()
         self.done = False
-        self._specs = {spec.name: spec for spec in specs}
         self._publishers = {}
         self.parameters = {}
         for spec in specs:
             default = list(spec.default) if spec.kind is list else spec.default
-            node.declare_parameter(spec.name, default, _descriptor(spec))
+            node.declare_parameter(spec.name, default, descriptor(spec))
             self.parameters[spec.name] = spec.coerce(node.get_parameter(spec.name).value)
-        node.add_on_set_parameters_callback(self._on_set_parameters)
-
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        reasons = [check_runtime_change(list(self._specs.values()), p.name, p.value) for p in parameters]
-        self.logger.warning(f"parameter change refused: {'; '.join(reasons)}")
-        return SetParametersResult(successful=False, reason="; ".join(reasons))
 
     def publisher(self, spec: contract.TopicSpec):
-        pub = self.node.create_publisher(Float64MultiArray, spec.name, QOS)
+        pub = self.node.create_publisher(Float64MultiArray, spec.name, _qos(QUEUE_DEPTH))
         self._publishers[spec.name] = pub
 
         def publish(sample: int, time_s: float, values) -> None:
@@ -90,11 +94,10 @@ class RclpyNodeContext:
 
     def subscription(self, spec: contract.TopicSpec, callback, keep_all: bool = False) -> None:
         def on_message(msg: Float64MultiArray) -> None:
-            callback([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.layout.data_offset, list(msg.data))
+            callback([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.layout.data_offset, msg.data)
 
-        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE) if keep_all else READER_QOS
-        self.node.create_subscription(Float64MultiArray, spec.name, on_message, qos)
+        self.node.create_subscription(Float64MultiArray, spec.name, on_message,
+                                      _qos(None if keep_all else READER_DEPTH))
 
     def timer(self, period: float, callback) -> None:
         self.node.create_timer(period, callback)
@@ -107,35 +110,51 @@ class RclpyNodeContext:
             publisher.wait_for_all_acked(Duration(seconds=1))
         self.done = True
 
-
-def run_rclpy_node(node_class, default_name: str, specs: list[ParameterSpec], argv: list[str]) -> int:
-    """main() in the Jazzy-safe form (demo_nodes_py talker_qos)."""
-    rclpy.init(args=[sys.argv[0], *argv])
-    ros_node = None
-    try:
-        ros_node = Node(default_name)
-        context = RclpyNodeContext(ros_node, specs)
-        node_class(context)
-        while rclpy.ok() and not context.done:
-            rclpy.spin_once(ros_node, timeout_sec=0.1)
-    except (ParameterError, InvalidParameterValueException, ValueError) as error:
-        print(f"[{default_name}] invalid parameter: {error}", file=sys.stderr)
-        return EXIT_BAD_PARAMETER
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if ros_node is not None:
-            ros_node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    def close(self) -> None:
+        self.node.destroy_node()
 
 
-def spin_nodes(nodes: list[Node]) -> None:
-    """Spin several rclpy nodes in one process (the rclpy twin of CycloneExecutor)."""
-    executor = SingleThreadedExecutor()
-    for node in nodes:
-        executor.add_node(node)
-    try:
-        executor.spin()
-    finally:
-        executor.shutdown()
+class RclpyExecutor(NodeExecutor):
+    """Several ddpc nodes on one rclpy SingleThreadedExecutor."""
+
+    def __init__(self, *nodes):
+        self._executor = SingleThreadedExecutor()
+        super().__init__(*nodes)
+
+    def _attach(self, node) -> None:
+        self._executor.add_node(node.context.node)
+
+    def _detach(self, node) -> None:
+        self._executor.remove_node(node.context.node)
+
+    def _dispatch(self, timeout: float) -> None:
+        self._executor.spin_once(timeout_sec=timeout)
+
+    def spin_until_interrupted(self) -> int:
+        try:
+            return super().spin_until_interrupted()
+        except ExternalShutdownException:
+            return 0
+
+
+def node_context(name: str, namespace: str = "", specs=(), overrides: dict | None = None) -> RclpyNodeContext:
+    """A context on a new rclpy Node, its parameters given as overrides (tools and tests)."""
+    ensure_init()
+    node = Node(name, namespace=namespace or None,
+                parameter_overrides=[Parameter(key, value=value) for key, value in (overrides or {}).items()])
+    return RclpyNodeContext(node, specs)
+
+
+def executor(*nodes) -> RclpyExecutor:
+    ensure_init()
+    return RclpyExecutor(*nodes)
+
+
+def build_node(node_class, default_name: str, specs, argv: list[str]):
+    """rclpy reads the ROS command line (``-p``, ``-r``, ``--params-file``); build ``node_class`` on it."""
+    ensure_init(args=["ddpc", *argv])
+    return node_class(RclpyNodeContext(Node(default_name), specs))
+
+
+def configure_logging() -> None:
+    """rclpy logs through rcutils; nothing to set up."""

@@ -1,4 +1,8 @@
-"""std_msgs/msg/Float64MultiArray as Cyclone DDS IDL types, named as rmw_cyclonedds names them.
+"""ROS 2 message types as Cyclone DDS IDL types, named as rmw_cyclonedds_cpp names them.
+
+* ``std_msgs/msg/Float64MultiArray`` (and its parts): every ddpc topic.
+* ``rmw_dds_common/msg/ParticipantEntitiesInfo`` (and its parts): the ROS graph
+  information on ``ros_discovery_info`` (Jazzy: a Gid is 16 bytes, the DDS GUID).
 
 No ``from __future__ import annotations`` here: cyclonedds resolves the field
 types from the live annotations.
@@ -8,7 +12,7 @@ from dataclasses import dataclass
 
 import cyclonedds.idl.annotations as annotate
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float64, sequence, uint32
+from cyclonedds.idl.types import array, bounded_str, float64, sequence, uint8, uint32
 
 
 @dataclass
@@ -31,3 +35,25 @@ class MultiArrayLayout(IdlStruct, typename="std_msgs::msg::dds_::MultiArrayLayou
 class Float64MultiArray(IdlStruct, typename="std_msgs::msg::dds_::Float64MultiArray_"):
     layout: MultiArrayLayout
     data: sequence[float64]
+
+
+@dataclass
+@annotate.final
+class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    data: array[uint8, 16]
+
+
+@dataclass
+@annotate.final
+class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    node_namespace: bounded_str[256]
+    node_name: bounded_str[256]
+    reader_gid_seq: sequence[Gid]
+    writer_gid_seq: sequence[Gid]
+
+
+@dataclass
+@annotate.final
+class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+    gid: Gid
+    node_entities_info_seq: sequence[NodeEntitiesInfo]

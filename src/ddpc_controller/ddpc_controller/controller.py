@@ -14,7 +14,8 @@ import numpy as np
 
 from ddpc_estimator.network import NetworkDimensions, RegressorHistory
 
-from .minls import ControllerParameterError, ControlResult, MinNormLeastSquaresController
+from .errors import ControllerParameterError
+from .minls import ControlResult, MinNormLeastSquaresController
 from .predictive import PredictiveController, SoftOutputBound
 from .qp import BACKENDS
 from .references import PiecewiseConstant, TrainingExcitation, paper_references

@@ -11,11 +11,15 @@ import math
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.node_base import DdpcNode, run_node
-from ddpc_common.parameters import ParameterError, ParameterSpec
+from ddpc_common.errors import ParameterError
+from ddpc_common.node_base import DdpcNode, configuration
+from ddpc_common.node_main import run_node
+from ddpc_common.parameters import ParameterSpec
+from ddpc_estimator.errors import NetworkShapeError
 from ddpc_estimator.network import NetworkDimensions
 
 from .controller import AdaptiveController, ControllerSettings
+from .errors import ControllerParameterError
 from .predictive import SoftOutputBound
 from .references import PiecewiseConstant, TrainingExcitation
 
@@ -93,8 +97,9 @@ class ControllerNode(DdpcNode):
     def __init__(self, context):
         super().__init__(context)
         p = self.parameters
-        self.dims = NetworkDimensions(OUTPUTS, INPUTS, p["output_lags"], p["input_lags"])
-        self.controller = AdaptiveController(self.dims, settings_from_parameters(p), p["sample_time"])
+        with configuration(ControllerParameterError, NetworkShapeError):
+            self.dims = NetworkDimensions(OUTPUTS, INPUTS, p["output_lags"], p["input_lags"])
+            self.controller = AdaptiveController(self.dims, settings_from_parameters(p), p["sample_time"])
         self.warmup_length = max(p["output_lags"], p["input_lags"])
         self.next_sample = 0
         self.consecutive = self.warmup_length  # a run that starts at sample 0 starts from rest: history is right
@@ -109,6 +114,17 @@ class ControllerNode(DdpcNode):
         context.subscription(contract.LEVELS, self.on_levels)
         context.subscription(contract.WEIGHTS, self.on_weights)
         context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
+
+    def describe(self) -> str:
+        p = self.parameters
+        law = "min-LS (eq. 28)" if p["law"] == "minls" else (
+            f"PC (eq. 32), n_p = {p['horizon']}, n_c = {p['control_horizon'] or p['horizon'] - 1}, "
+            f"QP {p['qp_backend']}")
+        bound = (f", soft bound on output {p['soft_bound_output']}" if p["soft_bound_output"] >= 0 else "")
+        return f"law {law}{bound}, training {p['training_duration']:g} s"
+
+    def summary(self) -> str:
+        return f"{self.next_sample} samples; {super().summary()}"
 
     def _accept(self, store: dict, message, what: str) -> bool:
         if message is None:

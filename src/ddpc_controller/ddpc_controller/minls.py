@@ -21,9 +21,7 @@ import numpy as np
 
 from ddpc_estimator.network import NetworkDimensions
 
-
-class ControllerParameterError(ValueError):
-    """A controller setting is outside its valid range."""
+from .errors import ControllerParameterError
 
 
 @dataclass

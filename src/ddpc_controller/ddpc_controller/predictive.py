@@ -28,8 +28,14 @@ import numpy as np
 from ddpc_estimator.network import NetworkDimensions
 from ddpc_estimator.realization import realize, state_vector
 
-from .minls import ControlResult, ControllerParameterError, MinNormLeastSquaresController, check_bounds, check_selection
-from .qp import OsqpBackend, QpError, QpSolution
+from .errors import ControllerParameterError, QpError
+from .minls import (
+    ControlResult,
+    MinNormLeastSquaresController,
+    check_bounds,
+    check_selection,
+)
+from .qp import OsqpBackend, QpSolution
 
 
 @dataclass(frozen=True)

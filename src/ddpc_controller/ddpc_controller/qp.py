@@ -18,9 +18,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sparse
 
-
-class QpError(RuntimeError):
-    """The QP could not be solved to the required accuracy."""
+from .errors import QpError
 
 
 @dataclass

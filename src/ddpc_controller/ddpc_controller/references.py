@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .minls import ControllerParameterError
+from .errors import ControllerParameterError
 
 
 @dataclass(frozen=True)

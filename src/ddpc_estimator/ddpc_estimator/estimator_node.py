@@ -16,9 +16,11 @@ import os
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.node_base import DdpcNode, run_node
+from ddpc_common.node_base import DdpcNode, configuration
+from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
 
+from .errors import EstimatorParameterError, NetworkShapeError
 from .estimator import EstimatorStep, NetworkEstimator
 from .kalman import FilterSettings
 from .network import NetworkDimensions
@@ -46,9 +48,10 @@ class EstimatorNode(DdpcNode):
     def __init__(self, context):
         super().__init__(context)
         p = self.parameters
-        self.dims = NetworkDimensions(OUTPUTS, INPUTS, p["output_lags"], p["input_lags"])
-        settings = FilterSettings(p["alpha"], p["beta"], p["initial_covariance"], p["initial_weights"])
-        self.estimator = NetworkEstimator(self.dims, settings, p["filter"], p["max_covariance_trace"])
+        with configuration(EstimatorParameterError, NetworkShapeError):
+            self.dims = NetworkDimensions(OUTPUTS, INPUTS, p["output_lags"], p["input_lags"])
+            settings = FilterSettings(p["alpha"], p["beta"], p["initial_covariance"], p["initial_weights"])
+            self.estimator = NetworkEstimator(self.dims, settings, p["filter"], p["max_covariance_trace"])
         self.next_sample = 0
         self.resync_needed = False
         self.levels: dict[int, contract.ArrayMessage] = {}
@@ -61,6 +64,14 @@ class EstimatorNode(DdpcNode):
             self._restore(p["checkpoint"])
         context.subscription(contract.LEVELS, self.on_levels)
         context.subscription(contract.FLOWS, self.on_flows)
+
+    def describe(self) -> str:
+        p = self.parameters
+        return (f"n_y = {p['output_lags']}, n_u = {p['input_lags']}, {p['filter']} filter, "
+                f"alpha = {p['alpha']:g}, beta = {p['beta']:g}, {p['mode']}")
+
+    def summary(self) -> str:
+        return f"{self.next_sample} samples, {self.estimator.resets} filter reset(s); {super().summary()}"
 
     def _restore(self, path: str) -> None:
         with np.load(path) as data:

@@ -28,13 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .network import NetworkDimensions, NetworkShapeError, unvec, vec
+from .errors import EstimatorParameterError, NetworkShapeError
+from .network import NetworkDimensions, unvec, vec
 
 INITIAL_WEIGHTS = ("unit", "ones", "zeros")
-
-
-class EstimatorParameterError(ValueError):
-    """A filter setting is outside its valid range."""
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
-class NetworkShapeError(ValueError):
-    """An array does not have the shape the network dimensions require."""
+from .errors import NetworkShapeError
 
 
 @dataclass(frozen=True)

@@ -14,15 +14,17 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import yaml
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
+from rosbags.typesys import Stores, get_typestore
 
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import FLOAT64_MULTI_ARRAY_TYPEHASH, QUEUE_DEPTH, to_dds
-from ddpc_common.ros_types import Float64MultiArray
+from ddpc_common.qos import FLOAT64_MULTI_ARRAY_TYPEHASH, QUEUE_DEPTH
 
 SCHEMA_NAME = "std_msgs/msg/Float64MultiArray"
 SEPARATOR = "=" * 80
@@ -45,6 +47,24 @@ QOS_PROFILE = [{
     "liveliness_lease_duration": {"sec": 0, "nsec": 0}, "avoid_ros_namespace_conventions": False,
 }]
 CHUNK_SIZE = 64 * 1024  # bytes: a crash loses at most the chunk being written
+# CDR without middleware (rosbags), so a bag is written and read the same way on either runtime
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+_TYPES = TYPESTORE.types
+
+
+def serialize(dims, data_offset: int, data) -> bytes:
+    """One Float64MultiArray as CDR (little endian, XCDR1, with its 4-byte header), as rmw writes it."""
+    layout = _TYPES["std_msgs/msg/MultiArrayLayout"](
+        dim=[_TYPES["std_msgs/msg/MultiArrayDimension"](label=label, size=size, stride=stride)
+             for label, size, stride in dims], data_offset=data_offset)
+    message = _TYPES[SCHEMA_NAME](layout=layout, data=np.asarray(data, dtype=np.float64))
+    return bytes(TYPESTORE.serialize_cdr(message, SCHEMA_NAME))
+
+
+def deserialize(payload: bytes):
+    """(dims, data_offset, data) of one CDR Float64MultiArray."""
+    message = TYPESTORE.deserialize_cdr(payload, SCHEMA_NAME)
+    return ([(d.label, d.size, d.stride) for d in message.layout.dim], message.layout.data_offset, message.data)
 
 
 def full_topic(namespace: str, topic: str) -> str:
@@ -83,7 +103,7 @@ class BagWriter:
 
     def write(self, topic: str, dims, data_offset: int, data, sample_time: float) -> None:
         stamp = self.start_ns + int(round(sample_time * 1e9))
-        self.write_serialized(topic, to_dds(dims, data_offset, data).serialize(), stamp)
+        self.write_serialized(topic, serialize(dims, data_offset, data), stamp)
 
     def write_serialized(self, topic: str, payload: bytes, stamp: int) -> None:
         """One CDR message at log time ``stamp`` (ns); ``topic`` relative (``levels``)."""
@@ -166,35 +186,75 @@ def recover_bag(source: str | os.PathLike, target: str | os.PathLike) -> int:
 
 
 def find_mcap(bag: str | os.PathLike) -> Path:
+    """The first MCAP file of a bag (a file, or a bag directory)."""
+    return bag_files(bag)[0]
+
+
+def bag_files(bag: str | os.PathLike) -> list[Path]:
+    """A bag's MCAP files in recording order: metadata.yaml's list if there is one (rosbag2 may split a
+    bag), else every ``*.mcap`` in the directory; or the file itself."""
     path = Path(bag)
     if path.is_file():
-        return path
+        return [path]
+    if not path.is_dir():
+        raise FileNotFoundError(f"no bag at {path}: give a bag directory or an .mcap file")
+    metadata = path / "metadata.yaml"
+    if metadata.is_file():
+        info = (yaml.safe_load(metadata.read_text(encoding="utf-8")) or {}).get("rosbag2_bagfile_information", {})
+        listed = [path / name for name in info.get("relative_file_paths", [])]
+        if listed and all(p.is_file() for p in listed):
+            return listed
     files = sorted(path.glob("*.mcap"))
     if not files:
-        raise FileNotFoundError(f"no .mcap file in {path}: is it a ddpc bag directory?")
-    return files[0]
+        raise FileNotFoundError(f"no .mcap file in {path}: is it a rosbag2 bag in MCAP storage?")
+    return files
 
 
-def read_bag(bag: str | os.PathLike):
-    """(scenario YAML text, namespace, [(topic, ArrayMessage, log_time_ns)]) from a bag, checked against the contract."""
+def _namespace_of(topics: set[str]) -> str:
+    """The namespace of the ddpc loop in a bag without a ddpc record, from where its levels topic is."""
+    spaces = sorted(topic[: -len("/levels")] for topic in topics if topic.endswith("/levels"))
+    if len(spaces) > 1:
+        raise ValueError(f"the bag holds several levels topics {[s + '/levels' for s in spaces]}: "
+                         "pick the loop with --namespace")
+    return spaces[0] if spaces else ""
+
+
+@dataclass
+class BagContents:
+    scenario_yaml: str  # the ddpc scenario record, "" for a bag that other tools recorded
+    namespace: str
+    messages: list  # (topic relative to the namespace, ArrayMessage, log time in ns), by log time per file
+    rejected: int  # messages on ddpc topics that break the contract (not in ``messages``)
+
+
+def read_bag(bag: str | os.PathLike, namespace: str | None = None) -> BagContents:
+    """The ddpc topics of any rosbag2 MCAP bag (ddpc.py run or record, ros2 bag record, ...), checked
+    against the contract. ``namespace`` picks the loop; by default the bag's ddpc record says, or the
+    one namespace that has a levels topic."""
     specs = {spec.name: spec for spec in contract.ALL_TOPICS}
-    scenario_yaml, namespace = "", ""
-    messages = []
-    with open(find_mcap(bag), "rb") as handle:
-        reader = make_reader(handle)
-        for record in reader.iter_metadata():
-            if record.name == "ddpc":
-                scenario_yaml = record.metadata.get("scenario", "")
-                namespace = record.metadata.get("namespace", "")
-        handle.seek(0)
-        reader = make_reader(handle)
-        prefix = full_topic(namespace, "")
-        for _, channel, message in reader.iter_messages(log_time_order=True):
-            topic = channel.topic[len(prefix):] if channel.topic.startswith(prefix) else channel.topic
-            if topic not in specs:
-                continue
-            decoded = Float64MultiArray.deserialize(message.data)
-            dims = [(d.label, d.size, d.stride) for d in decoded.layout.dim]
-            messages.append((topic, contract.decode(specs[topic], dims, decoded.layout.data_offset, decoded.data),
-                             message.log_time))
-    return scenario_yaml, namespace, messages
+    scenario_yaml, recorded_namespace, messages, rejected = "", None, [], 0
+    files = bag_files(bag)
+    for path in files:
+        with open(path, "rb") as handle:
+            for record in make_reader(handle).iter_metadata():
+                if record.name == "ddpc":
+                    scenario_yaml = record.metadata.get("scenario", "")
+                    recorded_namespace = record.metadata.get("namespace", "")
+    for path in files:
+        with open(path, "rb") as handle:
+            summary = make_reader(handle).get_summary()
+            topics = {c.topic for c in summary.channels.values()} if summary else set()
+            if namespace is None:
+                namespace = recorded_namespace if recorded_namespace is not None else _namespace_of(topics)
+            prefix = full_topic(namespace, "")
+            handle.seek(0)
+            for schema, channel, message in make_reader(handle).iter_messages(log_time_order=True):
+                topic = channel.topic[len(prefix):] if channel.topic.startswith(prefix) else None
+                if topic not in specs or schema is None or schema.name != SCHEMA_NAME:
+                    continue
+                try:
+                    messages.append((topic, contract.decode(specs[topic], *deserialize(message.data)),
+                                     message.log_time))
+                except contract.ContractError:
+                    rejected += 1
+    return BagContents(scenario_yaml, namespace or "", messages, rejected)

@@ -11,9 +11,10 @@ import time
 import numpy as np
 
 from ddpc_controller import predictive
+from ddpc_controller.errors import QpError
 from ddpc_controller.minls import MinNormLeastSquaresController
 from ddpc_controller.predictive import PredictiveController
-from ddpc_controller.qp import DaqpBackend, OsqpBackend, QpError
+from ddpc_controller.qp import DaqpBackend, OsqpBackend
 from ddpc_estimator.kalman import FastKalmanFilter, FilterSettings, FullKalmanFilter
 from ddpc_estimator.network import NetworkDimensions
 from ddpc_estimator.realization import realize

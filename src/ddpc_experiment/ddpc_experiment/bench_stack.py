@@ -16,10 +16,12 @@ import numpy as np
 import psutil
 
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import ContextNode, CycloneExecutor, CycloneNodeContext, to_dds
+from ddpc_common.cyclone_participant import to_dds
+from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.node_base import ContextNode
 
 from .closed_loop import simulate
-from .in_process import run_in_process
+from .in_process import run_stack_in_process
 from .orchestrator import run_scenario
 from .table2 import scenario_for
 
@@ -29,7 +31,7 @@ SCENARIO = scenario_for("mpc", 20)
 def _in_one_process(scenario) -> float:
     """Wall time of the three nodes and a collector in this process, over DDS (lockstep)."""
     start = time.perf_counter()
-    collector = run_in_process(scenario, f"/bench{os.getpid()}_{time.monotonic_ns()}")
+    collector = run_stack_in_process(scenario, f"/bench{os.getpid()}_{time.monotonic_ns()}")
     if not collector.complete():
         raise RuntimeError(f"in-process run did not finish: missing {collector.store.missing()}")
     return time.perf_counter() - start
@@ -126,7 +128,8 @@ def memory_soak(samples: int, rate: float) -> dict:
 ECHO = r"""
 import sys
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import ContextNode, CycloneExecutor, CycloneNodeContext
+from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.node_base import ContextNode
 ns = sys.argv[1]
 ping = contract.TopicSpec("bench_ping", ("x",), "1")
 pong = contract.TopicSpec("bench_pong", ("x",), "1")

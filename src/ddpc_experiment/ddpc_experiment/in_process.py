@@ -1,18 +1,20 @@
 """Plant, estimator and controller nodes and a collector, spun by one executor in this process.
 
-The node stack over DDS without extra processes: what the tests and the
-"one process" benchmark run.
+The node stack over DDS without extra processes, on the current runtime
+(rclpy or Cyclone DDS): what the tests and the "one process" benchmark run.
 """
 
 from __future__ import annotations
 
 import time
 
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
-from ddpc_common.parameters import RosArguments, resolve_parameters
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS, ControllerNode
-from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS, EstimatorNode
-from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS, PlantNode
+from ddpc_common import runtime
+from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
+from ddpc_controller.controller_node import ControllerNode
+from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_estimator.estimator_node import EstimatorNode
+from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
+from ddpc_plant.plant_node import PlantNode
 
 from .collector import CollectorNode
 from .node_parameters import node_parameters
@@ -21,21 +23,19 @@ NODES = ((PlantNode, PLANT_PARAMETERS, "plant"), (EstimatorNode, ESTIMATOR_PARAM
          (ControllerNode, CONTROLLER_PARAMETERS, "controller"))
 
 
-def run_in_process(scenario, namespace: str, timeout: float = 120.0, mode: str = "lockstep", rate: float = 1.0,
-                   extra_readers: int = 0) -> CollectorNode:
+def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode: str = "lockstep", rate: float = 1.0,
+                         extra_readers: int = 0) -> CollectorNode:
     """Run ``scenario`` until the collector has every sample (or ``timeout`` s); returns the collector.
 
     ``extra_readers``: levels readers outside this process the plant must also wait for (a recorder).
     """
     params = node_parameters(scenario, mode, rate)
     params["plant"]["wait_for_subscribers"] = 3 + extra_readers  # estimator, controller, collector, others
-    executor = CycloneExecutor()
-    collector = CollectorNode(CycloneNodeContext("collector", namespace, {}), scenario.samples)
+    executor = runtime.executor()
+    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples)
     executor.add_node(collector)
     for node_class, specs, key in NODES:
-        name = f"{key}_node"
-        values = resolve_parameters(specs, RosArguments(parameters=params[key]), f"{namespace}/{name}")
-        executor.add_node(node_class(CycloneNodeContext(name, namespace, values)))
+        executor.add_node(node_class(runtime.node_context(f"{key}_node", namespace, specs, params[key])))
     deadline = time.monotonic() + timeout
     while not collector.complete() and time.monotonic() < deadline:
         executor.spin_once(0.05)

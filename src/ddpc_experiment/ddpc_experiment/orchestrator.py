@@ -1,9 +1,13 @@
 """``ddpc.py run``: the paper experiment through the node stack.
 
-Starts plant, estimator and controller as separate processes (``ros2 run`` when
-ROS 2 is sourced, otherwise the same executables on the Cyclone DDS runtime),
-records every topic into a bag from this process, waits for the scenario to
-finish, stops every process, and returns the live metrics.
+Starts plant, estimator and controller as separate processes on the current
+runtime (``ros2 run`` when it is rclpy and ROS 2 is sourced, otherwise the same
+executables as modules of this interpreter), records every topic into a bag
+from this process on the same runtime, waits for the scenario to finish,
+stops every process, and returns the live metrics.
+
+The nodes inherit ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user
+set it (Jazzy's own default, SUBNET, multicasts on every interface).
 """
 
 from __future__ import annotations
@@ -16,9 +20,10 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common import runtime
 
 from .bag import BagWriter
+from .errors import RunError
 from .metrics import Metrics, compute_metrics
 from .node_parameters import node_parameters, ros_arguments
 from .recorder import RecorderNode
@@ -27,10 +32,6 @@ from .scenario_file import scenario_to_yaml
 
 NODES = (("ddpc_estimator", "estimator_node", "estimator"), ("ddpc_controller", "controller_node", "controller"),
          ("ddpc_plant", "plant_node", "plant"))
-
-
-class RunError(RuntimeError):
-    """The run failed: a node died, or the scenario did not finish in time."""
 
 
 @dataclass
@@ -42,11 +43,31 @@ class RunResult:
     late_samples: int = 0  # realtime: samples the controller missed (the plant held the flows)
 
 
-def node_command(package: str, executable: str, arguments: list[str]) -> list[str]:
-    """``ros2 run`` when ROS 2 is sourced, else the module on this interpreter (Cyclone runtime)."""
-    if os.environ.get("DDPC_RUNTIME", "").lower() != "cyclonedds" and shutil.which("ros2") and os.environ.get("ROS_DISTRO"):
+def node_command(package: str, executable: str, arguments: list[str], runtime_name: str) -> list[str]:
+    """``ros2 run`` on rclpy with ROS 2 sourced, else the module on this interpreter."""
+    if runtime_name == "rclpy" and shutil.which("ros2") and os.environ.get("ROS_DISTRO"):
         return ["ros2", "run", package, executable, *arguments]
     return [sys.executable, "-m", f"{package}.{executable}", *arguments]
+
+
+def node_environment(runtime_name: str, environ=None) -> dict[str, str]:
+    """The nodes' environment: this runtime, and discovery on this host unless the user chose otherwise."""
+    env = dict(os.environ if environ is None else environ)
+    env["DDPC_RUNTIME"] = runtime_name
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return env
+
+
+def _wait(procs: dict[str, subprocess.Popen], timeout: float, waiting_for: str) -> dict[str, int]:
+    """Exit statuses of every process, or RunError naming the first one still running after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    codes = {}
+    for name, proc in procs.items():
+        try:
+            codes[name] = proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            raise RunError(f"{name} still running {timeout:.0f} s after {waiting_for}") from None
+    return codes
 
 
 class Progress:
@@ -84,9 +105,11 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
         timeout = 300.0 if mode == "lockstep" else scenario.samples * scenario.sample_time / rate + 120.0
     bag = BagWriter(bag_dir, namespace, scenario_to_yaml(scenario))
     params["estimator"]["checkpoint"] = os.path.join(bag_dir, "estimator_checkpoint.npz")  # a restart resumes
-    executor = CycloneExecutor()
-    recorder = RecorderNode(CycloneNodeContext("ddpc_recorder", namespace, {}), scenario.samples, bag)
+    runtime_name = runtime.runtime_name()
+    executor = runtime.executor()
+    recorder = RecorderNode(runtime.node_context("ddpc_recorder", namespace), scenario.samples, bag)
     executor.add_node(recorder)
+    env = node_environment(runtime_name)
     log_dir = log_dir or bag_dir
     procs: dict[str, subprocess.Popen] = {}
     logs = {}
@@ -99,8 +122,9 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
                 args += ["-r", f"__ns:={namespace}"]
             logs[executable] = open(os.path.join(log_dir, f"{executable}.log"), "w", encoding="utf-8")
             # own session: a terminal's Ctrl-C reaches only this process, which then stops the nodes in order
-            procs[executable] = subprocess.Popen(node_command(package, executable, args), stdout=logs[executable],
-                                                 stderr=subprocess.STDOUT, start_new_session=True)
+            procs[executable] = subprocess.Popen(node_command(package, executable, args, runtime_name),
+                                                 stdout=logs[executable], stderr=subprocess.STDOUT,
+                                                 start_new_session=True, env=env)
         def finished() -> bool:
             if mode == "lockstep":
                 return recorder.complete()
@@ -118,7 +142,7 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
             if time.monotonic() - start > timeout:
                 raise RunError(f"scenario not finished after {timeout:.0f} s; missing {recorder.store.missing()}")
         progress.update(scenario.samples)
-        codes = {name: proc.wait(timeout=30) for name, proc in procs.items()}
+        codes = _wait(procs, 30.0, "the last sample was recorded")
         failed = {name: code for name, code in codes.items() if code != 0}
         if failed:
             raise RunError(f"node(s) exited with errors: {failed}")

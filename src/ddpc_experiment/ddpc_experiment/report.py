@@ -1,29 +1,55 @@
-"""Metrics and trajectories recomputed from a recorded bag alone."""
+"""Metrics and trajectories recomputed from a recorded bag alone.
+
+A bag written by ``ddpc.py run`` or ``ddpc.py record --config`` carries its
+scenario; any other rosbag2 bag of the ddpc topics (``ros2 bag record``,
+Foxglove, ...) is scored with the scenario of ``--config``, or the paper's by
+default. Either way the references come from the bag's ``reference`` topic
+and the laws from ``controller/diagnostics``: the scenario only supplies the
+run length and the metric conventions.
+"""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import yaml
 
 from .bag import read_bag
-from .metrics import compute_metrics
+from .errors import ScenarioError
+from .metrics import Metrics, compute_metrics
 from .samples import SampleStore
-from .scenario import ScenarioError
-from .scenario_file import scenario_from_dict
+from .scenario import Scenario
+from .scenario_file import load_scenario, scenario_from_dict
 
 
-def load_run(bag):
-    """(scenario, trajectory, metrics, store) of a ddpc bag."""
-    scenario_yaml, _, messages = read_bag(bag)
-    if not scenario_yaml:
-        raise ScenarioError(f"{bag}: no ddpc scenario in the bag's metadata (was it recorded by ddpc.py run?)")
-    scenario = scenario_from_dict(yaml.safe_load(scenario_yaml))
+@dataclass
+class LoadedRun:
+    scenario: Scenario
+    scenario_source: str  # where the scenario came from: "bag", a file name, or "paper (default)"
+    trajectory: object
+    metrics: Metrics
+    store: SampleStore
+    rejected: int  # messages in the bag that break the topic contract (left out)
+
+
+def load_run(bag, config: str | None = None, namespace: str | None = None) -> LoadedRun:
+    """Score one bag; ``config`` is used only when the bag has no ddpc scenario record."""
+    contents = read_bag(bag, namespace)
+    if contents.scenario_yaml:
+        scenario, source = scenario_from_dict(yaml.safe_load(contents.scenario_yaml)), "bag"
+    elif config:
+        scenario, source = load_scenario(config), config
+    else:
+        scenario, source = Scenario(), "paper (default)"
     store = SampleStore(scenario.samples)
-    for topic, message, _ in messages:
+    for topic, message, _ in contents.messages:
         store.add(topic, message)
     if not store.plant_complete() or not store.count("flows"):
-        raise ScenarioError(f"{bag}: the bag is incomplete, missing {store.missing()}")
+        where = f" in namespace {contents.namespace}" if contents.namespace else ""
+        raise ScenarioError(f"{bag}: the bag is incomplete for a {scenario.samples}-sample run (scenario: {source})"
+                            f"{where}, missing {store.missing()}")
     trajectory = store.trajectory()
-    return scenario, trajectory, compute_metrics(trajectory, scenario), store
+    return LoadedRun(scenario, source, trajectory, compute_metrics(trajectory, scenario), store, contents.rejected)
 
 
 def describe(scenario) -> str:

@@ -23,12 +23,10 @@ from ddpc_estimator.kalman import FilterSettings
 from ddpc_estimator.network import NetworkDimensions
 from ddpc_plant.three_tank import ThreeTankParameters
 
+from .errors import ScenarioError
+
 METRIC_SAMPLES = ("all", "control")
 ERROR_ALIGNMENT = ("same", "next")
-
-
-class ScenarioError(ValueError):
-    """A scenario setting is invalid."""
 
 
 @dataclass

@@ -18,7 +18,8 @@ from ddpc_controller.references import PiecewiseConstant, TrainingExcitation
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_plant.three_tank import ThreeTankParameters
 
-from .scenario import Scenario, ScenarioError
+from .errors import ScenarioError
+from .scenario import Scenario
 
 PLANT_KEYS = {f.name for f in dataclasses.fields(ThreeTankParameters)}
 SECTIONS = {

@@ -15,9 +15,12 @@ import time
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.node_base import DdpcNode, run_node
-from ddpc_common.parameters import ParameterError, ParameterSpec
+from ddpc_common.errors import ParameterError
+from ddpc_common.node_base import DdpcNode, configuration
+from ddpc_common.node_main import run_node
+from ddpc_common.parameters import ParameterSpec
 
+from .errors import PlantParameterError
 from .three_tank import ThreeTankParameters, ThreeTankPlant
 
 PARAMETERS = [
@@ -56,7 +59,8 @@ class PlantNode(DdpcNode):
         p = self.parameters
         if len(p["initial_levels"]) != 3:
             raise ParameterError(f"parameter 'initial_levels' = {p['initial_levels']} is invalid: valid is 3 levels in m")
-        self.plant = plant_from_parameters(p)
+        with configuration(PlantParameterError):
+            self.plant = plant_from_parameters(p)
         self.sample = 0
         self.started = False
         self.flows = np.zeros(2)  # zero-order hold
@@ -70,6 +74,15 @@ class PlantNode(DdpcNode):
             context.timer(0.02, self.on_lockstep_timer)
         else:
             context.timer(p["sample_time"] / p["rate"], self.on_realtime_timer)
+
+    def describe(self) -> str:
+        p = self.parameters
+        pace = "lockstep" if p["mode"] == "lockstep" else f"realtime at {p['rate']:g}x"
+        return (f"three tanks, {pace}, Ts = {p['sample_time']:g} s, {p['integrator']}, "
+                f"{p['samples'] or 'unlimited'} samples")
+
+    def summary(self) -> str:
+        return f"{self.sample} samples; {super().summary()}"
 
     @property
     def time(self) -> float:
@@ -89,8 +102,7 @@ class PlantNode(DdpcNode):
         self.last_sent = time.monotonic()
 
     def _step(self, flows) -> None:
-        self.plant.make_step(flows)
-        step = self.plant.last_step
+        step = self.plant.make_step(flows)
         overflow = [1.0 if i in step.overflow else 0.0 for i in range(3)]
         empty = [1.0 if i in step.empty else 0.0 for i in range(3)]
         if step.overflow:

@@ -16,18 +16,15 @@ Physical limits: flows saturate to [0, Qmax] (eq. 40). A level that would leave
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import PlantParameterError
+
 GRAVITY = 9.81  # m/s^2
 
 INTEGRATORS = ("euler", "rk4")
-
-
-class PlantParameterError(ValueError):
-    """A plant parameter is outside its valid range."""
 
 
 @dataclass(frozen=True)
@@ -68,9 +65,6 @@ class ThreeTankParameters:
         if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 100000):
             raise PlantParameterError(f"plant parameter substeps={self.substeps!r} is invalid: integer in [1, 100000]")
 
-    def replace(self, **changes) -> "ThreeTankParameters":
-        return dataclasses.replace(self, **changes)
-
 
 @dataclass
 class PlantStep:
@@ -92,17 +86,14 @@ class ThreeTankPlant:
     """Discrete-time three-tank plant, eqs. 33-39.
 
     ``make_step(flows)`` applies ``flows`` (shape (2,), m^3/s) over one sample
-    and returns the next levels (shape (3,), m).
+    and returns the :class:`PlantStep` (the next levels, shape (3,), m, and what
+    the limits did).
     """
-
-    num_outputs = 3
-    num_inputs = 2
 
     def __init__(self, parameters: ThreeTankParameters | None = None, initial_levels=(0.0, 0.0, 0.0)):
         self.parameters = parameters or ThreeTankParameters()
         self.initial_levels = self._check_levels(initial_levels)
         self.levels = self.initial_levels.copy()
-        self.last_step: PlantStep | None = None
 
     def _check_levels(self, levels) -> np.ndarray:
         levels = np.asarray(levels, dtype=float)
@@ -116,7 +107,6 @@ class ThreeTankPlant:
 
     def reset(self, levels=None) -> np.ndarray:
         self.levels = self.initial_levels.copy() if levels is None else self._check_levels(levels)
-        self.last_step = None
         return self.levels.copy()
 
     def derivative(self, levels: np.ndarray, flows: np.ndarray) -> np.ndarray:
@@ -143,8 +133,8 @@ class ThreeTankPlant:
         clipped = np.clip(flows, 0.0, self.parameters.max_flow)
         return clipped, bool(np.any(clipped != flows))
 
-    def make_step(self, flows) -> np.ndarray:
-        """Advance one sample Ts with zero-order-held ``flows``; return the new levels."""
+    def make_step(self, flows) -> PlantStep:
+        """Advance one sample Ts with zero-order-held ``flows``; return the new levels and limit flags."""
         p = self.parameters
         applied, saturated = self.saturate(flows)
         if p.integrator == "euler":
@@ -161,5 +151,4 @@ class ThreeTankPlant:
         overflow = [int(i) for i in np.flatnonzero(nxt > p.max_level)]
         empty = [int(i) for i in np.flatnonzero(nxt < 0.0)]
         self.levels = np.clip(nxt, 0.0, p.max_level)
-        self.last_step = PlantStep(self.levels.copy(), applied, saturated, overflow, empty)
-        return self.levels.copy()
+        return PlantStep(self.levels.copy(), applied, saturated, overflow, empty)

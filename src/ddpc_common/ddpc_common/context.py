@@ -1,0 +1,36 @@
+"""What a ddpc node needs from its runtime (Cyclone DDS, rclpy, or the tests' fake).
+
+A node class talks only to this; the runtimes (cyclone_runtime.py,
+rclpy_runtime.py) and tests/nodes/fake_context.py implement it.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Protocol
+
+from .contract import TopicSpec
+
+# callback(dims as [(label, size, stride)], data_offset, data) for every message received
+MessageCallback = Callable[[list, int, object], None]
+# publish(sample index, sample time in s, values)
+Publish = Callable[[int, float, object], None]
+
+
+class NodeContext(Protocol):
+    name: str
+    namespace: str
+    parameters: dict  # validated values by parameter name
+    logger: object  # .info / .warning / .error
+    done: bool  # set by shutdown(); the executor then retires the node
+
+    def publisher(self, spec: TopicSpec) -> Publish: ...
+
+    def subscription(self, spec: TopicSpec, callback: MessageCallback, keep_all: bool = False) -> None: ...
+
+    def timer(self, period: float, callback: Callable[[], None]) -> None: ...
+
+    def subscriber_count(self, spec: TopicSpec) -> int: ...
+
+    def shutdown(self) -> None: ...
+
+    def close(self) -> None: ...

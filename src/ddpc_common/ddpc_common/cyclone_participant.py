@@ -1,0 +1,133 @@
+"""The process's Cyclone DDS participant, the ddpc QoS, and the ROS 2 graph information.
+
+What makes the Cyclone runtime wire-compatible with ROS 2 (rmw_cyclonedds_cpp):
+
+* DDS topic ``rt/<namespace>/<topic>``, type ``std_msgs::msg::dds_::Float64MultiArray_``
+  (final structs, so XCDR1 as rmw_cyclonedds writes it);
+* the QoS of :mod:`ddpc_common.qos` plus the USER_DATA ``typehash=...;`` entry
+  ROS 2 Jazzy puts on every endpoint, and ``enclave=/;`` on the participant;
+* ``ros_discovery_info``: the participant's nodes with their readers' and
+  writers' GUIDs (``rmw_dds_common/msg/ParticipantEntitiesInfo``, reliable,
+  transient local, keep last 1), so ``ros2 node list`` / ``ros2 node info``
+  show nodes that run without ROS 2;
+* a loopback-only domain configuration unless the user configured Cyclone (dds_config.py).
+"""
+
+from __future__ import annotations
+
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.qos import Policy, Qos
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+from .dds_config import domain_id, effective_config
+from .qos import (
+    FLOAT64_MULTI_ARRAY_TYPEHASH,
+    PARTICIPANT_ENTITIES_INFO_TYPEHASH,
+    QUEUE_DEPTH,
+)
+from .ros_types import (
+    Float64MultiArray,
+    Gid,
+    MultiArrayDimension,
+    MultiArrayLayout,
+    NodeEntitiesInfo,
+    ParticipantEntitiesInfo,
+)
+
+DISCOVERY_TOPIC = "ros_discovery_info"
+
+
+def to_dds(dims, data_offset, data) -> Float64MultiArray:
+    return Float64MultiArray(
+        MultiArrayLayout([MultiArrayDimension(label, size, stride) for label, size, stride in dims], data_offset),
+        list(data),
+    )
+
+
+def endpoint_qos(keep_all: bool = False, depth: int = QUEUE_DEPTH) -> Qos:
+    """The QoS of every ddpc endpoint; ``keep_all`` for readers that must not drop (recorders)."""
+    return Qos(
+        Policy.Reliability.Reliable(duration(milliseconds=100)),
+        Policy.Durability.Volatile,
+        Policy.History.KeepAll if keep_all else Policy.History.KeepLast(depth),
+        Policy.Userdata(f"typehash={FLOAT64_MULTI_ARRAY_TYPEHASH};".encode()),
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+    )
+
+
+def discovery_qos() -> Qos:
+    """``ros_discovery_info`` as rmw_cyclonedds_cpp publishes it."""
+    return Qos(
+        Policy.Reliability.Reliable(duration(milliseconds=100)),
+        Policy.Durability.TransientLocal,
+        Policy.History.KeepLast(1),
+        Policy.Userdata(f"typehash={PARTICIPANT_ENTITIES_INFO_TYPEHASH};".encode()),
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+    )
+
+
+def dds_topic_name(namespace: str, topic: str) -> str:
+    namespace = namespace.strip("/")
+    return "rt/" + (f"{namespace}/" if namespace else "") + topic
+
+
+def gid(entity) -> Gid:
+    """The ROS 2 Jazzy GID of a DDS entity: its 16-byte GUID."""
+    return Gid(entity.guid.bytes)
+
+
+class RosGraph:
+    """The ``ros_discovery_info`` of this participant: every node with its endpoints' GIDs.
+
+    Nodes register with :meth:`update` whenever they create endpoints and with
+    :meth:`remove` when they close; each change republishes the whole list,
+    as rmw_dds_common's graph cache expects.
+    """
+
+    def __init__(self, participant: DomainParticipant):
+        self._gid = gid(participant)
+        topic = Topic(participant, DISCOVERY_TOPIC, ParticipantEntitiesInfo)
+        self._writer = DataWriter(participant, topic, qos=discovery_qos())
+        self._nodes: dict[int, NodeEntitiesInfo] = {}
+
+    def update(self, key: int, namespace: str, name: str, readers, writers) -> None:
+        self._nodes[key] = NodeEntitiesInfo("/" + namespace.strip("/"), name, [gid(r) for r in readers],
+                                            [gid(w) for w in writers])
+        self.publish()
+
+    def remove(self, key: int) -> None:
+        if self._nodes.pop(key, None) is not None:
+            self.publish()
+
+    def message(self) -> ParticipantEntitiesInfo:
+        return ParticipantEntitiesInfo(self._gid, list(self._nodes.values()))
+
+    def publish(self) -> None:
+        self._writer.write(self.message())
+
+
+_participant: DomainParticipant | None = None
+_domain: Domain | None = None
+_graph: RosGraph | None = None
+
+
+def participant() -> DomainParticipant:
+    """The process's participant, created once with the loopback configuration by default."""
+    global _participant, _domain
+    if _participant is None:
+        ident = domain_id()
+        config = effective_config()
+        if config is not None:
+            _domain = Domain(ident, config)
+        _participant = DomainParticipant(ident, qos=Qos(Policy.Userdata(b"enclave=/;")))
+    return _participant
+
+
+def ros_graph() -> RosGraph:
+    """The process's :class:`RosGraph`, created with the participant's first node."""
+    global _graph
+    if _graph is None:
+        _graph = RosGraph(participant())
+    return _graph

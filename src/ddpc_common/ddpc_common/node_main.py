@@ -1,0 +1,58 @@
+"""``main()`` of the three node executables, the same on both runtimes.
+
+Exit status: 0 when the node finished (``samples`` reached) or was stopped,
+2 for a bad parameter (value, type, or an inconsistency the node finds while
+building its blocks), 130 on Ctrl-C. Any other error while running is a crash:
+it propagates with its traceback (exit status 1), it is not "invalid parameter".
+"""
+
+from __future__ import annotations
+
+import sys
+
+from .errors import ParameterError, RuntimeChoiceError
+from .parameters import EXIT_BAD_PARAMETER
+from .runtime import module
+
+
+def print_help(default_name: str, specs) -> None:
+    print(f"usage: {default_name} [--ros-args -p name:=value ... -r __ns:=/ns -r __node:=name "
+          f"--params-file file.yaml]\n\nparameters (read at start-up):")
+    for spec in specs:
+        print(f"  {spec.name} (default {spec.default!r}; {spec.valid_range()}): {spec.description}")
+
+
+def _parameter_errors(runtime_name: str) -> tuple[type[Exception], ...]:
+    if runtime_name == "rclpy":
+        from rclpy.exceptions import ParameterException
+
+        return ParameterError, ParameterException
+    return (ParameterError,)
+
+
+def run_node(node_class, default_name: str, specs, argv=None) -> int:
+    """Build ``node_class`` on the runtime (rclpy if present, else Cyclone DDS) and spin it."""
+    argv = sys.argv[1:] if argv is None else argv
+    if "-h" in argv or "--help" in argv:
+        print_help(default_name, specs)
+        return 0
+    try:
+        runtime = module()
+    except RuntimeChoiceError as error:
+        print(f"[{default_name}] {error}", file=sys.stderr)
+        return EXIT_BAD_PARAMETER
+    runtime.configure_logging()
+    try:
+        node = runtime.build_node(node_class, default_name, specs, argv)
+    except _parameter_errors(runtime.NAME) as error:
+        print(f"[{default_name}] invalid parameter: {error}", file=sys.stderr)
+        return EXIT_BAD_PARAMETER
+    context = node.context
+    where = context.namespace if context.namespace not in ("", None) else "/"
+    details = node.describe()
+    context.logger.info(f"started on {runtime.NAME} in namespace {where}" + (f": {details}" if details else ""))
+    executor = runtime.executor(node)
+    code = executor.spin_until_interrupted()
+    context.logger.info(("stopped by Ctrl-C" if code == 130 else "finished") + f": {node.summary()}")
+    executor.shutdown()
+    return code
