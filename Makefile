@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PACKAGES := src/ddpc_common src/ddpc_plant src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
 STAMP := $(VENV)/.ddpc-installed
 
-.PHONY: venv test demo table2 bench clean
+.PHONY: venv test test-fast test-ros2 demo table2 bench clean
 
 venv: $(STAMP)
 
@@ -18,6 +18,16 @@ $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES))
 
 test: $(STAMP)
 	$(PY) -m pytest
+
+# the quick loop while working: everything but the tests marked slow
+test-fast: $(STAMP)
+	$(PY) -m pytest -m "not slow"
+
+# tests/ros2 on the ROS 2 the user sourced (README, "Tests on ROS 2"): builds the overlay, runs on rclpy
+test-ros2:
+	@test -n "$$ROS_DISTRO" || { echo "make test-ros2: source a ROS 2 first (e.g. . /opt/ros/jazzy/setup.sh)" >&2; exit 2; }
+	cd ros2_ws && colcon build
+	. ros2_ws/install/setup.sh && DDPC_RUNTIME=rclpy python3 -m pytest -p no:cacheprovider -rs tests/ros2
 
 demo: $(STAMP)
 	$(PY) scripts/ddpc.py demo --out out

@@ -141,7 +141,9 @@ def _load_runs(args):
     runs = []
     for bag in args.bags:
         run = load_run(bag, args.config, args.namespace)
-        if run.scenario_source != "bag":
+        if args.config and run.scenario_source == "bag":
+            print(f"{bag}: the bag carries its own scenario; --config {args.config} is not used", file=sys.stderr)
+        elif run.scenario_source != "bag":
             print(f"{bag}: no ddpc scenario in the bag: scenario {run.scenario_source}, "
                   "references from its reference topic", file=sys.stderr)
         if run.rejected:

@@ -6,4 +6,28 @@ import os
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 os.environ.pop("CYCLONEDDS_URI", None)
 os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-os.environ["DDPC_RUNTIME"] = "cyclonedds"
+os.environ.setdefault("DDPC_RUNTIME", "cyclonedds")  # `make test-ros2` sets rclpy
+
+
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def paper_run(tmp_path_factory):
+    """(bag, stdout, stderr) of one ``ddpc.py run --controller mpc --np 20`` (the paper's PC n_p = 20)."""
+    bag = tmp_path_factory.mktemp("paper") / "pc20"
+    run = subprocess.run([sys.executable, str(ROOT / "scripts" / "ddpc.py"), "run", "--controller", "mpc", "--np", "20",
+                          "--bag", str(bag)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return bag, run.stdout, run.stderr
+
+
+@pytest.fixture(scope="session")
+def paper_bag(paper_run):
+    return paper_run[0]

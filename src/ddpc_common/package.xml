@@ -12,7 +12,8 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- cyclonedds (the runtime where rclpy is absent) comes from PyPI: requirements.txt -->
+  <!-- Optional: PyPI cyclonedds runs the nodes where rclpy is absent (no rosdep key; requirements.txt).
+       On ROS 2 the nodes run on rclpy and never import it. -->
 
   <test_depend>python3-pytest</test_depend>
 

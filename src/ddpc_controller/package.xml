@@ -13,8 +13,8 @@
   <exec_depend>ddpc_estimator</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-osqp</exec_depend>
-  <!-- daqp (optional second QP backend) comes from PyPI: requirements.txt -->
+  <!-- osqp (the QP solver) and daqp (the optional exact backend) have no Debian package and no rosdep
+       key: pip installs them from requirements-ros.txt (README, "On ROS 2"). -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -16,7 +16,10 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- mcap (bag writing) comes from PyPI: requirements.txt -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- rosbags (CDR) and mcap (bag files, installed with mcap-ros2-support) are pip rosdep keys:
+       `rosdep install` or requirements-ros.txt installs them. -->
 
   <test_depend>python3-pytest</test_depend>
 

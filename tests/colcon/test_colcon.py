@@ -14,6 +14,8 @@ from ddpc_experiment.metrics import compute_metrics
 from ddpc_experiment.table2 import scenario_for
 from tests.nodes.stack import run_processes
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[2]
 COLCON = Path(sys.executable).parent / "colcon"
 PACKAGES = ("ddpc_common", "ddpc_plant", "ddpc_estimator", "ddpc_controller", "ddpc_experiment")

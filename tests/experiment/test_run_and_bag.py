@@ -24,11 +24,10 @@ NUMBER = r"([0-9.]+e[-+][0-9]+)"
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def runs(tmp_path_factory, paper_run):
     base = tmp_path_factory.mktemp("runs")
-    out = {}
-    for name, extra in (("pc20", ["--controller", "mpc", "--np", "20"]),
-                        ("pc20_h3", ["--controller", "mpc", "--np", "20", "--h3-max", "0.3"])):
+    out = {"pc20": paper_run}
+    for name, extra in (("pc20_h3", ["--controller", "mpc", "--np", "20", "--h3-max", "0.3"]),):
         bag = base / name
         run = subprocess.run([*CLI, "run", *extra, "--bag", str(bag)], capture_output=True, text=True, timeout=600)
         assert run.returncode == 0, run.stdout + run.stderr

@@ -1,11 +1,14 @@
 """A million samples on the paper plant under persistent excitation: P stays finite and positive definite."""
 
 import numpy as np
+import pytest
 
 from ddpc_estimator.estimator import NetworkEstimator
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_estimator.network import NetworkDimensions
 from ddpc_plant.three_tank import ThreeTankPlant
+
+pytestmark = pytest.mark.slow
 
 SAMPLES = 10**6
 

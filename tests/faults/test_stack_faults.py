@@ -7,6 +7,8 @@ from ddpc_common import contract
 
 from .harness import RESULTS, Stack, bad_messages, publish_garbage
 
+pytestmark = pytest.mark.slow
+
 REJECT = [k for k in contract.REJECT_KINDS if k not in ("duplicate", "stale")]
 
 

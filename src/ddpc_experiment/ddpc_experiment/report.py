@@ -33,12 +33,13 @@ class LoadedRun:
 
 
 def load_run(bag, config: str | None = None, namespace: str | None = None) -> LoadedRun:
-    """Score one bag; ``config`` is used only when the bag has no ddpc scenario record."""
+    """Score one bag; ``config`` (always checked) is used only when the bag has no ddpc scenario record."""
+    configured = load_scenario(config) if config else None
     contents = read_bag(bag, namespace)
     if contents.scenario_yaml:
         scenario, source = scenario_from_dict(yaml.safe_load(contents.scenario_yaml)), "bag"
-    elif config:
-        scenario, source = load_scenario(config), config
+    elif configured is not None:
+        scenario, source = configured, config
     else:
         scenario, source = Scenario(), "paper (default)"
     store = SampleStore(scenario.samples)

@@ -1,0 +1,194 @@
+"""The node stack on a real rclpy: one executor, three processes, mixed with the Cyclone runtime."""
+
+import dataclasses
+import re
+import subprocess
+import sys
+
+import pytest
+
+from .ros2_env import CLI, env, require_rclpy, require_rmw_cyclonedds, run
+
+rclpy = require_rclpy()
+
+from ddpc_experiment.closed_loop import simulate  # noqa: E402
+from ddpc_experiment.in_process import run_stack_in_process  # noqa: E402
+from ddpc_experiment.metrics import compute_metrics  # noqa: E402
+from ddpc_experiment.node_parameters import node_parameters, ros_arguments  # noqa: E402
+from ddpc_experiment.table2 import scenario_for, table2_rows  # noqa: E402
+from tests.nodes.stack import fresh_namespace  # noqa: E402
+
+
+def _assert_same(live, core):
+    for name in ("u2", "e2", "h3_max", "h3_violation"):
+        assert getattr(live, name) == pytest.approx(getattr(core, name), rel=1e-12, abs=1e-300), name
+
+
+@pytest.mark.parametrize("law, constrained", [("minls", False), ("mpc", False), ("mpc", True)])
+def test_three_nodes_on_one_rclpy_executor_match_the_core(law, constrained):
+    scenario = scenario_for(law, 20, constrained)
+    collector = run_stack_in_process(scenario, fresh_namespace(), timeout=300)
+    assert collector.complete(), collector.store.missing()
+    _assert_same(compute_metrics(collector.trajectory(), scenario), simulate(scenario)[1])
+    assert collector.rejected_total == 0
+
+
+def test_ddpc_run_on_rclpy_prints_the_table2_figure(tmp_path):
+    result = run([*CLI, "run", "--controller", "mpc", "--np", "20", "--bag", str(tmp_path / "bag")])
+    assert result.returncode == 0, result.stdout + result.stderr
+    expected = next(r for r in table2_rows() if r.np == 20 and not r.constrained)
+    assert f"Σe²/N = {expected.e2:.6e}" in result.stdout
+    log = (tmp_path / "bag" / "controller_node.log").read_text(encoding="utf-8")
+    assert "started on rclpy" in log and "finished: 321 samples" in log
+
+
+def test_a_mixed_graph_gives_the_same_metrics():
+    """The plant on the Cyclone runtime (its own process), estimator, controller and collector on rclpy."""
+    require_rmw_cyclonedds()
+    from ddpc_common import runtime
+    from ddpc_controller.controller_node import PARAMETERS as CONTROLLER
+    from ddpc_controller.controller_node import ControllerNode
+    from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR
+    from ddpc_estimator.estimator_node import EstimatorNode
+    from ddpc_experiment.collector import CollectorNode
+
+    scenario = scenario_for("mpc", 20)
+    namespace = fresh_namespace()
+    params = node_parameters(scenario)
+    params["plant"]["wait_for_subscribers"] = 3
+    plant = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", *ros_arguments(params["plant"]),
+                              "-r", f"__ns:={namespace}"], env=env("cyclonedds"), stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True)
+    executor = runtime.executor()
+    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples)
+    executor.add_node(collector)
+    executor.add_node(EstimatorNode(runtime.node_context("estimator_node", namespace, ESTIMATOR, params["estimator"])))
+    executor.add_node(ControllerNode(runtime.node_context("controller_node", namespace, CONTROLLER,
+                                                          params["controller"])))
+    import time
+
+    deadline = time.monotonic() + 300
+    try:
+        while not collector.complete() and time.monotonic() < deadline:
+            executor.spin_once(0.05)
+        assert plant.wait(timeout=60) == 0
+    finally:
+        executor.shutdown()
+        if plant.poll() is None:
+            plant.kill()
+    assert collector.complete(), collector.store.missing()
+    _assert_same(compute_metrics(collector.trajectory(), scenario), simulate(scenario)[1])
+
+
+def test_cyclone_runtime_nodes_are_in_the_ros_graph():
+    """What `ros2 node list` shows: a plant started on the Cyclone runtime is a node of the graph."""
+    require_rmw_cyclonedds()
+    import time
+
+    from rclpy.node import Node
+
+    from ddpc_common.rclpy_runtime import ensure_init
+
+    namespace = fresh_namespace()
+    plant = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-r",
+                              f"__ns:={namespace}"], env=env("cyclonedds"))
+    ensure_init()
+    probe = Node("graph_probe")
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            names = probe.get_node_names_and_namespaces()
+            if ("plant_node", namespace) in names:
+                break
+            rclpy.spin_once(probe, timeout_sec=0.2)
+        assert ("plant_node", namespace) in probe.get_node_names_and_namespaces()
+        publishers = probe.get_publisher_names_and_types_by_node("plant_node", namespace)
+        assert (f"{namespace}/levels", ["std_msgs/msg/Float64MultiArray"]) in publishers
+    finally:
+        probe.destroy_node()
+        plant.terminate()
+        plant.wait(timeout=30)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["-p", "horizon:=1"], "horizon"),  # out of range
+    (["-p", "horizon:=2.5"], "horizon"),  # wrong type for an integer
+    (["-p", "law:=pid"], "law"),  # not one of the choices
+    (["-p", "flow_max:=[1e-4]"], "flow_max"),  # wrong size
+])
+def test_bad_parameters_exit_with_status_2(args, words):
+    result = run([sys.executable, "-m", "ddpc_controller.controller_node", "--ros-args", *args], timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "invalid parameter" in result.stderr and words in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_numbers_without_a_decimal_point_are_accepted_for_doubles():
+    result = run([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-p", "mode:=realtime",
+                  "-p", "rate:=100", "-p", "samples:=3", "-p", "wait_for_subscribers:=0", "-p", "start_delay:=0"],
+                 timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert re.search(r"started on rclpy .*realtime at 100x", result.stdout + result.stderr)
+
+
+def test_parameters_are_read_only_for_ros2_param_set():
+    import time
+
+    from rcl_interfaces.srv import DescribeParameters, SetParameters
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from ddpc_common.rclpy_runtime import ensure_init
+
+    namespace = fresh_namespace()
+    node = subprocess.Popen([sys.executable, "-m", "ddpc_controller.controller_node", "--ros-args", "-r",
+                             f"__ns:={namespace}"], env=env("rclpy"))
+    ensure_init()
+    client_node = Node("param_probe")
+    try:
+        describe = client_node.create_client(DescribeParameters, f"{namespace}/controller_node/describe_parameters")
+        setter = client_node.create_client(SetParameters, f"{namespace}/controller_node/set_parameters")
+        assert describe.wait_for_service(timeout_sec=30) and setter.wait_for_service(timeout_sec=30)
+
+        def call(client, request):
+            future = client.call_async(request)
+            deadline = time.monotonic() + 30
+            while not future.done() and time.monotonic() < deadline:
+                rclpy.spin_once(client_node, timeout_sec=0.1)
+            return future.result()
+
+        (descriptor,) = call(describe, DescribeParameters.Request(names=["horizon"])).descriptors
+        assert descriptor.read_only and descriptor.integer_range[0].to_value == 500
+        assert "prediction horizon" in descriptor.description
+        (result,) = call(setter, SetParameters.Request(parameters=[Parameter("horizon", value=10).to_parameter_msg()]
+                                                       )).results
+        assert not result.successful and "read-only" in result.reason
+    finally:
+        client_node.destroy_node()
+        node.terminate()
+        node.wait(timeout=30)
+
+
+def test_bag_written_on_rclpy_equals_the_cyclone_one(tmp_path):
+    """One recorder class, two runtimes: the same messages and metadata (CDR padding may differ by rmw)."""
+    pytest.importorskip("cyclonedds", reason="PyPI cyclonedds is not installed (the Cyclone runtime)")
+    from ddpc_experiment.bag import read_bag
+    from ddpc_experiment.report import load_run
+
+    bags = {}
+    for name in ("rclpy", "cyclonedds"):
+        bags[name] = tmp_path / name
+        result = run([*CLI, "run", "--controller", "minls", "--bag", str(bags[name])], runtime=name)
+        assert result.returncode == 0, result.stdout + result.stderr
+    contents = {name: read_bag(bag) for name, bag in bags.items()}
+    assert contents["rclpy"].scenario_yaml == contents["cyclonedds"].scenario_yaml
+    key = [(t, m.sample, m.values.tolist()) for t, m, _ in contents["rclpy"].messages]
+    assert sorted(key) == sorted((t, m.sample, m.values.tolist()) for t, m, _ in contents["cyclonedds"].messages)
+    assert load_run(bags["rclpy"]).metrics == load_run(bags["cyclonedds"]).metrics
+
+
+def test_realtime_on_rclpy_tracks():
+    scenario = dataclasses.replace(scenario_for("minls"), duration=100.0)
+    collector = run_stack_in_process(scenario, fresh_namespace(), mode="realtime", rate=100.0)
+    assert collector.complete()
+    assert compute_metrics(collector.trajectory(), scenario).e2 < 2 * simulate(scenario)[1].e2
