@@ -12,6 +12,7 @@
     ddpc.py record BAG [--namespace NS] [--samples N]     record every ddpc topic until N samples, Ctrl-C or SIGTERM
     ddpc.py recover BAG [--out DIR]                       rebuild a complete bag from what a killed recorder left
     ddpc.py bench [--quick] [--out FILE]                  benchmarks: estimator, control cycle, stack, memory, DDS
+    ddpc.py docs                                          regenerate the topic table of docs/interfaces.md
 """
 
 from __future__ import annotations
@@ -275,6 +276,18 @@ def cmd_recover(args) -> int:
     return 0
 
 
+def cmd_docs(args) -> int:
+    """Rewrite the generated parts of the docs from the code (the topic table of docs/interfaces.md)."""
+    from pathlib import Path
+
+    from ddpc_common import contract_table
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "interfaces.md"
+    path.write_text(contract_table.rewrite(path.read_text(encoding="utf-8")), encoding="utf-8")
+    print(f"written: {path}")
+    return 0
+
+
 def cmd_bench(args) -> int:
     import json
     import os
@@ -363,6 +376,8 @@ def main(argv=None) -> int:
     recover.add_argument("bag")
     recover.add_argument("--out", help="new bag directory (default BAG-recovered)")
     recover.set_defaults(func=cmd_recover)
+    docs = sub.add_parser("docs", help="rewrite the generated topic table of docs/interfaces.md from the contract")
+    docs.set_defaults(func=cmd_docs)
     bench = sub.add_parser("bench", help="benchmarks, printed and written to out/bench.json")
     bench.add_argument("--quick", action="store_true", help="few repetitions (a smoke run)")
     bench.add_argument("--out", default="out/bench.json")

@@ -76,21 +76,78 @@ def test_matches_closed_form_when_no_bound_is_active(horizon):
     assert result.law == "mpc"
 
 
+def _brute_force_constrained_first_move(weights, history, reference, horizon, input_weight, bound, limit):
+    """The soft-bounded, input-bounded problem solved by a general NLP solver (scipy SLSQP) on the outputs
+    rolled forward with (18): independent of the controller's QP assembly and of both QP backends."""
+    from scipy.optimize import minimize
+
+    moves = horizon - 1
+
+    def rollout(u_stack):
+        h = RegressorHistory(DIMS)
+        h.outputs, h.inputs = history.outputs.copy(), history.inputs.copy()
+        outputs = [h.outputs[:3].copy()]
+        for j in range(moves):
+            u = u_stack[2 * j : 2 * j + 2]
+            y = predict(DIMS, weights, h.regressor(u))
+            h.push_input(u)
+            h.push_output(y)
+            outputs.append(y)
+        return np.array(outputs)
+
+    def cost(z):
+        u, eps = z[:-1], z[-1]
+        errors = rollout(u) @ SELECT.T - reference
+        return 0.5 * np.sum(errors**2) + 0.5 * input_weight * np.sum(u**2) + 0.5 * bound.quadratic_weight * eps**2 \
+            + bound.linear_weight * eps
+
+    constraints = [{"type": "ineq", "fun": lambda z: bound.upper + z[-1] - rollout(z[:-1])[1:, bound.output]}]
+    bounds = [(-limit, limit)] * (2 * moves) + [(0.0, None)]
+    result = minimize(cost, np.zeros(2 * moves + 1), method="SLSQP", bounds=bounds, constraints=constraints,
+                      options={"ftol": 1e-15, "maxiter": 2000})
+    assert result.success, result.message
+    return result.x[:2], result.x[-1]
+
+
 @pytest.mark.parametrize("backend", [OsqpBackend, DaqpBackend])
-def test_active_bounds_are_respected_and_both_backends_agree(backend):
+def test_active_bounds_are_respected_and_each_backend_matches_brute_force(backend):
     weights, history = _model()
     reference = np.array([2.0, -2.0])  # far away: the bounds must bind
-    soft = (SoftOutputBound(output=2, upper=0.05),)
+    bound = SoftOutputBound(output=2, upper=0.05)
     law = PredictiveController(DIMS, SELECT, lower=-0.5, upper=0.5, horizon=6, input_weight=0.1 * np.eye(2),
-                               soft_bounds=soft, backend_factory=backend)
-    other = PredictiveController(DIMS, SELECT, lower=-0.5, upper=0.5, horizon=6, input_weight=0.1 * np.eye(2),
-                                 soft_bounds=soft, backend_factory=DaqpBackend)
+                               soft_bounds=(bound,), backend_factory=backend)
     result = law.make_step(weights, history.outputs, history.inputs, reference)
-    exact = other.make_step(weights, history.outputs, history.inputs, reference)
+    expected, slack = _brute_force_constrained_first_move(weights, history, reference, 6, 0.1, bound, 0.5)
     assert np.all(result.flows >= -0.5) and np.all(result.flows <= 0.5)
     assert np.any(np.isclose(np.abs(result.flows), 0.5))
-    np.testing.assert_allclose(result.flows, exact.flows, atol=1e-5)
+    np.testing.assert_allclose(result.flows, expected, atol=1e-5)
+    assert result.slack == pytest.approx(slack, abs=1e-6)
     assert result.status == "solved" and result.fallback_reason == ""
+
+
+def test_weights_that_are_not_symmetric_are_refused():
+    with pytest.raises(ControllerParameterError, match="Q\\^PC must be symmetric"):
+        PredictiveController(DIMS, SELECT, lower=0, upper=1, horizon=5, output_weight=[[1.0, 0.5], [0.0, 1.0]])
+    with pytest.raises(ControllerParameterError, match="R\\^PC must be symmetric"):
+        PredictiveController(DIMS, SELECT, lower=0, upper=1, horizon=5, input_weight=[[1.0, -2.0], [0.0, 1.0]])
+
+
+@pytest.mark.parametrize("tolerance, rank", [(1e-9, 2), (0.25, 1)])
+def test_the_min_ls_fallback_uses_the_configured_rank_tolerance(tolerance, rank):
+    class Broken:
+        def __init__(self, *_):
+            pass
+
+        def solve(self, *_):
+            raise QpError("no solver")
+
+    weights = np.zeros((3, DIMS.regressor_size))
+    weights[:2, DIMS.n_columns] = np.diag([1.0, 0.1])  # L N_hat has singular values 1 and 0.1
+    history = RegressorHistory(DIMS)
+    law = PredictiveController(DIMS, SELECT, lower=-1, upper=1, horizon=5, backend_factory=Broken,
+                               soft_bounds=(SoftOutputBound(output=2, upper=-1.0),), rank_tolerance=tolerance)
+    result = law.make_step(weights, history.outputs, history.inputs, np.array([0.01, 0.01]))
+    assert result.status == "fallback" and result.rank == rank
 
 
 def test_failing_solver_falls_back_to_min_ls_and_says_why():

@@ -1,8 +1,10 @@
 """Faults met by the node logic alone (no DDS): health resets, fallbacks, watchdog, gaps, checkpoints."""
 
 import numpy as np
+import pytest
 
 from ddpc_common import contract
+from ddpc_common.errors import ParameterError
 from ddpc_controller.controller import AdaptiveController, ControllerSettings
 from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
@@ -144,9 +146,10 @@ def test_estimator_resyncs_after_a_gap_in_realtime():
     assert node.next_sample == 47
 
 
-def test_estimator_checkpoint_resumes_the_learned_weights(tmp_path):
+@pytest.mark.parametrize("implementation", ["fast", "full"])
+def test_estimator_checkpoint_resumes_the_learned_weights(tmp_path, implementation):
     path = str(tmp_path / "estimator.npz")
-    ctx = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, mode="realtime")
+    ctx = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, mode="realtime", filter=implementation)
     node = EstimatorNode(ctx)
     rng = np.random.default_rng(0)
     for k in range(20):
@@ -154,12 +157,41 @@ def test_estimator_checkpoint_resumes_the_learned_weights(tmp_path):
             ctx.deliver(contract.FLOWS, k - 1, 5.0 * (k - 1), rng.uniform(0, 1e-4, 2))
         ctx.deliver(contract.LEVELS, k, 5.0 * k, rng.uniform(0, 0.3, 3))
     learned = node.estimator.filter.weights
-    again = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, mode="realtime")
+    covariance = node.estimator.filter.covariance
+    again = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, mode="realtime", filter=implementation)
     resumed = EstimatorNode(again)  # a restart after SIGKILL
     np.testing.assert_array_equal(resumed.estimator.filter.weights, learned)
+    np.testing.assert_array_equal(resumed.estimator.filter.covariance, covariance)
     assert resumed.next_sample == 20
     again.deliver(contract.LEVELS, 31, 155.0, LEVELS)
     np.testing.assert_array_equal(again.last("weights").values, learned)
+
+
+def test_a_checkpoint_of_the_other_filter_or_a_broken_file_is_a_parameter_error(tmp_path):
+    path = str(tmp_path / "estimator.npz")
+    ctx = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path)
+    EstimatorNode(ctx)
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)  # checkpoint_every = 1: written
+    with pytest.raises(ParameterError, match="checkpoint holds 'pi' covariance.*needs 'covariance'"):
+        EstimatorNode(FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, filter="full"))
+    with pytest.raises(ParameterError, match=r"weights have shape \(3, 26\), expected X of shape \(3, 23\)"):
+        EstimatorNode(FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, output_lags=4))
+    (tmp_path / "broken.npz").write_bytes(b"not a checkpoint")
+    with pytest.raises(ParameterError, match="cannot be read"):
+        EstimatorNode(FakeContext(ESTIMATOR_PARAMETERS, checkpoint=str(tmp_path / "broken.npz")))
+
+
+def test_the_health_limit_is_on_trace_p_for_both_filters():
+    """trace(P) = r trace(Pi): the fast filter is held to the same limit as the full one."""
+    for implementation in ("fast", "full"):
+        estimator = NetworkEstimator(DIMS, FilterSettings(), implementation, max_covariance_trace=3 * 26 * 1e10)
+        estimator.make_step(LEVELS, None)
+        step = estimator.make_step(LEVELS, np.array([1e-4, 1e-4]))  # trace P just below 3 * 26 * (1e10 + alpha)
+        assert step.reset_reason == "", implementation
+        limit = 0.5 * estimator.filter.covariance_trace
+        tight = NetworkEstimator(DIMS, FilterSettings(), implementation, max_covariance_trace=limit)
+        tight.make_step(LEVELS, None)
+        assert "covariance trace" in tight.make_step(LEVELS, np.array([1e-4, 1e-4])).reset_reason, implementation
 
 
 def test_realtime_plant_refuses_stale_and_future_flows():

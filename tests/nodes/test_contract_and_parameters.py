@@ -95,3 +95,15 @@ def test_executables_print_their_parameters_on_help():
     run = subprocess.run([str(BIN / "controller_node"), "--help"], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0
     assert "horizon" in run.stdout and "n_p, prediction horizon" in run.stdout
+
+
+def test_the_interface_document_shows_the_contract_in_force():
+    """docs/interfaces.md's topic table is rendered from contract.py; regenerate with `scripts/ddpc.py docs`."""
+    from pathlib import Path
+
+    from ddpc_common import contract_table
+
+    document = (Path(__file__).resolve().parents[2] / "docs" / "interfaces.md").read_text(encoding="utf-8")
+    assert contract_table.markdown() in document, "docs/interfaces.md is stale: run scripts/ddpc.py docs"
+    assert "| `levels` | plant_node | estimator_node, controller_node | `tank: 3` | h1, h2, h3 = y_k | m | [0, 10] |" \
+        in document

@@ -70,7 +70,8 @@ class AdaptiveController:
         else:
             self.law = PredictiveController(dims, horizon=settings.horizon, control_horizon=settings.control_horizon,
                                             soft_bounds=settings.soft_bounds,
-                                            backend_factory=BACKENDS[settings.qp_backend], **common)
+                                            backend_factory=BACKENDS[settings.qp_backend],
+                                            rank_tolerance=settings.rank_tolerance, **common)
         self.history = RegressorHistory(dims)
         self.last_flows = np.zeros(dims.inputs)
 

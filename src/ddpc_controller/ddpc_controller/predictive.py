@@ -63,6 +63,11 @@ class SoftOutputBound:
             raise ControllerParameterError("soft bound weights need quadratic_weight > 0 and linear_weight >= 0")
 
 
+def _symmetric(matrix: np.ndarray, size: int) -> bool:
+    """Square of ``size`` and symmetric (eigvalsh alone reads one triangle and would accept any matrix)."""
+    return matrix.shape == (size, size) and np.allclose(matrix, matrix.T, rtol=1e-12, atol=0.0)
+
+
 def blocking_matrix(horizon: int, control_horizon: int, inputs: int) -> np.ndarray:
     """M of eq. 32: ((n_p - 1) m x n_c m), u_{k+j} = u_{k+min(j, n_c-1)}."""
     moves = horizon - 1
@@ -111,7 +116,8 @@ class PredictiveController:
 
     def __init__(self, dims: NetworkDimensions, selection, lower, upper, horizon: int = 20,
                  control_horizon: int | None = None, output_weight=None, input_weight=None,
-                 soft_bounds: tuple[SoftOutputBound, ...] = (), backend_factory=OsqpBackend):
+                 soft_bounds: tuple[SoftOutputBound, ...] = (), backend_factory=OsqpBackend,
+                 rank_tolerance: float = 1e-9):
         self.dims = dims
         self.selection = check_selection(selection, dims.outputs)
         self.lower, self.upper = check_bounds(lower, upper, dims.inputs)
@@ -126,9 +132,9 @@ class PredictiveController:
         l, m = self.selection.shape[0], dims.inputs
         self.output_weight = np.eye(l) if output_weight is None else np.asarray(output_weight, float)
         self.input_weight = np.eye(m) if input_weight is None else np.asarray(input_weight, float)
-        if self.output_weight.shape != (l, l) or np.any(np.linalg.eigvalsh(self.output_weight) < -1e-12):
+        if not _symmetric(self.output_weight, l) or np.any(np.linalg.eigvalsh(self.output_weight) < -1e-12):
             raise ControllerParameterError(f"Q^PC must be symmetric positive semidefinite of shape ({l}, {l})")
-        if self.input_weight.shape != (m, m) or np.any(np.linalg.eigvalsh(self.input_weight) <= 0):
+        if not _symmetric(self.input_weight, m) or np.any(np.linalg.eigvalsh(self.input_weight) <= 0):
             raise ControllerParameterError(f"R^PC must be symmetric positive definite of shape ({m}, {m})")
         for bound in soft_bounds:
             bound.check(dims.outputs)
@@ -144,7 +150,7 @@ class PredictiveController:
         self._input_cost = self._scale_matrix @ np.kron(np.eye(self.control_horizon), self.input_weight)
         self._hessian_r = self._input_cost @ self._scale_matrix  # D Rt D
         self._linear_r = self._input_cost @ self._offset  # D Rt offset
-        self._fallback = MinNormLeastSquaresController(dims, self.selection, self.lower, self.upper)
+        self._fallback = MinNormLeastSquaresController(dims, self.selection, self.lower, self.upper, rank_tolerance)
         self._rows = self._constraint_rows()
         n_var = self.control_horizon * m + len(self._rows)
         hessian_mask = np.ones((n_var, n_var), dtype=bool)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import EstimatorParameterError
 from .kalman import FastKalmanFilter, FilterSettings, FullKalmanFilter
 from .network import NetworkDimensions, RegressorHistory
 
@@ -37,13 +38,14 @@ class EstimatorStep:
 
 
 def covariance_health(filter_, max_trace: float) -> str:
-    """'' if the filter is healthy, else why not."""
+    """'' if the filter is healthy, else why not: finite weights and covariance, trace(P) <= ``max_trace``,
+    and the stored covariance (P, or Pi with P = Pi kron I_r) positive definite."""
     if not np.all(np.isfinite(filter_.x)):
         return "non-finite weights"
-    matrix = filter_.pi if hasattr(filter_, "pi") else filter_.covariance
+    matrix = getattr(filter_, filter_.STORED_COVARIANCE)
     if not np.all(np.isfinite(matrix)):
         return "non-finite covariance"
-    trace = float(np.trace(matrix))
+    trace = filter_.covariance_trace  # trace(P) = r trace(Pi) for the fast filter
     if trace > max_trace:
         return f"covariance trace {trace:.3g} above {max_trace:.3g}"
     try:
@@ -78,18 +80,29 @@ class NetworkEstimator:
         self.samples += 1
 
     def state(self) -> dict:
-        """Everything needed to resume (checkpoint): arrays by name."""
-        return {"weights": self.filter.weights, "pi": getattr(self.filter, "pi", np.zeros((0, 0))),
+        """Everything needed to resume (checkpoint): arrays by name; the covariance under the name of
+        what the filter stores ("pi" for the fast filter, "covariance" for the full one)."""
+        field = self.filter.STORED_COVARIANCE
+        return {"weights": self.filter.weights, field: getattr(self.filter, field).copy(),
                 "outputs": self.history.outputs, "inputs": self.history.inputs,
                 "samples": np.array([self.samples]), "resets": np.array([self.resets])}
 
     def restore(self, state: dict) -> None:
+        """Resume from :meth:`state`; a checkpoint of the other filter or other sizes is refused."""
         weights = self.dims.check_weights(state["weights"])
-        pi = np.asarray(state["pi"], dtype=float)
-        if not hasattr(self.filter, "pi") or pi.shape != self.filter.pi.shape:
-            raise ValueError("checkpoint does not match this filter (only the fast filter is checkpointed)")
+        field = self.filter.STORED_COVARIANCE
+        expected = getattr(self.filter, field).shape
+        if field not in state:
+            other = next((name for name in ("pi", "covariance") if name in state), "no")
+            raise EstimatorParameterError(f"checkpoint holds {other!r} covariance, this estimator's "
+                                          f"{type(self.filter).__name__} needs {field!r}: use the filter that "
+                                          "wrote it or delete the checkpoint")
+        matrix = np.asarray(state[field], dtype=float)
+        if matrix.shape != expected:
+            raise EstimatorParameterError(f"checkpoint covariance has shape {matrix.shape}, this estimator needs "
+                                          f"{expected}: it was written for other lags")
         self.filter.reset(weights)
-        self.filter.pi = pi.copy()
+        setattr(self.filter, field, matrix.copy())
         self.history.outputs = np.asarray(state["outputs"], dtype=float).copy()
         self.history.inputs = np.asarray(state["inputs"], dtype=float).copy()
         self.samples = int(state["samples"][0])

@@ -12,6 +12,7 @@ resume. With ``checkpoint`` set, the filter state is saved every
 from __future__ import annotations
 
 import os
+import zipfile
 
 import numpy as np
 
@@ -61,7 +62,8 @@ class EstimatorNode(DdpcNode):
         self.publish_weights = context.publisher(contract.WEIGHTS)
         self.publish_diagnostics = context.publisher(contract.ESTIMATOR_DIAGNOSTICS)
         if p["checkpoint"] and os.path.exists(p["checkpoint"]):
-            self._restore(p["checkpoint"])
+            with configuration(EstimatorParameterError, NetworkShapeError):
+                self._restore(p["checkpoint"])
         context.subscription(contract.LEVELS, self.on_levels)
         context.subscription(contract.FLOWS, self.on_flows)
 
@@ -74,8 +76,11 @@ class EstimatorNode(DdpcNode):
         return f"{self.next_sample} samples, {self.estimator.resets} filter reset(s); {super().summary()}"
 
     def _restore(self, path: str) -> None:
-        with np.load(path) as data:
-            state = {name: data[name] for name in data.files}
+        try:
+            with np.load(path) as data:
+                state = {name: data[name] for name in data.files}
+        except (OSError, ValueError, zipfile.BadZipFile) as error:
+            raise EstimatorParameterError(f"checkpoint {path} cannot be read ({error}): delete it to start afresh")
         self.estimator.restore(state)
         self.next_sample = int(state["next_sample"][0])
         self.last_flows = state["last_flows"] if state["last_flows"].size else None

@@ -89,6 +89,8 @@ def _check_sample(dims: NetworkDimensions, regressor, output) -> tuple[np.ndarra
 class FullKalmanFilter:
     """Eqs. 9-15 on the full covariance P (nr x nr). Test oracle."""
 
+    STORED_COVARIANCE = "covariance"  # the attribute holding what this filter keeps of P (checkpoints)
+
     def __init__(self, dims: NetworkDimensions, settings: FilterSettings | None = None):
         self.dims = dims
         self.settings = settings or FilterSettings()
@@ -127,6 +129,8 @@ class FullKalmanFilter:
 
 class FastKalmanFilter:
     """Eqs. 9-15 with P = Pi kron I_r, exact when P_0 and Q are multiples of I."""
+
+    STORED_COVARIANCE = "pi"  # Pi (n x n); P itself is never formed
 
     def __init__(self, dims: NetworkDimensions, settings: FilterSettings | None = None):
         self.dims = dims

@@ -1,0 +1,60 @@
+"""The executables' main: exit statuses, what counts as a parameter error, the start and end log lines."""
+
+import subprocess
+import sys
+
+import pytest
+
+from ddpc_common.node_base import DdpcNode
+from ddpc_common.node_main import run_node
+from ddpc_common.parameters import ParameterSpec
+
+
+class _Boom(DdpcNode):
+    """A node whose first timer tick raises a ValueError: a crash, not a bad parameter."""
+
+    def __init__(self, context):
+        super().__init__(context)
+        context.timer(0.01, self.tick)
+
+    def tick(self):
+        raise ValueError("a bug while running")
+
+
+def test_a_value_error_while_spinning_is_a_crash_not_an_invalid_parameter(capsys):
+    with pytest.raises(ValueError, match="a bug while running"):
+        run_node(_Boom, "boom_node", [ParameterSpec("gain", 1.0, "a gain", 0.0, 2.0)], ["--ros-args", "-p",
+                                                                                        "gain:=1.5"])
+    assert "invalid parameter" not in capsys.readouterr().err
+
+
+def test_a_bad_value_exits_2_before_anything_runs(capsys):
+    code = run_node(_Boom, "boom_node", [ParameterSpec("gain", 1.0, "a gain", 0.0, 2.0)],
+                    ["--ros-args", "-p", "gain:=3.0"])
+    assert code == 2
+    assert "[boom_node] invalid parameter: parameter 'gain' = 3.0 is invalid" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("module, args, words", [
+    ("ddpc_controller.controller_node", ["-p", "flow_min:=[1e-4,1e-4]", "-p", "flow_max:=[0.0,0.0]"],
+     "input bounds"),  # the pure block's own check (ControllerParameterError)
+    ("ddpc_plant.plant_node", ["-p", "initial_levels:=[0.7,0.0,0.0]"], "initial levels"),  # PlantParameterError
+    ("ddpc_estimator.estimator_node", ["-p", "horizon:=3"], "unknown parameter 'horizon'"),
+])
+def test_inconsistent_settings_found_by_the_blocks_exit_2(module, args, words):
+    run = subprocess.run([sys.executable, "-m", module, "--ros-args", *args], capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert "invalid parameter" in run.stderr and words in run.stderr and "Traceback" not in run.stderr
+
+
+def test_a_node_logs_what_it_runs_at_start_and_a_summary_at_the_end():
+    run = subprocess.run([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-p", "mode:=realtime",
+                          "-p", "rate:=100.0", "-p", "samples:=3", "-p", "wait_for_subscribers:=0",
+                          "-p", "start_delay:=0.0", "-r", "__ns:=/probe_main"], capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == 0, run.stderr
+    lines = [line for line in run.stderr.splitlines() if "[probe_main.plant_node]" in line]
+    assert lines[0].startswith("[INFO]") and ("started on cyclonedds in namespace /probe_main: three tanks, "
+                                              "realtime at 100x, Ts = 5 s, euler, 3 samples") in lines[0]
+    assert lines[-1].startswith("[INFO]") and "finished: 3 samples; rejected 0 message(s)" in lines[-1]
