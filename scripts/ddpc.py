@@ -24,7 +24,7 @@ import sys
 
 
 def cmd_table2(args) -> int:
-    from ddpc_experiment.table2 import format_table, table2_rows
+    from ddpc_experiment.results.table2 import format_table, table2_rows
 
     rows = table2_rows(qp_backend=args.qp_backend)
     if args.json:
@@ -36,7 +36,7 @@ def cmd_table2(args) -> int:
 
 
 def cmd_sensitivity(args) -> int:
-    from ddpc_experiment.table2 import roundoff_sensitivity
+    from ddpc_experiment.results.sensitivity import roundoff_sensitivity
 
     print("Σe²/N with h1(0) moved by 0 ... 5 pm (1e-12 m), six runs each:\n")
     print(roundoff_sensitivity())
@@ -44,7 +44,7 @@ def cmd_sensitivity(args) -> int:
 
 
 def cmd_conventions(args) -> int:
-    from ddpc_experiment.table2 import convention_table
+    from ddpc_experiment.results.conventions import convention_table
 
     print("Ratio to Table 2 under each reading of the paper's open conventions (one change at a time):\n")
     print(convention_table())
@@ -79,8 +79,8 @@ def _scenario_from_args(args):
     import dataclasses
 
     from ddpc_controller.predictive import SoftOutputBound
-    from ddpc_experiment.scenario import Scenario
-    from ddpc_experiment.scenario_file import load_scenario
+    from ddpc_experiment.loop.scenario import Scenario
+    from ddpc_experiment.loop.scenario_file import load_scenario
 
     scenario = load_scenario(args.config) if args.config else Scenario()
     ctl = scenario.controller
@@ -110,9 +110,9 @@ def cmd_run(args) -> int:
     import time as _time
     from pathlib import Path
 
+    from ddpc_experiment.bags.report import describe
     from ddpc_experiment.errors import RunError, ScenarioError
-    from ddpc_experiment.orchestrator import run_scenario
-    from ddpc_experiment.report import describe
+    from ddpc_experiment.stack.orchestrator import run_scenario
 
     try:
         scenario = _scenario_from_args(args)
@@ -137,7 +137,7 @@ def cmd_run(args) -> int:
 
 def _load_runs(args):
     """Every bag of ``args.bags`` scored (report, plot); a bad bag or config is a one-line error."""
-    from ddpc_experiment.report import load_run
+    from ddpc_experiment.bags.report import load_run
 
     runs = []
     for bag in args.bags:
@@ -157,7 +157,7 @@ BAG_ERRORS = (OSError, ValueError, KeyError)  # missing or unreadable bag or con
 
 
 def cmd_report(args) -> int:
-    from ddpc_experiment.report import describe
+    from ddpc_experiment.bags.report import describe
 
     for bag, run in zip(args.bags, _load_runs(args)):
         _print_metrics(f"{bag} [{describe(run.scenario)}]", run.metrics)
@@ -167,8 +167,8 @@ def cmd_report(args) -> int:
 def _plot(runs, out_dir):
     from pathlib import Path
 
+    from ddpc_experiment.bags.report import describe
     from ddpc_experiment.figures import figure2, figure3
-    from ddpc_experiment.report import describe
 
     runs = [(describe(run.scenario), run.scenario, run.trajectory) for run in runs]
     Path(out_dir).mkdir(parents=True, exist_ok=True)
@@ -198,10 +198,10 @@ def cmd_demo(args) -> int:
     import shutil
     from pathlib import Path
 
+    from ddpc_experiment.bags.report import describe, load_run
     from ddpc_experiment.errors import RunError
-    from ddpc_experiment.orchestrator import run_scenario
-    from ddpc_experiment.report import describe, load_run
-    from ddpc_experiment.table2 import format_table, scenario_for, table2_rows
+    from ddpc_experiment.results.table2 import format_table, scenario_for, table2_rows
+    from ddpc_experiment.stack.orchestrator import run_scenario
 
     out = Path(args.out)
     bags = out / "bags"
@@ -234,9 +234,9 @@ def cmd_record(args) -> int:
     import signal
 
     from ddpc_common import runtime
-    from ddpc_experiment.bag import BagWriter
-    from ddpc_experiment.recorder import RecorderNode
-    from ddpc_experiment.scenario_file import load_scenario, scenario_to_yaml
+    from ddpc_experiment.bags.bag import BagWriter
+    from ddpc_experiment.bags.recorder import RecorderNode
+    from ddpc_experiment.loop.scenario_file import load_scenario, scenario_to_yaml
 
     def stop(signum, frame):
         raise KeyboardInterrupt
@@ -264,7 +264,7 @@ def cmd_record(args) -> int:
 
 
 def cmd_recover(args) -> int:
-    from ddpc_experiment.bag import recover_bag
+    from ddpc_experiment.bags.bag import recover_bag
 
     target = args.out or str(args.bag).rstrip("/") + "-recovered"
     try:
@@ -295,8 +295,9 @@ def cmd_bench(args) -> int:
     import time as _time
     from pathlib import Path
 
-    from ddpc_experiment import bench_core, bench_stack
-    from ddpc_experiment.bench_report import format_bench
+    from ddpc_experiment.bench import core as bench_core
+    from ddpc_experiment.bench import stack as bench_stack
+    from ddpc_experiment.bench.report import format_bench
 
     quick = args.quick
     started = _time.time()

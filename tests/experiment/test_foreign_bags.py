@@ -15,8 +15,8 @@ from mcap.reader import make_reader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from ddpc_experiment.bag import find_mcap
-from ddpc_experiment.orchestrator import node_environment
+from ddpc_experiment.bags.bag import find_mcap
+from ddpc_experiment.stack.orchestrator import node_environment
 
 ROOT = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, str(ROOT / "scripts" / "ddpc.py")]

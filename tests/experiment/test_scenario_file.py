@@ -6,8 +6,8 @@ import pytest
 import yaml
 
 from ddpc_experiment.errors import ScenarioError
-from ddpc_experiment.scenario import Scenario
-from ddpc_experiment.scenario_file import (
+from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.scenario_file import (
     load_scenario,
     scenario_from_dict,
     scenario_to_yaml,

@@ -12,11 +12,11 @@ import numpy as np
 
 from ddpc_common import contract
 from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
-from ddpc_experiment.bag import BagWriter
-from ddpc_experiment.closed_loop import controller_settings_for
-from ddpc_experiment.node_parameters import node_parameters, ros_arguments
-from ddpc_experiment.recorder import RecorderNode
-from ddpc_experiment.table2 import scenario_for
+from ddpc_experiment.bags.bag import BagWriter
+from ddpc_experiment.bags.recorder import RecorderNode
+from ddpc_experiment.loop.closed_loop import controller_settings_for
+from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments
+from ddpc_experiment.results.table2 import scenario_for
 from tests.nodes.stack import fresh_namespace
 
 RATE = 50.0  # the plant samples every 0.1 s

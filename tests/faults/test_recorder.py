@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
-from ddpc_experiment.in_process import run_stack_in_process
-from ddpc_experiment.table2 import scenario_for
+from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.stack.in_process import run_stack_in_process
 from tests.nodes.stack import fresh_namespace
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -8,8 +8,8 @@ import time
 from pathlib import Path
 
 from ddpc_common import runtime
-from ddpc_experiment.collector import CollectorNode
-from ddpc_experiment.node_parameters import node_parameters, ros_arguments
+from ddpc_experiment.bags.collector import CollectorNode
+from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments
 
 _namespaces = itertools.count()
 BIN = Path(sys.executable).parent

@@ -17,8 +17,8 @@ ROOT = Path(__file__).resolve().parents[2]
 PROBE = r"""
 import importlib, sys
 for name in ("ddpc_common.rclpy_runtime", "ddpc_common.node_main", "ddpc_plant.plant_node",
-             "ddpc_estimator.estimator_node", "ddpc_controller.controller_node", "ddpc_experiment.orchestrator",
-             "ddpc_experiment.recorder", "ddpc_experiment.report", "ddpc_experiment.bag", "ddpc_experiment.in_process"):
+             "ddpc_estimator.estimator_node", "ddpc_controller.controller_node", "ddpc_experiment.stack.orchestrator",
+             "ddpc_experiment.bags.recorder", "ddpc_experiment.bags.report", "ddpc_experiment.bags.bag", "ddpc_experiment.stack.in_process"):
     importlib.import_module(name)
 from ddpc_common import runtime
 from ddpc_common.rclpy_runtime import descriptor

@@ -11,11 +11,11 @@ from .ros2_env import CLI, env, require_rclpy, require_rmw_cyclonedds, run
 
 rclpy = require_rclpy()
 
-from ddpc_experiment.closed_loop import simulate  # noqa: E402
-from ddpc_experiment.in_process import run_stack_in_process  # noqa: E402
-from ddpc_experiment.metrics import compute_metrics  # noqa: E402
-from ddpc_experiment.node_parameters import node_parameters, ros_arguments  # noqa: E402
-from ddpc_experiment.table2 import scenario_for, table2_rows  # noqa: E402
+from ddpc_experiment.loop.closed_loop import simulate  # noqa: E402
+from ddpc_experiment.loop.metrics import compute_metrics  # noqa: E402
+from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments  # noqa: E402
+from ddpc_experiment.results.table2 import scenario_for, table2_rows  # noqa: E402
+from ddpc_experiment.stack.in_process import run_stack_in_process  # noqa: E402
 from tests.nodes.stack import fresh_namespace  # noqa: E402
 
 
@@ -50,7 +50,7 @@ def test_a_mixed_graph_gives_the_same_metrics():
     from ddpc_controller.controller_node import ControllerNode
     from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR
     from ddpc_estimator.estimator_node import EstimatorNode
-    from ddpc_experiment.collector import CollectorNode
+    from ddpc_experiment.bags.collector import CollectorNode
 
     scenario = scenario_for("mpc", 20)
     namespace = fresh_namespace()
@@ -172,8 +172,8 @@ def test_parameters_are_read_only_for_ros2_param_set():
 def test_bag_written_on_rclpy_equals_the_cyclone_one(tmp_path):
     """One recorder class, two runtimes: the same messages and metadata (CDR padding may differ by rmw)."""
     pytest.importorskip("cyclonedds", reason="PyPI cyclonedds is not installed (the Cyclone runtime)")
-    from ddpc_experiment.bag import read_bag
-    from ddpc_experiment.report import load_run
+    from ddpc_experiment.bags.bag import read_bag
+    from ddpc_experiment.bags.report import load_run
 
     bags = {}
     for name in ("rclpy", "cyclonedds"):

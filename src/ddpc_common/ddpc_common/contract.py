@@ -39,9 +39,6 @@ class ArrayMessage:
     values: np.ndarray  # payload, shape given by the dims
     labels: tuple[str, ...]
 
-    def shape(self) -> tuple[int, ...]:
-        return tuple(self.values.shape)
-
 
 # Kinds of rejected message; every diagnostics payload ends with one count per kind.
 REJECT_KINDS = ("layout", "shape", "non_finite", "range", "sample", "duplicate", "stale")

@@ -244,7 +244,7 @@ class PredictiveController:
         values = constraints @ point
         if not (np.all(np.isfinite(point)) and np.all(values >= lower) and np.all(values <= upper)):
             return None
-        return QpSolution(point, "unconstrained", 0, 0.0, 0.0)
+        return QpSolution(point, "unconstrained", 0, 0.0)
 
     def make_step(self, weights, outputs_history, inputs_history, reference) -> ControlResult:
         """u_k from X_hat_k, ybar_k, ubar_{k-1} and the reference z_ref (l,)."""

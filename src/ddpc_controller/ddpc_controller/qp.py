@@ -26,8 +26,7 @@ class QpSolution:
     x: np.ndarray
     status: str
     iterations: int
-    solve_time: float  # s, wall time of the solve call
-    primal_residual: float
+    solve_time: float  # s, wall time of the solve call (the residual is checked before a solution is returned)
 
 
 def _fixed_pattern(mask: np.ndarray) -> tuple[sparse.csc_matrix, np.ndarray, np.ndarray]:
@@ -77,7 +76,7 @@ class OsqpBackend:
             raise QpError(f"OSQP status {status!r} after {result.info.iter} iterations")
         if residual > self.residual_tolerance:
             raise QpError(f"OSQP solution violates its constraints by {residual:.3g} (status {status!r})")
-        return QpSolution(result.x.copy(), status, int(result.info.iter), elapsed, residual)
+        return QpSolution(result.x.copy(), status, int(result.info.iter), elapsed)
 
 
 class DaqpBackend:
@@ -118,7 +117,7 @@ class DaqpBackend:
         residual = float(max(np.max(lower - ax, initial=0.0), np.max(ax - upper, initial=0.0)))
         if residual > self.residual_tolerance:
             raise QpError(f"DAQP solution violates its constraints by {residual:.3g}")
-        return QpSolution(np.asarray(x, dtype=float).copy(), "solved", int(info.get("iterations", 0)), elapsed, residual)
+        return QpSolution(np.asarray(x, dtype=float).copy(), "solved", int(info.get("iterations", 0)), elapsed)
 
 
 BACKENDS = {"osqp": OsqpBackend, "daqp": DaqpBackend}

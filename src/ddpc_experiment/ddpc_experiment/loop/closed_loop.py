@@ -13,32 +13,16 @@ The node stack runs the same blocks over DDS; this loop is its reference.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from ddpc_controller.controller import AdaptiveController
 from ddpc_controller.references import PiecewiseConstant
 from ddpc_estimator.estimator import NetworkEstimator
+from ddpc_experiment.loop.metrics import Metrics, compute_metrics
+from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.trajectory import Trajectory
 from ddpc_plant.three_tank import ThreeTankPlant
-
-from .metrics import Metrics, compute_metrics
-from .scenario import Scenario
-
-
-@dataclass
-class Trajectory:
-    """Sampled signals of one run; row k belongs to t_k."""
-
-    times: np.ndarray  # (N,), s
-    levels: np.ndarray  # (N, 3), m: y_k
-    flows: np.ndarray  # (N, 2), m^3/s: u_k applied over [t_k, t_k+1)
-    references: np.ndarray  # (N, l), m: z_ref(t_k)
-    training: np.ndarray  # (N,), bool
-    laws: list[str] = field(default_factory=list)
-    statuses: list[str] = field(default_factory=list)
-    slacks: np.ndarray | None = None  # (N,), m
-    final_levels: np.ndarray | None = None  # y_N, m
 
 
 def controller_settings_for(scenario: Scenario):
@@ -67,8 +51,6 @@ def simulate(scenario: Scenario) -> tuple[Trajectory, Metrics]:
     flows = np.zeros((count, 2))
     references = np.zeros((count, len(scenario.controller.selection)))
     training = np.zeros(count, dtype=bool)
-    slacks = np.zeros(count)
-    laws, statuses = [], []
     previous = None
     for k, time in enumerate(times):
         measured = plant.levels.copy()
@@ -78,8 +60,5 @@ def simulate(scenario: Scenario) -> tuple[Trajectory, Metrics]:
         previous = result.flows
         levels[k], flows[k], references[k] = measured, result.flows, controller.reference(time)
         training[k] = result.law == "training"
-        slacks[k] = result.slack
-        laws.append(result.law)
-        statuses.append(result.status)
-    trajectory = Trajectory(times, levels, flows, references, training, laws, statuses, slacks, plant.levels.copy())
+    trajectory = Trajectory(times, levels, flows, references, training, plant.levels.copy())
     return trajectory, compute_metrics(trajectory, scenario)

@@ -18,9 +18,8 @@ from ddpc_controller.qp import DaqpBackend, OsqpBackend
 from ddpc_estimator.kalman import FastKalmanFilter, FilterSettings, FullKalmanFilter
 from ddpc_estimator.network import NetworkDimensions
 from ddpc_estimator.realization import realize
-
-from .closed_loop import simulate
-from .table2 import scenario_for
+from ddpc_experiment.loop.closed_loop import simulate
+from ddpc_experiment.results.table2 import scenario_for
 
 SELECTION = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
 
@@ -138,8 +137,3 @@ def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
             "solver_failures": failures,
         })
     return rows
-
-
-def _objective(qp):
-    hessian, linear = qp[0], qp[1]
-    return lambda x: 0.5 * x @ hessian @ x + linear @ x

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode
-
-from .samples import SampleStore
+from ddpc_experiment.bags.samples import SampleStore
 
 
 class CollectorNode(DdpcNode):

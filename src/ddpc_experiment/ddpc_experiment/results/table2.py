@@ -6,9 +6,8 @@ import dataclasses
 from dataclasses import dataclass
 
 from ddpc_controller.predictive import SoftOutputBound
-
-from .closed_loop import simulate
-from .scenario import Scenario
+from ddpc_experiment.loop.closed_loop import simulate
+from ddpc_experiment.loop.scenario import Scenario
 
 # Table 2: (controller, n_p) -> (Sigma u^2 / N, Sigma e^2 / N)
 PAPER_TABLE2 = {
@@ -84,59 +83,3 @@ def format_table(rows) -> str:
             f"| {row.e2:.6e} | {row.paper_e2 or 0:.6e} | {ratio(row.e2, row.paper_e2)} | {row.h3_max:.4f} |"
         )
     return "\n".join(lines).replace("| 0.000000e+00 |", "| – |")
-
-
-CONVENTIONS = {
-    "defaults": {},
-    "x0 = ones": {"initial_weights": "ones"},
-    "x0 = zeros": {"initial_weights": "zeros"},
-    "training inside the 1500 s": {"training_inside": True},
-    "metrics over control samples only": {"metric_samples": "control"},
-    "e_i at sample i": {"error_alignment": "same"},
-    "reference z_ref(t_k), not t_k+1": {"reference_timing": "current"},
-}
-
-
-def convention_variant(changes: dict) -> Scenario:
-    scenario = Scenario()
-    estimator_keys = {"initial_weights"}
-    controller_keys = {"reference_timing"}
-    est = {k: v for k, v in changes.items() if k in estimator_keys}
-    ctl = {k: v for k, v in changes.items() if k in controller_keys}
-    top = {k: v for k, v in changes.items() if k not in estimator_keys | controller_keys}
-    return dataclasses.replace(
-        scenario, estimator=dataclasses.replace(scenario.estimator, **est),
-        controller=dataclasses.replace(scenario.controller, **ctl), **top,
-    )
-
-
-def convention_table(horizons=(20,)) -> str:
-    """How far each alternative reading moves the ratios to Table 2 (min-LS and PC)."""
-    lines = ["| convention | min-LS u² ratio | min-LS e² ratio | "
-             + " | ".join(f"PC{h} u² ratio | PC{h} e² ratio" for h in horizons) + " |",
-             "|---|---|---|" + "---|---|" * len(horizons)]
-    for label, changes in CONVENTIONS.items():
-        rows = table2_rows(convention_variant(changes), horizons=horizons, include_constrained=False)
-        cells = " | ".join(f"{r.u2 / r.paper_u2:.3f} | {r.e2 / r.paper_e2:.3f}" for r in rows)
-        lines.append(f"| {label} | {cells} |")
-    return "\n".join(lines)
-
-
-
-def roundoff_sensitivity(perturbations=(0.0, 1e-12, 2e-12, 3e-12, 4e-12, 5e-12), horizons=(5, 20)) -> str:
-    """Sigma e^2 / N when h1(0) is moved by a picometre: how much of Table 2 is round-off.
-
-    The adaptive loop (P0 = 1e10 I, the Q1 - Q2 direction unexcited by (41))
-    amplifies differences in the last digits; rows that differ by less than the
-    spread shown here cannot be ranked.
-    """
-    lines = ["| controller | Σe²/N min | Σe²/N max | spread |", "|---|---|---|---|"]
-    for law, horizon in [("minls", None)] + [("mpc", h) for h in horizons]:
-        values = []
-        for delta in perturbations:
-            scenario = scenario_for(law, horizon)
-            scenario = dataclasses.replace(scenario, initial_levels=(delta, 0.0, 0.0))
-            values.append(simulate(scenario)[1].e2)
-        name = "min-LS" if law == "minls" else f"PC n_p = {horizon}"
-        lines.append(f"| {name} | {min(values):.4e} | {max(values):.4e} | {(max(values) - min(values)) / min(values):.1%} |")
-    return "\n".join(lines)

@@ -21,9 +21,8 @@ import numpy as np
 from ddpc_controller.controller import ControllerSettings
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_estimator.network import NetworkDimensions
+from ddpc_experiment.errors import ScenarioError
 from ddpc_plant.three_tank import ThreeTankParameters
-
-from .errors import ScenarioError
 
 METRIC_SAMPLES = ("all", "control")
 ERROR_ALIGNMENT = ("same", "next")

@@ -16,10 +16,9 @@ from ddpc_controller.controller import ControllerSettings
 from ddpc_controller.predictive import SoftOutputBound
 from ddpc_controller.references import PiecewiseConstant, TrainingExcitation
 from ddpc_estimator.kalman import FilterSettings
+from ddpc_experiment.errors import ScenarioError
+from ddpc_experiment.loop.scenario import Scenario
 from ddpc_plant.three_tank import ThreeTankParameters
-
-from .errors import ScenarioError
-from .scenario import Scenario
 
 PLANT_KEYS = {f.name for f in dataclasses.fields(ThreeTankParameters)}
 SECTIONS = {

@@ -13,11 +13,10 @@ from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
 from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
+from ddpc_experiment.bags.collector import CollectorNode
+from ddpc_experiment.loop.node_parameters import node_parameters
 from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
-
-from .collector import CollectorNode
-from .node_parameters import node_parameters
 
 NODES = ((PlantNode, PLANT_PARAMETERS, "plant"), (EstimatorNode, ESTIMATOR_PARAMETERS, "estimator"),
          (ControllerNode, CONTROLLER_PARAMETERS, "controller"))

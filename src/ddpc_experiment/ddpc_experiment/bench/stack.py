@@ -19,11 +19,10 @@ from ddpc_common import contract
 from ddpc_common.cyclone_participant import to_dds
 from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.node_base import ContextNode
-
-from .closed_loop import simulate
-from .in_process import run_stack_in_process
-from .orchestrator import run_scenario
-from .table2 import scenario_for
+from ddpc_experiment.loop.closed_loop import simulate
+from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.stack.in_process import run_stack_in_process
+from ddpc_experiment.stack.orchestrator import run_scenario
 
 SCENARIO = scenario_for("mpc", 20)
 
@@ -203,7 +202,7 @@ def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
         sock.sendto(b"stop", ("127.0.0.1", port))
     finally:
         udp_echo.wait(timeout=5)
-    from .bench_core import stats
+    from ddpc_experiment.bench.core import stats
 
     dds_stats, udp_stats = stats(dds), stats(udp)
     return {"payload_bytes": size, "dds": dds_stats, "udp": udp_stats,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from .scenario import Scenario
+from ddpc_experiment.loop.scenario import Scenario
 
 
 def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.0) -> dict[str, dict]:

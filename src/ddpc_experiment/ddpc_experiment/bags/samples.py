@@ -12,12 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from ddpc_common import contract
-
-from .closed_loop import Trajectory
+from ddpc_experiment.loop.trajectory import Trajectory
 
 TOPICS = {spec.name: spec for spec in contract.ALL_TOPICS}
 LAW_FIELD = contract.CONTROLLER_FIELDS.index("law")
-SLACK_FIELD = contract.CONTROLLER_FIELDS.index("slack")
 
 
 class SampleStore:
@@ -28,7 +26,6 @@ class SampleStore:
         self.flows = np.zeros((samples, 2))
         self.references = np.zeros((samples, 2))
         self.laws = np.zeros(samples)
-        self.slacks = np.zeros(samples)
         self.present = {name: np.zeros(samples + 1, dtype=bool) for name in TOPICS}
         self.last: dict[str, contract.ArrayMessage] = {}
 
@@ -46,7 +43,7 @@ class SampleStore:
         elif topic == "reference":
             self.references[k] = message.values
         elif topic == "controller/diagnostics":
-            self.laws[k], self.slacks[k] = message.values[LAW_FIELD], message.values[SLACK_FIELD]
+            self.laws[k] = message.values[LAW_FIELD]
 
     def count(self, topic: str) -> int:
         return int(self.present[topic].sum())
@@ -87,12 +84,9 @@ class SampleStore:
         """Row k for sample k. A sample the controller missed (realtime) takes the previous
         sample's flows, reference and law: what the plant's zero-order hold applied."""
         n = self.samples
-        laws_by_code = {code: name for name, code in contract.LAW_CODES.items()}
         laws = self._held("controller/diagnostics", self.laws)
         return Trajectory(
             times=self.times[:n].copy(), levels=self.levels[:n].copy(), flows=self._held("flows", self.flows),
             references=self._held("reference", self.references),
-            training=laws == contract.LAW_CODES["training"], laws=[laws_by_code[int(c)] for c in laws],
-            statuses=[], slacks=self._held("controller/diagnostics", self.slacks),
-            final_levels=self.levels[n].copy(),
+            training=laws == contract.LAW_CODES["training"], final_levels=self.levels[n].copy(),
         )

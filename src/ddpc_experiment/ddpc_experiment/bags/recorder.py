@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .bag import BagWriter
-from .collector import CollectorNode
+from ddpc_experiment.bags.bag import BagWriter
+from ddpc_experiment.bags.collector import CollectorNode
 
 
 class RecorderNode(CollectorNode):

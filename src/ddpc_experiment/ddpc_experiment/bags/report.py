@@ -14,12 +14,12 @@ from dataclasses import dataclass
 
 import yaml
 
-from .bag import read_bag
-from .errors import ScenarioError
-from .metrics import Metrics, compute_metrics
-from .samples import SampleStore
-from .scenario import Scenario
-from .scenario_file import load_scenario, scenario_from_dict
+from ddpc_experiment.bags.bag import read_bag
+from ddpc_experiment.bags.samples import SampleStore
+from ddpc_experiment.errors import ScenarioError
+from ddpc_experiment.loop.metrics import Metrics, compute_metrics
+from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.scenario_file import load_scenario, scenario_from_dict
 
 
 @dataclass

@@ -21,14 +21,13 @@ import time
 from dataclasses import dataclass, field
 
 from ddpc_common import runtime
-
-from .bag import BagWriter
-from .errors import RunError
-from .metrics import Metrics, compute_metrics
-from .node_parameters import node_parameters, ros_arguments
-from .recorder import RecorderNode
-from .scenario import Scenario
-from .scenario_file import scenario_to_yaml
+from ddpc_experiment.bags.bag import BagWriter
+from ddpc_experiment.bags.recorder import RecorderNode
+from ddpc_experiment.errors import RunError
+from ddpc_experiment.loop.metrics import Metrics, compute_metrics
+from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments
+from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.scenario_file import scenario_to_yaml
 
 NODES = (("ddpc_estimator", "estimator_node", "estimator"), ("ddpc_controller", "controller_node", "controller"),
          ("ddpc_plant", "plant_node", "plant"))

@@ -1,0 +1,1 @@
+"""Benchmarks (make bench): estimator, control cycle, whole stack, memory, messaging."""

@@ -1,0 +1,1 @@
+"""The experiment as data and its in-process closed loop: scenario, scenario files, metrics."""

@@ -1,0 +1,1 @@
+"""Running the experiment through the node stack: in one process, or as processes (ddpc.py run)."""
