@@ -8,7 +8,7 @@
     ddpc.py run [--controller minls|mpc] [--np N] ...    the experiment through the node stack, into a bag
     ddpc.py report BAG                                    metrics recomputed from a bag alone
     ddpc.py plot BAG [BAG ...] [--out DIR]                Figures 2 and 3 from bags
-    ddpc.py demo [--out DIR]                              min-LS, PC 20, PC 20 with h3 <= 0.3 m: bags, figures, table
+    ddpc.py demo [--out DIR]                              min-LS, MPC 20, MPC 20 with h3 <= 0.3 m: bags, figures, table
     ddpc.py record BAG [--namespace NS] [--samples N]     record every ddpc topic until N samples, Ctrl-C or SIGTERM
     ddpc.py recover BAG [--out DIR]                       rebuild a complete bag from what a killed recorder left
     ddpc.py bench [--quick] [--out FILE]                  benchmarks: estimator, control cycle, stack, memory, DDS
@@ -30,7 +30,7 @@ def cmd_table2(args) -> int:
     if args.json:
         print(json.dumps([row.as_dict() for row in rows], indent=2))
     else:
-        print(f"Table 2 (QP backend: {args.qp_backend}); last row: PC n_p = 20 with h3 <= 0.3 m (eq. 44)\n")
+        print(f"Table 2 (QP backend: {args.qp_backend}); last row: MPC n_p = 20 with h3 <= 0.3 m (eq. 44)\n")
         print(format_table(rows))
     return 0
 
@@ -186,7 +186,7 @@ def _plot(runs, out_dir):
 def cmd_plot(args) -> int:
     written = _plot(_load_runs(args), args.out)
     if not written:
-        print("nothing to plot: Figure 2 needs an unconstrained run, Figure 3 a PC run with an h3 bound",
+        print("nothing to plot: Figure 2 needs an unconstrained run, Figure 3 a MPC run with an h3 bound",
               file=sys.stderr)
         return 1
     for path in written:

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="session")
 def paper_run(tmp_path_factory):
-    """(bag, stdout, stderr) of one ``ddpc.py run --controller mpc --np 20`` (the paper's PC n_p = 20)."""
+    """(bag, stdout, stderr) of one ``ddpc.py run --controller mpc --np 20`` (the paper's MPC n_p = 20)."""
     bag = tmp_path_factory.mktemp("paper") / "pc20"
     run = subprocess.run([sys.executable, str(ROOT / "scripts" / "ddpc.py"), "run", "--controller", "mpc", "--np", "20",
                           "--bag", str(bag)], capture_output=True, text=True, timeout=600)

@@ -123,7 +123,7 @@ def test_recovers_true_weights_of_a_linear_arx_system():
     dims = NetworkDimensions(outputs=2, inputs=2, output_lags=2, input_lags=2)
     rng = np.random.default_rng(7)
     truth = rng.normal(scale=0.3, size=(2, dims.regressor_size))
-    truth[:, dims.a_columns] *= 0.5  # keep the ARX system stable
+    truth[:, dims.past_output_columns] *= 0.5  # keep the ARX system stable
     history = RegressorHistory(dims)
     history.push_output(np.zeros(2))
     flt = FastKalmanFilter(dims, FilterSettings(alpha=0.0, beta=1e-3, initial_covariance=1e6, initial_weights="zeros"))

@@ -14,7 +14,7 @@ SELECT = [[1, 0, 0], [0, 1, 0]]
 def _model(seed=3):
     rng = np.random.default_rng(seed)
     weights = rng.normal(scale=0.2, size=(3, DIMS.regressor_size))
-    weights[:, DIMS.n_columns] = [[2.0, 0.5], [0.3, 1.5], [0.4, 0.4]]  # L N full rank
+    weights[:, DIMS.input_columns] = [[2.0, 0.5], [0.3, 1.5], [0.4, 0.4]]  # L N full rank
     history = RegressorHistory(DIMS)
     history.push_output(rng.normal(size=3))
     history.push_input(rng.normal(size=2))
@@ -48,7 +48,7 @@ def test_inconsistent_system_gets_the_least_squares_answer():
 
 def test_rank_deficient_model_is_reported_and_output_clipped():
     weights, history = _model()
-    weights[:, DIMS.n_columns] = [[1.0, 1.0], [1.0, 1.0], [0.0, 0.0]]
+    weights[:, DIMS.input_columns] = [[1.0, 1.0], [1.0, 1.0], [0.0, 0.0]]
     law = MinNormLeastSquaresController(DIMS, SELECT, lower=0.0, upper=1e-4)
     result = law.make_step(weights, history.outputs, history.inputs, np.array([5.0, 5.0]))
     assert result.status == "rank_deficient" and result.rank == 1

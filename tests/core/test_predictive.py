@@ -33,7 +33,7 @@ def test_prediction_matrices_hand_worked():
 def _model(seed=5):
     rng = np.random.default_rng(seed)
     weights = rng.normal(scale=0.15, size=(3, DIMS.regressor_size))
-    weights[:, DIMS.n_columns] = [[1.0, 0.2], [0.1, 0.8], [0.3, 0.3]]
+    weights[:, DIMS.input_columns] = [[1.0, 0.2], [0.1, 0.8], [0.3, 0.3]]
     history = RegressorHistory(DIMS)
     for _ in range(2):
         history.push_output(rng.normal(scale=0.1, size=3))
@@ -142,7 +142,7 @@ def test_the_min_ls_fallback_uses_the_configured_rank_tolerance(tolerance, rank)
             raise QpError("no solver")
 
     weights = np.zeros((3, DIMS.regressor_size))
-    weights[:2, DIMS.n_columns] = np.diag([1.0, 0.1])  # L N_hat has singular values 1 and 0.1
+    weights[:2, DIMS.input_columns] = np.diag([1.0, 0.1])  # L N_hat has singular values 1 and 0.1
     history = RegressorHistory(DIMS)
     law = PredictiveController(DIMS, SELECT, lower=-1, upper=1, horizon=5, backend_factory=Broken,
                                soft_bounds=(SoftOutputBound(output=2, upper=-1.0),), rank_tolerance=tolerance)

@@ -7,7 +7,10 @@ from ddpc_common.parameters import RosArguments, resolve_parameters
 
 
 class FakeContext:
+    """A :class:`~ddpc_common.context.NodeContext` with no middleware: what is published is kept in ``sent``."""
+
     def __init__(self, specs, **parameters):
+        self.name, self.namespace = "fake", ""
         self.parameters = resolve_parameters(specs, RosArguments(parameters=parameters), "/fake")
         self.logger = logging.getLogger("fake")
         self.sent: dict[str, list] = {}
@@ -35,6 +38,9 @@ class FakeContext:
 
     def shutdown(self):
         self.done = True
+
+    def close(self):
+        self.callbacks, self.timers = {}, []
 
     def deliver(self, spec, sample, time_s, values):
         self.callbacks[spec.name](*contract.encode(spec, sample, time_s, values))

@@ -58,3 +58,34 @@ def test_a_node_logs_what_it_runs_at_start_and_a_summary_at_the_end():
     assert lines[0].startswith("[INFO]") and ("started on cyclonedds in namespace /probe_main: three tanks, "
                                               "realtime at 100x, Ts = 5 s, euler, 3 samples") in lines[0]
     assert lines[-1].startswith("[INFO]") and "finished: 3 samples; rejected 0 message(s)" in lines[-1]
+
+
+def test_every_context_provides_what_a_node_needs():
+    """The Cyclone, rclpy and test contexts all implement ddpc_common.context.NodeContext."""
+    import ast
+    import inspect
+    from pathlib import Path
+
+    from ddpc_common import context
+    from ddpc_common.cyclone_runtime import CycloneNodeContext
+    from ddpc_plant.plant_node import PARAMETERS
+
+    from .fake_context import FakeContext
+
+    methods = {name for name, value in vars(context.NodeContext).items()
+               if callable(value) and not name.startswith("_")}
+    attributes = set(context.NodeContext.__annotations__)
+    assert methods == {"publisher", "subscription", "timer", "subscriber_count", "shutdown", "close"}
+    for instance in (CycloneNodeContext("probe", "/ctx", {}), FakeContext(PARAMETERS)):
+        for name in methods:
+            assert callable(getattr(instance, name)), (type(instance).__name__, name)
+        for name in attributes:
+            assert hasattr(instance, name), (type(instance).__name__, name)
+    # rclpy does not import here: read the rclpy context's class from its source
+    source = Path(inspect.getfile(context)).with_name("rclpy_runtime.py").read_text(encoding="utf-8")
+    (rclpy_context,) = [n for n in ast.parse(source).body if isinstance(n, ast.ClassDef) and n.name == "RclpyNodeContext"]
+    defined = {f.name for f in rclpy_context.body if isinstance(f, ast.FunctionDef)}
+    assigned = {t.attr for f in rclpy_context.body if isinstance(f, ast.FunctionDef) and f.name == "__init__"
+                for node in ast.walk(f) if isinstance(node, ast.Assign) for t in node.targets
+                if isinstance(t, ast.Attribute)}
+    assert methods <= defined and attributes <= assigned, (methods - defined, attributes - assigned)

@@ -15,7 +15,8 @@ import numpy as np
 from ddpc_estimator.network import NetworkDimensions, RegressorHistory
 
 from .errors import ControllerParameterError
-from .minls import ControlResult, MinNormLeastSquaresController
+from .law import ControlLaw, ControlResult
+from .minls import MinNormLeastSquaresController
 from .predictive import PredictiveController, SoftOutputBound
 from .qp import BACKENDS
 from .references import PiecewiseConstant, TrainingExcitation, paper_references
@@ -65,6 +66,7 @@ class AdaptiveController:
         self.settings = settings
         self.sample_time = sample_time
         common = dict(selection=settings.selection, lower=settings.lower, upper=settings.upper)
+        self.law: ControlLaw
         if settings.law == "minls":
             self.law = MinNormLeastSquaresController(dims, rank_tolerance=settings.rank_tolerance, **common)
         else:
@@ -87,7 +89,7 @@ class AdaptiveController:
     def make_step(self, time: float, levels, weights) -> ControlResult:
         """Flows for the sample at ``time``: training, the law, or (if the law cannot act) hold.
 
-        The fallback chain is PC -> min-LS (QP failed) -> hold the last flows
+        The fallback chain is MPC -> min-LS (QP failed) -> hold the last flows
         (min-LS found a rank-0 model, or the weights or the answer are not finite).
         """
         self.history.push_output(levels)

@@ -1,4 +1,4 @@
-"""controller_node: training excitation (41), then min-LS (28) or PC (32).
+"""controller_node: training excitation (41), then min-LS (28) or MPC (32).
 
 Subscribes to ``levels`` and ``weights``; once both are in for sample k it
 publishes ``flows`` (m^3/s), ``reference`` (m) and ``controller/diagnostics``.
@@ -118,7 +118,7 @@ class ControllerNode(DdpcNode):
     def describe(self) -> str:
         p = self.parameters
         law = "min-LS (eq. 28)" if p["law"] == "minls" else (
-            f"PC (eq. 32), n_p = {p['horizon']}, n_c = {p['control_horizon'] or p['horizon'] - 1}, "
+            f"MPC (eq. 32), n_p = {p['horizon']}, n_c = {p['control_horizon'] or p['horizon'] - 1}, "
             f"QP {p['qp_backend']}")
         bound = (f", soft bound on output {p['soft_bound_output']}" if p["soft_bound_output"] >= 0 else "")
         return f"law {law}{bound}, training {p['training_duration']:g} s"

@@ -15,28 +15,12 @@ The result is then clipped to the input bounds (eq. 40).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ddpc_estimator.network import NetworkDimensions
 
 from .errors import ControllerParameterError
-
-
-@dataclass
-class ControlResult:
-    """What one control step produced (flows in m^3/s) and how."""
-
-    flows: np.ndarray  # (m,), after clipping to the input bounds
-    law: str  # "minls", "mpc", "hold", "training"
-    status: str = "ok"
-    rank: int | None = None  # rank of L N_hat used by min-LS
-    iterations: int = 0
-    solve_time: float = 0.0  # s
-    slack: float = 0.0  # largest soft-constraint slack, m
-    fallback_reason: str = ""
-    saturated: bool = False
+from .law import ControlResult
 
 
 def check_selection(selection, outputs: int) -> np.ndarray:

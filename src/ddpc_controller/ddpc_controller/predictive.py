@@ -29,12 +29,8 @@ from ddpc_estimator.network import NetworkDimensions
 from ddpc_estimator.realization import realize, state_vector
 
 from .errors import ControllerParameterError, QpError
-from .minls import (
-    ControlResult,
-    MinNormLeastSquaresController,
-    check_bounds,
-    check_selection,
-)
+from .law import ControlResult
+from .minls import MinNormLeastSquaresController, check_bounds, check_selection
 from .qp import OsqpBackend, QpSolution
 
 
@@ -145,7 +141,7 @@ class PredictiveController:
         self._scale_matrix = np.diag(np.tile(self.scale, self.control_horizon))
         self._blocked_scaled = self.blocking @ self._scale_matrix  # M D
         self._offset = np.tile(self.lower, self.control_horizon)  # u = D v + offset keeps v in [0, 1]
-        self._offset_np = self.blocking @ self._offset
+        self._offset_moves = self.blocking @ self._offset
         self._weight_q = np.kron(np.eye(self.horizon), self.output_weight)  # Qt
         self._input_cost = self._scale_matrix @ np.kron(np.eye(self.control_horizon), self.input_weight)
         self._hessian_r = self._input_cost @ self._scale_matrix  # D Rt D
@@ -197,7 +193,7 @@ class PredictiveController:
         errors0 = (free_outputs @ self.selection.T - np.asarray(reference, dtype=float)).reshape(-1)  # (30), (31)
         forced = np.einsum("lr,irj->ilj", self.selection, y_forced.reshape(horizon, r, -1)).reshape(horizon * l, -1)
         forced_blocked = forced @ self._blocked_scaled
-        residual0 = errors0 + forced @ self._offset_np
+        residual0 = errors0 + forced @ self._offset_moves
         weighted = self._weight_q @ forced_blocked
         hessian_u = forced_blocked.T @ weighted + self._hessian_r  # G (32), scaled
         linear_u = weighted.T @ residual0 + self._linear_r  # f (32), scaled

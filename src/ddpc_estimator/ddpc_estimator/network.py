@@ -44,30 +44,34 @@ class NetworkDimensions:
 
     # Column slices of X = [A N B b] (eq. 5).
     @property
-    def a_columns(self) -> slice:
+    def past_output_columns(self) -> slice:
+        """Columns of A: y_k ... y_{k-n_y+1} (eq. 5)."""
         return slice(0, self.outputs * self.output_lags)
 
     @property
-    def n_columns(self) -> slice:
+    def input_columns(self) -> slice:
+        """Columns of N: the input u_k being chosen (eq. 5)."""
         start = self.outputs * self.output_lags
         return slice(start, start + self.inputs)
 
     @property
-    def b_columns(self) -> slice:
+    def past_input_columns(self) -> slice:
+        """Columns of B: u_{k-1} ... u_{k-n_u+1} (eq. 5)."""
         start = self.outputs * self.output_lags + self.inputs
         return slice(start, start + self.inputs * (self.input_lags - 1))
 
     @property
     def bias_column(self) -> int:
+        """Column of b, the bias (eq. 5)."""
         return self.regressor_size - 1
 
     def split(self, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """X (r x n) -> (A (r x r n_y), N (r x m), B (r x m(n_u-1)), b (r,))."""
         weights = self.check_weights(weights)
         return (
-            weights[:, self.a_columns],
-            weights[:, self.n_columns],
-            weights[:, self.b_columns],
+            weights[:, self.past_output_columns],
+            weights[:, self.input_columns],
+            weights[:, self.past_input_columns],
             weights[:, self.bias_column],
         )
 

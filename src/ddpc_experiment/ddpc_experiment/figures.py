@@ -32,7 +32,7 @@ def figure2(runs, path: str) -> str:
         flow.set_title(f"(b) Supply flow $Q_{i + 1}$")
         flow.legend(loc="best", fontsize=8)
         flow.grid(True, alpha=0.3)
-    fig.suptitle("Figure 2: min-LS and predictive control (PC)")
+    fig.suptitle("Figure 2: min-LS and predictive control (MPC)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

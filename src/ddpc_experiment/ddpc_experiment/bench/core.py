@@ -60,7 +60,7 @@ def estimator_update(repetitions: int = 3000) -> list[dict]:
 
 
 def control_states(horizon: int = 20):
-    """(weights, ybar, ubar, reference) at every PC sample of the paper run: realistic QPs."""
+    """(weights, ybar, ubar, reference) at every MPC sample of the paper run: realistic QPs."""
     states = []
     original = predictive.PredictiveController.make_step
 
@@ -89,8 +89,8 @@ def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
     states = control_states(20)
     rows = []
     minls = MinNormLeastSquaresController(dims, SELECTION, [0, 0], [1e-4, 1e-4])
-    reference = [(s[0], s[1], s[2], s[3]) for s in states] * rounds
-    rows.append({"law": "minls", "np": None, "total": stats(_time_calls(minls.make_step, reference, warmup=20))})
+    calls = [(s[0], s[1], s[2], s[3]) for s in states] * rounds
+    rows.append({"law": "minls", "np": None, "total": stats(_time_calls(minls.make_step, calls, warmup=20))})
     for horizon in horizons:
         law = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
         exact = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon,

@@ -31,12 +31,12 @@ def format_bench(result: dict) -> str:
         if row["law"] == "minls":
             lines.append(f"| min-LS | – | – | – | – | {ms(row['total'])} | – | – | – | – |")
             continue
-        lines.append(f"| PC | {row['np']} | {ms(row['realization'])} | {ms(row['build'])} | {ms(row['solve'])} | "
+        lines.append(f"| MPC | {row['np']} | {ms(row['realization'])} | {ms(row['build'])} | {ms(row['solve'])} | "
                      f"{ms(row['total'])} | {ms(row['osqp_update'])} | {ms(row['osqp_from_scratch'])} | "
                      f"{ms(row['daqp'])} | {row['first_move_gap_vs_daqp']['max']:.1e} |")
     pc20 = next((r for r in result["control_cycle"] if r.get("np") == 20), None)
     if pc20:
-        lines += ["", f"target PC n_p = 20: median ≤ 300 µs → {pc20['total']['median_us']:.0f} µs "
+        lines += ["", f"target MPC n_p = 20: median ≤ 300 µs → {pc20['total']['median_us']:.0f} µs "
                       f"({_check(pc20['total']['median_us'] <= 300)}); p99 ≤ 1 ms → {pc20['total']['p99_us']:.0f} µs "
                       f"({_check(pc20['total']['p99_us'] <= 1000)}); OSQP set up once vs from scratch: "
                       f"{pc20['osqp_from_scratch']['median_us'] / pc20['osqp_update']['median_us']:.1f}× faster"]

@@ -37,7 +37,7 @@ def _in_one_process(scenario) -> float:
 
 
 def whole_stack(repetitions: int = 3) -> dict:
-    """The 1500 s paper scenario (PC n_p = 20, lockstep): processes, one process, plain loop."""
+    """The 1500 s paper scenario (MPC n_p = 20, lockstep): processes, one process, plain loop."""
     plain, single, processes = [], [], []
     peaks: dict[str, list[float]] = {}
     for _ in range(repetitions):

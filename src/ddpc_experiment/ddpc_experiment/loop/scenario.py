@@ -9,7 +9,7 @@ default that comes closest to Table 2 (see README, "Conventions"):
 * ``metric_samples``: "all" counts every sample in Sigma/N, "control" only those after training.
 * ``error_alignment``: "same" takes e_i = z_i - z_ref(t_i); "next" takes
   e_i = z_{i+1} - z_ref(t_{i+1}) paired with u_i.
-* ``reference_timing`` (controller): min-LS and PC aim at z_ref(t_{k+1}) ("next", eq. 23) or z_ref(t_k).
+* ``reference_timing`` (controller): min-LS and MPC aim at z_ref(t_{k+1}) ("next", eq. 23) or z_ref(t_k).
 """
 
 from __future__ import annotations

@@ -32,9 +32,9 @@ def convention_variant(changes: dict) -> Scenario:
 
 
 def convention_table(horizons=(20,)) -> str:
-    """How far each alternative reading moves the ratios to Table 2 (min-LS and PC)."""
+    """How far each alternative reading moves the ratios to Table 2 (min-LS and MPC)."""
     lines = ["| convention | min-LS u² ratio | min-LS e² ratio | "
-             + " | ".join(f"PC{h} u² ratio | PC{h} e² ratio" for h in horizons) + " |",
+             + " | ".join(f"MPC{h} u² ratio | MPC{h} e² ratio" for h in horizons) + " |",
              "|---|---|---|" + "---|---|" * len(horizons)]
     for label, changes in CONVENTIONS.items():
         rows = table2_rows(convention_variant(changes), horizons=horizons, include_constrained=False)

@@ -22,6 +22,6 @@ def roundoff_sensitivity(perturbations=(0.0, 1e-12, 2e-12, 3e-12, 4e-12, 5e-12),
             scenario = scenario_for(law, horizon)
             scenario = dataclasses.replace(scenario, initial_levels=(delta, 0.0, 0.0))
             values.append(simulate(scenario)[1].e2)
-        name = "min-LS" if law == "minls" else f"PC n_p = {horizon}"
+        name = "min-LS" if law == "minls" else f"MPC n_p = {horizon}"
         lines.append(f"| {name} | {min(values):.4e} | {max(values):.4e} | {(max(values) - min(values)) / min(values):.1%} |")
     return "\n".join(lines)

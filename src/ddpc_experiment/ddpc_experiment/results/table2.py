@@ -49,7 +49,7 @@ def scenario_for(law: str, horizon: int | None = None, constrained: bool = False
 
 def table2_rows(base: Scenario | None = None, horizons=(5, 10, 15, 20, 25), qp_backend: str = "osqp",
                 include_constrained: bool = True):
-    """min-LS, PC for each horizon (n_c = n_p - 1), and PC n_p = 20 with h3 <= 0.3 m."""
+    """min-LS, MPC for each horizon (n_c = n_p - 1), and MPC n_p = 20 with h3 <= 0.3 m."""
     cases = [("minls", None, False)] + [("mpc", h, False) for h in horizons]
     if include_constrained:
         cases.append(("mpc", 20, True))
@@ -72,7 +72,7 @@ def format_table(rows) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
-        name = "min-LS" if row.controller == "minls" else "PC"
+        name = "min-LS" if row.controller == "minls" else "MPC"
 
         def ratio(ours, paper):
             return f"{ours / paper:.3f}" if paper else "–"
