@@ -256,7 +256,9 @@ def cmd_record(args) -> int:
         while not (args.samples and recorder.complete()):
             executor.spin_once(0.1)
     except KeyboardInterrupt:
-        pass
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one stop is enough: finish the bag
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        recorder.drain(executor)  # what the readers already hold belongs in the bag
     finally:
         bag.close()
     print(f"bag closed: {sum(bag.counts.values())} messages in {args.bag}", flush=True)
@@ -324,7 +326,7 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ddpc.py", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     table2 = sub.add_parser("table2", help="reproduce Table 2 and the constrained case")
@@ -385,7 +387,11 @@ def main(argv=None) -> int:
     bench.add_argument("--soak-samples", type=int, help="samples of the realtime memory soak (default 1e5)")
     bench.add_argument("--soak-rate", type=float, default=1000.0, help="realtime speed-up of the soak")
     bench.set_defaults(func=cmd_bench)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
     # Nodes, recorder and tools stay on this host unless the user chose otherwise (docs: README, Loopback)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     try:

@@ -6,7 +6,7 @@ from .harness import RESULTS
 def pytest_terminal_summary(terminalreporter):
     if not RESULTS["faults"]:
         return
-    terminalreporter.write_sep("=", "fault injection summary")
+    terminalreporter.write_sep("=", "fault injection summary (counted from exit statuses, diagnostics and bags)")
     terminalreporter.write_line(
         f"bad inputs tried: {RESULTS['bad_tried']} messages ({RESULTS.get('expected_rejections', 0)} deliveries "
         f"to nodes), rejected: {RESULTS['bad_rejected']}, node crashes: {RESULTS['crashes']}, "

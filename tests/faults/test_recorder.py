@@ -3,7 +3,6 @@
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -26,8 +25,7 @@ def _record_then_signal(bag: Path, how: int) -> subprocess.CompletedProcess:
     try:
         assert recorder.stdout.readline().startswith("recording into")
         collector = run_stack_in_process(SCENARIO, namespace, extra_readers=1)  # the plant waits for the recorder
-        assert collector.complete()
-        time.sleep(1.0)  # let the recorder take what is on the wire
+        assert collector.complete()  # and the recorder acknowledged every message: it holds them all
         recorder.send_signal(how)
         out, err = recorder.communicate(timeout=30)
     finally:

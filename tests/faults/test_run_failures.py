@@ -26,7 +26,8 @@ def _start(bag: Path) -> tuple[subprocess.Popen, dict]:
                     nodes[name] = child
         time.sleep(0.2)
     assert len(nodes) == 3
-    time.sleep(3.0)  # the loop is running
+    line = run.stderr.readline()  # a progress line per 10 %: the loop is running
+    assert "10 %" in line, line
     return run, nodes
 
 

@@ -39,9 +39,10 @@ def _run_with_kill(tmp_path, victim: str, at: int = 50, down: float = 1.0):
 def test_sigkill_and_restart_mid_run(tmp_path, baseline, victim):
     RESULTS["faults"] += 1
     stack, killed, codes = _run_with_kill(tmp_path, victim)
+    lost = stack.levels_lost()
+    RESULTS["lost"] += lost  # counted from the bag before any verdict, so the summary is evidence
     assert killed == -9
     assert codes == {"estimator": 0, "controller": 0, "plant": 0}, f"logs in {tmp_path}"
-    lost = stack.levels_lost()
     assert lost == 0
     e2 = stack.tracking_error()
     assert e2 < 3 * baseline  # the loop resumed and tracks again
@@ -51,18 +52,19 @@ def test_sigkill_and_restart_mid_run(tmp_path, baseline, victim):
         log = (tmp_path / "estimator-2.log").read_text()
         assert "resumed from checkpoint" in log
     RESULTS["survived"] += 1
-    RESULTS["lost"] += lost
     RESULTS["costs"][f"SIGKILL {victim} (~1 s down)"] = e2 - baseline
 
 
 def test_bad_input_into_a_running_stack_is_rejected_and_counted(tmp_path, baseline):
     RESULTS["faults"] += 1
     stack = Stack(tmp_path)
-    send, _ = publish_garbage(stack.recorder.context)
+    send, writers = publish_garbage(stack.recorder.context)
     for name in ("estimator", "controller", "plant"):
         stack.start(name)
     assert stack.spin_until(lambda: stack.sample >= 30, 60)
-    stack.spin_until(lambda: False, 0.5)  # let the rogue writers match
+    readers = {"levels": 3, "flows": 3, "weights": 2}  # the node readers and the recorder
+    assert stack.spin_until(lambda: all(writers[t].get_publication_matched_status().current_count >= n
+                                        for t, n in readers.items()), 30), "the rogue writers did not match"
     expected = 0
     tried = 0
     for round_ in range(5):
@@ -72,20 +74,21 @@ def test_bad_input_into_a_running_stack_is_rejected_and_counted(tmp_path, baseli
             expected += subscribers
         stack.spin_until(lambda: False, 0.3)
     codes = stack.finish()
-    assert codes == {"estimator": 0, "controller": 0, "plant": 0}
     rejected = 0
     for topic, fields in (("plant/diagnostics", contract.PLANT_FIELDS),
                           ("estimator/diagnostics", contract.ESTIMATOR_FIELDS),
                           ("controller/diagnostics", contract.CONTROLLER_FIELDS)):
         diag = stack.last_diagnostics(topic, fields)
         rejected += int(sum(diag[f"rejected_{kind}"] for kind in REJECT))
+    RESULTS["bad_tried"] += tried  # what the run observed, whatever the verdict below
+    RESULTS["bad_rejected"] += rejected
+    RESULTS["expected_rejections"] = RESULTS.get("expected_rejections", 0) + expected
+    RESULTS["lost"] += stack.levels_lost()
+    assert codes == {"estimator": 0, "controller": 0, "plant": 0}
     assert rejected == expected
     assert stack.levels_lost() == 0
     # nothing of it reached the recorder's valid data or the loop
     assert stack.recorder.store.levels.min() >= 0
     assert stack.tracking_error() <= 1.01 * baseline  # the loop never saw any of it
-    RESULTS["bad_tried"] += tried
-    RESULTS["bad_rejected"] += rejected
-    RESULTS["expected_rejections"] = RESULTS.get("expected_rejections", 0) + expected
     RESULTS["survived"] += 1
     RESULTS["costs"]["bad input"] = stack.tracking_error() - baseline

@@ -1,6 +1,7 @@
 """Node logic without DDS: ordering, duplicates, lockstep re-sends, shutdown."""
 
 import numpy as np
+import pytest
 
 from ddpc_common import contract
 from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
@@ -76,15 +77,32 @@ def test_plant_lockstep_steps_on_flows_and_stops_after_the_last_sample():
     np.testing.assert_allclose(diag.values[:2], [1e-4, 1e-4])
 
 
-def test_plant_waits_start_delay_after_its_readers_matched():
-    import time
+def test_plant_waits_start_delay_after_its_readers_matched(monkeypatch):
+    from ddpc_plant import plant_node
 
+    clock = [100.0]
+    monkeypatch.setattr(plant_node.time, "monotonic", lambda: clock[0])
     ctx = FakeContext(PLANT_PARAMETERS, wait_for_subscribers=1, start_delay=0.2)
     PlantNode(ctx)
     _, tick = ctx.timers[0]
+    tick()
+    assert ctx.sent["levels"] == []  # no reader yet
     ctx.readers = 1
     tick()
+    clock[0] += 0.19
+    tick()
     assert ctx.sent["levels"] == []  # matched, but the others may not have matched each other yet
-    time.sleep(0.25)
+    clock[0] += 0.02
     tick()
     assert ctx.last("levels").sample == 0
+
+
+def test_realtime_plant_steps_one_sample_per_tick_of_a_ts_over_rate_timer():
+    ctx = FakeContext(PLANT_PARAMETERS, mode="realtime", rate=100.0, wait_for_subscribers=0, start_delay=0.0)
+    node = PlantNode(ctx)
+    period, tick = ctx.timers[0]
+    assert period == pytest.approx(5.0 / 100.0)  # the realtime pace: Ts / rate
+    tick()  # starts: levels 0
+    for k in range(1, 4):
+        tick()
+        assert node.sample == k and ctx.last("levels").sample == k

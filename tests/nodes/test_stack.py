@@ -38,14 +38,11 @@ def test_three_processes_match_the_core():
 
 def test_realtime_mode_samples_on_the_plant_timer_and_tracks():
     import dataclasses
-    import time
 
     scenario = dataclasses.replace(scenario_for("minls"), duration=100.0)  # 41 samples
-    start = time.monotonic()
+    # the pace itself (one sample per Ts / rate timer tick) is tested without a clock in test_node_logic.py
     collector = run_stack_in_process(scenario, fresh_namespace(), mode="realtime", rate=100.0)  # Ts / rate = 0.05 s
-    elapsed = time.monotonic() - start
     assert collector.complete()
-    assert elapsed >= 40 * 0.05 * 0.9  # paced by the timer, not as fast as possible
     trajectory = collector.trajectory()
     _, core = simulate(scenario)
     live = compute_metrics(trajectory, scenario)

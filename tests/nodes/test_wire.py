@@ -98,18 +98,23 @@ def test_invalid_samples_of_a_disposed_writer_are_ignored():
     while writer.get_publication_matched_status().current_count < 1 and time.monotonic() < deadline:
         executor.spin_once(0.05)
     sample = to_dds(*contract.encode(contract.LEVELS, 0, 0.0, [0.1, 0.2, 0.3]))
-    def settle(seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
+
+    def spin_until(condition, what):
+        deadline = time.monotonic() + 10
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"not within 10 s: {what}")
             executor.spin_once(0.05)
 
+    reader = context.readers[0][0]
     writer.write(sample)
-    settle(0.5)  # taken: an invalid sample is only added once no unread sample is left
-    writer.dispose(sample)  # NOT_ALIVE_DISPOSED: an invalid sample
-    settle(0.5)
+    spin_until(lambda: len(received) == 1, "the first sample")  # taken: an invalid one is only added after
+    writer.dispose(sample)  # NOT_ALIVE_DISPOSED: an invalid sample, ahead of the next write from this writer
     writer.write(sample)
-    settle(0.5)
-    writer.__del__()  # NOT_ALIVE_NO_WRITERS: another one
-    settle(0.5)
+    spin_until(lambda: len(received) == 2, "the sample after the dispose")
+    writer.__del__()  # NOT_ALIVE_NO_WRITERS: another invalid sample, once the reader sees the writer go
+    spin_until(lambda: reader.get_subscription_matched_status().current_count == 0, "the writer leaving")
+    executor.spin_once(0.05)  # take what the writer's departure left in the reader
+    assert reader.take(N=64) == []  # nothing was left behind unread
     executor.shutdown()
     assert received == [[0.0, 0.0, 0.1, 0.2, 0.3]] * 2

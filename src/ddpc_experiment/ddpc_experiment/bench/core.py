@@ -87,53 +87,48 @@ def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
     """
     dims = NetworkDimensions(3, 2, 5, 5)
     states = control_states(20)
-    rows = []
     minls = MinNormLeastSquaresController(dims, SELECTION, [0, 0], [1e-4, 1e-4])
     calls = [(s[0], s[1], s[2], s[3]) for s in states] * rounds
-    rows.append({"law": "minls", "np": None, "total": stats(_time_calls(minls.make_step, calls, warmup=20))})
-    for horizon in horizons:
-        law = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
-        exact = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon,
-                                     backend_factory=DaqpBackend)
-        always = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
-        realization, build, solve, total, scratch, update, daqp_solve = [], [], [], [], [], [], []
-        move_gaps, failures = [], {"product": 0, "osqp_update": 0, "osqp_from_scratch": 0, "daqp": 0}
+    rows = [{"law": "minls", "np": None, "total": stats(_time_calls(minls.make_step, calls, warmup=20))}]
+    return rows + [_mpc_cycle(dims, states, horizon, rounds) for horizon in horizons]
 
-        def timed(key, function, *args):
-            start = time.perf_counter()
-            try:
-                result = function(*args)
-            except QpError:
-                failures[key] += 1
-                result = None
-            return result, time.perf_counter() - start
 
-        for _ in range(rounds):
-            for weights, ybar, ubar, ref in states:
-                t0 = time.perf_counter()
-                realize(dims, weights)
-                t1 = time.perf_counter()
-                qp = law.build_qp(weights, ybar, ubar, ref)
-                t2 = time.perf_counter()
-                shortcut = law.unconstrained_solution(*qp)
-                solution, dt = (shortcut, 0.0) if shortcut else timed("product", law.backend.solve, *qp)
-                realization.append(t1 - t0)
-                build.append(t2 - t1)
-                solve.append(time.perf_counter() - t2)
-                total.append(time.perf_counter() - t1)
-                updated, dt = timed("osqp_update", always.backend.solve, *qp)  # set up once, updated, warm-started
-                update.append(dt)
-                _, dt = timed("osqp_from_scratch", OsqpBackend(*law.qp_masks).solve, *qp)  # set up every sample
-                scratch.append(dt)
-                other, dt = timed("daqp", exact.backend.solve, *qp)
-                daqp_solve.append(dt)
-                if solution is not None and other is not None:
-                    move_gaps.append(float(np.max(np.abs(solution.x[:2] - other.x[:2]))))  # scaled: fraction of Q_max
-        rows.append({
-            "law": "mpc", "np": horizon, "nc": horizon - 1, "realization": stats(realization),
-            "build": stats(build), "solve": stats(solve), "total": stats(total),
-            "osqp_update": stats(update), "osqp_from_scratch": stats(scratch), "daqp": stats(daqp_solve),
+def _mpc_cycle(dims, states, horizon: int, rounds: int) -> dict:
+    """One row of :func:`control_cycle` for MPC with ``horizon``."""
+    law = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
+    exact = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon, backend_factory=DaqpBackend)
+    always = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
+    times = {key: [] for key in ("realization", "build", "solve", "total", "osqp_update", "osqp_from_scratch", "daqp")}
+    move_gaps, failures = [], {"product": 0, "osqp_update": 0, "osqp_from_scratch": 0, "daqp": 0}
+
+    def timed(key, function, *args):
+        start = time.perf_counter()
+        try:
+            result = function(*args)
+        except QpError:
+            failures[key] += 1
+            result = None
+        return result, time.perf_counter() - start
+
+    for _ in range(rounds):
+        for weights, ybar, ubar, ref in states:
+            t0 = time.perf_counter()
+            realize(dims, weights)
+            t1 = time.perf_counter()
+            qp = law.build_qp(weights, ybar, ubar, ref)
+            t2 = time.perf_counter()
+            shortcut = law.unconstrained_solution(*qp)
+            solution = shortcut if shortcut else timed("product", law.backend.solve, *qp)[0]
+            times["realization"].append(t1 - t0)
+            times["build"].append(t2 - t1)
+            times["solve"].append(time.perf_counter() - t2)
+            times["total"].append(time.perf_counter() - t1)
+            times["osqp_update"].append(timed("osqp_update", always.backend.solve, *qp)[1])  # set up once, updated
+            times["osqp_from_scratch"].append(timed("osqp_from_scratch", OsqpBackend(*law.qp_masks).solve, *qp)[1])
+            other, dt = timed("daqp", exact.backend.solve, *qp)
+            times["daqp"].append(dt)
+            if solution is not None and other is not None:
+                move_gaps.append(float(np.max(np.abs(solution.x[:2] - other.x[:2]))))  # scaled: fraction of Q_max
+    return {"law": "mpc", "np": horizon, "nc": horizon - 1, **{key: stats(values) for key, values in times.items()},
             "first_move_gap_vs_daqp": {"median": float(np.median(move_gaps)), "max": float(np.max(move_gaps))},
-            "solver_failures": failures,
-        })
-    return rows
+            "solver_failures": failures}

@@ -7,10 +7,19 @@ def _check(ok: bool) -> str:
     return "meets" if ok else "MISSES"
 
 
+def _ms(entry) -> str:
+    return f"{entry['median_us']:.0f} / {entry['p99_us']:.0f}"
+
+
 def format_bench(result: dict) -> str:
     m = result["machine"]
-    lines = [f"ddpc benchmarks: {m['cpus']} cores, Python {m['python']} ({m['platform']})", ""]
-    lines += ["1. Estimator update per sample (median / p99 µs)", "",
+    head = [f"ddpc benchmarks: {m['cpus']} cores, Python {m['python']} ({m['platform']})", ""]
+    sections = (_estimator(result), _control_cycle(result), _stack(result), _memory(result), _messaging(result))
+    return "\n".join(head + [line for section in sections for line in section])
+
+
+def _estimator(result: dict) -> list[str]:
+    lines = ["1. Estimator update per sample (median / p99 µs)", "",
               "| r | n_y = n_u | n | nr | fast (Π ⊗ I_r) | full (nr × nr) | speed-up |", "|---|---|---|---|---|---|---|"]
     for row in result["estimator"]:
         lines.append(f"| {row['r']} | {row['n_y']} | {row['n']} | {row['nr']} | {row['fast']['median_us']:.1f} / "
@@ -20,13 +29,14 @@ def format_bench(result: dict) -> str:
     lines += ["", f"target (paper size): fast ≤ 30 µs median → {paper['fast']['median_us']:.1f} µs "
                   f"({_check(paper['fast']['median_us'] <= 30)}); ≥ 5× the full filter → {paper['speedup']:.1f}× "
                   f"({_check(paper['speedup'] >= 5)})", ""]
-    lines += ["2. Control cycle, sample in → flows out (median / p99 µs)", "",
+    return lines
+
+
+def _control_cycle(result: dict) -> list[str]:
+    lines = ["2. Control cycle, sample in → flows out (median / p99 µs)", "",
               "| law | n_p | realization | QP build | solve (product) | total | OSQP updated | OSQP from scratch | DAQP | max first-move gap to DAQP (× Q_max) |",
               "|---|---|---|---|---|---|---|---|---|---|"]
-
-    def ms(entry):
-        return f"{entry['median_us']:.0f} / {entry['p99_us']:.0f}"
-
+    ms = _ms
     for row in result["control_cycle"]:
         if row["law"] == "minls":
             lines.append(f"| min-LS | – | – | – | – | {ms(row['total'])} | – | – | – | – |")
@@ -40,8 +50,12 @@ def format_bench(result: dict) -> str:
                       f"({_check(pc20['total']['median_us'] <= 300)}); p99 ≤ 1 ms → {pc20['total']['p99_us']:.0f} µs "
                       f"({_check(pc20['total']['p99_us'] <= 1000)}); OSQP set up once vs from scratch: "
                       f"{pc20['osqp_from_scratch']['median_us'] / pc20['osqp_update']['median_us']:.1f}× faster"]
+    return lines
+
+
+def _stack(result: dict) -> list[str]:
     s = result["stack"]
-    lines += ["", f"3. Whole stack, paper scenario ({s['samples']} samples, lockstep)", "",
+    lines = ["", f"3. Whole stack, paper scenario ({s['samples']} samples, lockstep)", "",
               "| run | wall (s, incl. start-up) | samples/s | × real time | overhead vs plain loop |", "|---|---|---|---|---|"]
     for key, label, overhead in (("plain_loop", "plain in-process loop", 1.0),
                                  ("one_process", "three nodes, one process, DDS", s["overhead_one_process"]),
@@ -52,7 +66,12 @@ def format_bench(result: dict) -> str:
     three = s["three_processes"]
     lines += ["", f"target: three processes ≤ 5 s → {three['wall_s']:.2f} s ({_check(three['wall_s'] <= 5)}), "
                   f"> 300× real time → {three['faster_than_real_time']:.0f}× ({_check(three['faster_than_real_time'] > 300)})"]
-    lines += ["", "4. Memory (peak resident, MB)", "",
+    return lines
+
+
+def _memory(result: dict) -> list[str]:
+    s = result["stack"]
+    lines = ["", "4. Memory (peak resident, MB)", "",
               "| process | paper scenario peak | soak: early (20-30 pct) | soak: end (last 10 pct) | soak: growth |", "|---|---|---|---|---|"]
     soak = result["memory_soak"]
     for name, peak in s["peak_rss_mb"].items():
@@ -64,10 +83,13 @@ def format_bench(result: dict) -> str:
     lines += ["", f"soak: {soak['samples']} samples in realtime mode at {soak['rate']:g}× ({soak['wall_s']:.0f} s wall). "
                   f"target ≤ 80 MB per node → {worst:.1f} MB ({_check(worst <= 80)}); "
                   f"largest node growth over the soak {growth:+.1f} MB"]
+    return lines
+
+
+def _messaging(result: dict) -> list[str]:
     msg = result["messaging"]
-    lines += ["", f"5. Messaging: one {msg['payload_bytes']}-byte sample, round trip on loopback (µs)", "",
+    return ["", f"5. Messaging: one {msg['payload_bytes']}-byte sample, round trip on loopback (µs)", "",
               "| path | median | p99 |", "|---|---|---|",
               f"| DDS (ddpc runtime, two processes) | {msg['dds']['median_us']:.0f} | {msg['dds']['p99_us']:.0f} |",
               f"| raw UDP, same payload (Python) | {msg['udp']['median_us']:.0f} | {msg['udp']['p99_us']:.0f} |",
               "", f"target ≤ 5× the raw floor → {msg['ratio_median']:.1f}× ({_check(msg['ratio_median'] <= 5)})"]
-    return "\n".join(lines)

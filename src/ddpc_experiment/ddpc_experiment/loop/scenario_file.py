@@ -62,71 +62,79 @@ def _numbers(where: str, value, length: int | None = None) -> tuple[float, ...]:
     return tuple(_number(f"{where}[{i}]", v) for i, v in enumerate(value))
 
 
+def _estimator(est: dict, base: FilterSettings) -> FilterSettings:
+    return FilterSettings(
+        alpha=_number("estimator.alpha", est.get("alpha", base.alpha)),
+        beta=_number("estimator.beta", est.get("beta", base.beta)),
+        initial_covariance=_number("estimator.initial_covariance", est.get("initial_covariance",
+                                                                          base.initial_covariance)),
+        initial_weights=est.get("initial_weights", base.initial_weights),
+    )
+
+
+def _training(train: dict, base: TrainingExcitation) -> TrainingExcitation:
+    return TrainingExcitation(**{name: _number(f"training.{name}", train.get(name, getattr(base, name)))
+                                 for name in ("duration", "amplitude", "offset", "period")})
+
+
+def _references(refs: dict, base: tuple[PiecewiseConstant, ...]) -> tuple[PiecewiseConstant, ...]:
+    references = []
+    for name, default in zip(("h1", "h2"), base):
+        ref = _check_keys(f"references.{name}", refs.get(name, {}), REFERENCE_KEYS)
+        references.append(PiecewiseConstant(_numbers(f"references.{name}.ends", ref.get("ends", default.ends)),
+                                             _numbers(f"references.{name}.values", ref.get("values", default.values))))
+    return tuple(references)
+
+
+def _controller(ctl: dict, refs: dict, training: TrainingExcitation, base: ControllerSettings) -> ControllerSettings:
+    soft = []
+    for i, bound in enumerate(ctl.get("soft_bounds", []) or []):
+        soft.append(SoftOutputBound(**_check_keys(f"controller.soft_bounds[{i}]", bound, SOFT_BOUND_KEYS)))
+    control_horizon = ctl.get("control_horizon")
+    return ControllerSettings(
+        law=ctl.get("law", base.law),
+        horizon=_number("controller.horizon", ctl.get("horizon", base.horizon), integer=True),
+        control_horizon=None if control_horizon is None else _number("controller.control_horizon", control_horizon,
+                                                                     integer=True),
+        lower=_numbers("controller.flow_min", ctl.get("flow_min", base.lower), 2),
+        upper=_numbers("controller.flow_max", ctl.get("flow_max", base.upper), 2),
+        soft_bounds=tuple(soft), references=_references(refs, base.references), training=training,
+        reference_timing=refs.get("timing", base.reference_timing),
+        rank_tolerance=_number("controller.rank_tolerance", ctl.get("rank_tolerance", base.rank_tolerance)),
+        qp_backend=ctl.get("qp_backend", base.qp_backend),
+    )
+
+
+def _scenario(data: dict, base: Scenario) -> Scenario:
+    network, est, train, metrics = (data.get(key, {}) for key in ("network", "estimator", "training", "metrics"))
+    return Scenario(
+        plant=dataclasses.replace(base.plant, **data.get("plant", {})),
+        initial_levels=_numbers("initial_levels", data.get("initial_levels", base.initial_levels), 3),
+        output_lags=_number("network.output_lags", network.get("output_lags", base.output_lags), integer=True),
+        input_lags=_number("network.input_lags", network.get("input_lags", base.input_lags), integer=True),
+        estimator=_estimator(est, base.estimator), filter_implementation=est.get("filter", base.filter_implementation),
+        controller=_controller(data.get("controller", {}), data.get("references", {}),
+                               _training(train, base.controller.training), base.controller),
+        duration=_number("duration", data.get("duration", base.duration)),
+        training_inside=bool(train.get("inside_duration", base.training_inside)),
+        metric_samples=metrics.get("samples", base.metric_samples),
+        error_alignment=metrics.get("error_alignment", base.error_alignment),
+    )
+
+
 def scenario_from_dict(data: dict) -> Scenario:
     """Build and validate a :class:`Scenario`; every error names its field."""
     data = _check_keys("scenario", data or {}, set(SECTIONS))
     for section, allowed in SECTIONS.items():
         if allowed is not None and section in data:
             _check_keys(section, data[section], allowed)
-    base = Scenario()
     try:
-        plant = dataclasses.replace(base.plant, **data.get("plant", {}))
-        network = data.get("network", {})
-        est = data.get("estimator", {})
-        estimator = FilterSettings(
-            alpha=_number("estimator.alpha", est.get("alpha", base.estimator.alpha)),
-            beta=_number("estimator.beta", est.get("beta", base.estimator.beta)),
-            initial_covariance=_number("estimator.initial_covariance",
-                                       est.get("initial_covariance", base.estimator.initial_covariance)),
-            initial_weights=est.get("initial_weights", base.estimator.initial_weights),
-        )
-        train = data.get("training", {})
-        defaults = base.controller.training
-        training = TrainingExcitation(
-            duration=_number("training.duration", train.get("duration", defaults.duration)),
-            amplitude=_number("training.amplitude", train.get("amplitude", defaults.amplitude)),
-            offset=_number("training.offset", train.get("offset", defaults.offset)),
-            period=_number("training.period", train.get("period", defaults.period)),
-        )
-        refs = data.get("references", {})
-        references = []
-        for name, default in zip(("h1", "h2"), base.controller.references):
-            ref = _check_keys(f"references.{name}", refs.get(name, {}), REFERENCE_KEYS)
-            references.append(PiecewiseConstant(_numbers(f"references.{name}.ends", ref.get("ends", default.ends)),
-                                                 _numbers(f"references.{name}.values", ref.get("values", default.values))))
-        ctl = data.get("controller", {})
-        soft = []
-        for i, bound in enumerate(ctl.get("soft_bounds", []) or []):
-            bound = _check_keys(f"controller.soft_bounds[{i}]", bound, SOFT_BOUND_KEYS)
-            soft.append(SoftOutputBound(**bound))
-        controller = ControllerSettings(
-            law=ctl.get("law", base.controller.law),
-            horizon=_number("controller.horizon", ctl.get("horizon", base.controller.horizon), integer=True),
-            control_horizon=(None if ctl.get("control_horizon") is None
-                             else _number("controller.control_horizon", ctl["control_horizon"], integer=True)),
-            lower=_numbers("controller.flow_min", ctl.get("flow_min", base.controller.lower), 2),
-            upper=_numbers("controller.flow_max", ctl.get("flow_max", base.controller.upper), 2),
-            soft_bounds=tuple(soft), references=tuple(references), training=training,
-            reference_timing=refs.get("timing", base.controller.reference_timing),
-            rank_tolerance=_number("controller.rank_tolerance", ctl.get("rank_tolerance", base.controller.rank_tolerance)),
-            qp_backend=ctl.get("qp_backend", base.controller.qp_backend),
-        )
-        metrics = data.get("metrics", {})
-        levels = _numbers("initial_levels", data.get("initial_levels", base.initial_levels), 3)
-        scenario = Scenario(
-            plant=plant, initial_levels=levels,
-            output_lags=_number("network.output_lags", network.get("output_lags", base.output_lags), integer=True),
-            input_lags=_number("network.input_lags", network.get("input_lags", base.input_lags), integer=True),
-            estimator=estimator, filter_implementation=est.get("filter", base.filter_implementation),
-            controller=controller, duration=_number("duration", data.get("duration", base.duration)),
-            training_inside=bool(train.get("inside_duration", base.training_inside)),
-            metric_samples=metrics.get("samples", base.metric_samples),
-            error_alignment=metrics.get("error_alignment", base.error_alignment),
-        )
+        scenario = _scenario(data, Scenario())
     except ScenarioError:
         raise
     except (ValueError, TypeError) as error:
         raise ScenarioError(f"invalid scenario: {error}") from None
+    plant, levels = scenario.plant, scenario.initial_levels
     if scenario.filter_implementation not in ("fast", "full"):
         raise ScenarioError(f"scenario field 'estimator.filter' = {scenario.filter_implementation!r} is invalid: "
                             "valid values are ['fast', 'full']")

@@ -33,10 +33,15 @@ def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode:
     executor = runtime.executor()
     collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples)
     executor.add_node(collector)
-    for node_class, specs, key in NODES:
-        executor.add_node(node_class(runtime.node_context(f"{key}_node", namespace, specs, params[key])))
+    nodes = [node_class(runtime.node_context(f"{key}_node", namespace, specs, params[key]))
+             for node_class, specs, key in NODES]
+    for node in nodes:
+        executor.add_node(node)
     deadline = time.monotonic() + timeout
     while not collector.complete() and time.monotonic() < deadline:
         executor.spin_once(0.05)
+    for node in nodes:
+        if not node.context.done:
+            node.context.shutdown()  # every reader, here or elsewhere (a recorder), has acknowledged
     executor.shutdown()  # the collector keeps what it stored
     return collector

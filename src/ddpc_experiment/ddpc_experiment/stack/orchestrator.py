@@ -108,22 +108,14 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     executor = runtime.executor()
     recorder = RecorderNode(runtime.node_context("ddpc_recorder", namespace), scenario.samples, bag)
     executor.add_node(recorder)
-    env = node_environment(runtime_name)
     log_dir = log_dir or bag_dir
     procs: dict[str, subprocess.Popen] = {}
     logs = {}
     start = time.monotonic()
     progress = Progress(scenario.samples, label)
     try:
-        for package, executable, key in NODES:
-            args = ros_arguments(params[key])
-            if namespace:
-                args += ["-r", f"__ns:={namespace}"]
-            logs[executable] = open(os.path.join(log_dir, f"{executable}.log"), "w", encoding="utf-8")
-            # own session: a terminal's Ctrl-C reaches only this process, which then stops the nodes in order
-            procs[executable] = subprocess.Popen(node_command(package, executable, args, runtime_name),
-                                                 stdout=logs[executable], stderr=subprocess.STDOUT,
-                                                 start_new_session=True, env=env)
+        _start_nodes(params, namespace, runtime_name, log_dir, procs, logs)
+
         def finished() -> bool:
             if mode == "lockstep":
                 return recorder.complete()
@@ -155,6 +147,20 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     wall = time.monotonic() - start
     return RunResult(compute_metrics(recorder.trajectory(), scenario), bag_dir, wall, codes,
                      recorder.store.late_samples())
+
+
+def _start_nodes(params: dict, namespace: str, runtime_name: str, log_dir: str, procs: dict, logs: dict) -> None:
+    """Start the three node processes (into ``procs``, their logs into ``logs``)."""
+    env = node_environment(runtime_name)
+    for package, executable, key in NODES:
+        args = ros_arguments(params[key])
+        if namespace:
+            args += ["-r", f"__ns:={namespace}"]
+        logs[executable] = open(os.path.join(log_dir, f"{executable}.log"), "w", encoding="utf-8")
+        # own session: a terminal's Ctrl-C reaches only this process, which then stops the nodes in order
+        procs[executable] = subprocess.Popen(node_command(package, executable, args, runtime_name),
+                                             stdout=logs[executable], stderr=subprocess.STDOUT,
+                                             start_new_session=True, env=env)
 
 
 def stop_processes(procs: dict[str, subprocess.Popen], grace: float = 5.0) -> None:
