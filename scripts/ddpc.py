@@ -326,6 +326,21 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def _add_run_arguments(run: argparse.ArgumentParser) -> None:
+    run.add_argument("--config", help="scenario YAML (default: the paper's, scenarios/paper.yaml)")
+    run.add_argument("--controller", choices=("minls", "mpc"))
+    run.add_argument("--np", type=int, help="prediction horizon n_p")
+    run.add_argument("--nc", type=int, help="control horizon n_c (default n_p - 1)")
+    run.add_argument("--qp-backend", choices=("osqp", "daqp"))
+    run.add_argument("--h3-max", type=float, help="soft constraint h3 <= H3_MAX m (eq. 44)")
+    run.add_argument("--no-h3-constraint", action="store_true", help="drop an h3 bound the config file sets")
+    run.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    run.add_argument("--rate", type=float, default=1.0, help="realtime speed-up (plant samples every Ts/rate s)")
+    run.add_argument("--bag", help="bag directory to create (default out/bags/run-<time>)")
+    run.add_argument("--namespace", default="", help="ROS namespace of the nodes, e.g. /tank1")
+    run.add_argument("--timeout", type=float, help="give up after this many seconds of wall time")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ddpc.py", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -343,18 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     echo.add_argument("--count", type=int, default=0, help="stop after this many messages (0: never)")
     echo.set_defaults(func=cmd_echo)
     run = sub.add_parser("run", help="run the experiment through the node stack and record a bag")
-    run.add_argument("--config", help="scenario YAML (default: the paper's, scenarios/paper.yaml)")
-    run.add_argument("--controller", choices=("minls", "mpc"))
-    run.add_argument("--np", type=int, help="prediction horizon n_p")
-    run.add_argument("--nc", type=int, help="control horizon n_c (default n_p - 1)")
-    run.add_argument("--qp-backend", choices=("osqp", "daqp"))
-    run.add_argument("--h3-max", type=float, help="soft constraint h3 <= H3_MAX m (eq. 44)")
-    run.add_argument("--no-h3-constraint", action="store_true", help="drop an h3 bound the config file sets")
-    run.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    run.add_argument("--rate", type=float, default=1.0, help="realtime speed-up (plant samples every Ts/rate s)")
-    run.add_argument("--bag", help="bag directory to create (default out/bags/run-<time>)")
-    run.add_argument("--namespace", default="", help="ROS namespace of the nodes, e.g. /tank1")
-    run.add_argument("--timeout", type=float, help="give up after this many seconds of wall time")
+    _add_run_arguments(run)
     run.set_defaults(func=cmd_run)
     report = sub.add_parser("report", help="metrics recomputed from bags (any rosbag2 MCAP bag of ddpc topics)")
     plot = sub.add_parser("plot", help="Figures 2 and 3 (PNG) from bags")
