@@ -36,7 +36,8 @@ class Stack:
             self.params["estimator"]["checkpoint"] = str(tmp_path / "estimator.npz")
         self.bag = BagWriter(tmp_path / "bag", self.namespace)
         self.executor = CycloneExecutor()
-        self.recorder = RecorderNode(CycloneNodeContext("recorder", self.namespace, {}), SCENARIO.samples, self.bag)
+        self.recorder = RecorderNode(CycloneNodeContext("recorder", self.namespace, {}), SCENARIO.samples, self.bag,
+                                     hold_plant=True)
         self.executor.add_node(self.recorder)
         self.logs = tmp_path
         self.procs: dict[str, subprocess.Popen] = {}

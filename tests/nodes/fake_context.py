@@ -16,7 +16,8 @@ class FakeContext:
         self.sent: dict[str, list] = {}
         self.callbacks: dict[str, object] = {}
         self.timers = []
-        self.readers = 0
+        self.readers = 0  # what subscriber_count answers
+        self.writers = 0  # what publisher_count answers
         self.done = False
 
     def publisher(self, spec):
@@ -35,6 +36,9 @@ class FakeContext:
 
     def subscriber_count(self, spec):
         return self.readers
+
+    def publisher_count(self, spec):
+        return self.writers
 
     def shutdown(self):
         self.done = True

@@ -106,3 +106,17 @@ def test_realtime_plant_steps_one_sample_per_tick_of_a_ts_over_rate_timer():
     for k in range(1, 4):
         tick()
         assert node.sample == k and ctx.last("levels").sample == k
+
+
+def test_a_collector_holding_the_plant_reads_levels_only_once_every_node_was_found():
+    from ddpc_experiment.bags.collector import CollectorNode
+
+    ctx = FakeContext([])
+    collector = CollectorNode(ctx, 10, hold_plant=True)
+    assert "levels" not in ctx.callbacks and "flows" in ctx.callbacks  # the plant waits for this reader
+    (_, release), = ctx.timers
+    release()
+    assert "levels" not in ctx.callbacks and "controller/diagnostics" in collector.without_publisher()
+    ctx.writers = 1  # every other topic now has a publisher
+    release()
+    assert "levels" in ctx.callbacks and collector.levels_subscribed and collector.without_publisher() == []

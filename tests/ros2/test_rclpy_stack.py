@@ -80,20 +80,26 @@ def test_a_mixed_graph_gives_the_same_metrics():
     _assert_same(compute_metrics(collector.trajectory(), scenario), simulate(scenario)[1])
 
 
-def test_cyclone_runtime_nodes_are_in_the_ros_graph():
-    """What `ros2 node list` shows: a plant started on the Cyclone runtime is a node of the graph."""
-    require_rmw_cyclonedds()
-    import time
-
+def _node_and_probe(module: str, runtime_name: str, probe_name: str):
+    """(namespace, a node process of ``module`` on ``runtime_name`` in a fresh namespace, an rclpy probe node)."""
     from rclpy.node import Node
 
     from ddpc_common.rclpy_runtime import ensure_init
 
     namespace = fresh_namespace()
-    plant = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-r",
-                              f"__ns:={namespace}"], env=env("cyclonedds"))
+    process = subprocess.Popen([sys.executable, "-m", module, "--ros-args", "-r", f"__ns:={namespace}"],
+                               env=env(runtime_name))
     ensure_init()
-    probe = Node("graph_probe")
+    return namespace, process, Node(probe_name)
+
+
+def test_cyclone_runtime_nodes_are_in_the_ros_graph():
+    """What `ros2 node list` shows: a plant started on the Cyclone runtime is a node of the graph."""
+    require_rmw_cyclonedds()
+    import time
+
+
+    namespace, plant, probe = _node_and_probe("ddpc_plant.plant_node", "cyclonedds", "graph_probe")
     try:
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
@@ -135,16 +141,10 @@ def test_parameters_are_read_only_for_ros2_param_set():
     import time
 
     from rcl_interfaces.srv import DescribeParameters, SetParameters
-    from rclpy.node import Node
     from rclpy.parameter import Parameter
 
-    from ddpc_common.rclpy_runtime import ensure_init
 
-    namespace = fresh_namespace()
-    node = subprocess.Popen([sys.executable, "-m", "ddpc_controller.controller_node", "--ros-args", "-r",
-                             f"__ns:={namespace}"], env=env("rclpy"))
-    ensure_init()
-    client_node = Node("param_probe")
+    namespace, node, client_node = _node_and_probe("ddpc_controller.controller_node", "rclpy", "param_probe")
     try:
         describe = client_node.create_client(DescribeParameters, f"{namespace}/controller_node/describe_parameters")
         setter = client_node.create_client(SetParameters, f"{namespace}/controller_node/set_parameters")

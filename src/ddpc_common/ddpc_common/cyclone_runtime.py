@@ -54,6 +54,7 @@ class CycloneNodeContext:
         self._topics: dict[str, Topic] = {}
         self.writers: dict[str, DataWriter] = {}
         self.readers: list[tuple[DataReader, ReadCondition, object]] = []
+        self._reader_topics: dict[str, DataReader] = {}
         self.timers: list[list] = []  # [period, next_due, callback]
         self.done = False
         self._publish_graph()
@@ -85,6 +86,7 @@ class CycloneNodeContext:
         reader = DataReader(self._participant, self._topic(spec.name), qos=endpoint_qos(keep_all, READER_DEPTH))
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         self.readers.append((reader, condition, callback))
+        self._reader_topics[spec.name] = reader
         self._publish_graph()
 
     def timer(self, period: float, callback) -> None:
@@ -92,6 +94,9 @@ class CycloneNodeContext:
 
     def subscriber_count(self, spec: contract.TopicSpec) -> int:
         return self.writers[spec.name].get_publication_matched_status().current_count
+
+    def publisher_count(self, spec: contract.TopicSpec) -> int:
+        return self._reader_topics[spec.name].get_subscription_matched_status().current_count
 
     def close(self) -> None:
         """Delete this node's DDS entities now (cyclonedds-python deletes an entity in ``__del__``
@@ -103,7 +108,7 @@ class CycloneNodeContext:
             reader.__del__()
         for writer in self.writers.values():
             writer.__del__()
-        self.readers, self.writers = [], {}
+        self.readers, self.writers, self._reader_topics = [], {}, {}
         self.timers = []
 
     def shutdown(self) -> None:
@@ -122,17 +127,24 @@ class CycloneExecutor(NodeExecutor):
 
     def __init__(self, *nodes):
         self._waitset = WaitSet(participant())
+        self._attached: dict[int, list] = {}  # node id -> conditions on the waitset
         super().__init__(*nodes)
 
     def _attach(self, node) -> None:
-        for _, condition, _ in node.context.readers:
+        """Put the node's readers on the waitset (again after it subscribed to more topics)."""
+        attached = self._attached.setdefault(id(node), [])
+        for _, condition, _ in node.context.readers[len(attached):]:
             self._waitset.attach(condition)
+            attached.append(condition)
 
     def _detach(self, node) -> None:
-        for _, condition, _ in node.context.readers:
+        for condition in self._attached.pop(id(node), []):
             self._waitset.detach(condition)
 
     def _dispatch(self, timeout: float) -> None:
+        for node in self.nodes:
+            if len(node.context.readers) != len(self._attached.get(id(node), ())):
+                self._attach(node)
         now = time.monotonic()
         due = [t[1] for n in self.nodes for t in n.context.timers]
         wait = max(0.0, min([timeout, *(d - now for d in due)]))

@@ -15,6 +15,19 @@ from .errors import ParameterError
 EXIT_BAD_PARAMETER = 2
 
 
+def _number(value, bad: ParameterError) -> float:
+    """``value`` as a float that is not NaN (bools are not numbers here), else raise ``bad``."""
+    if isinstance(value, bool):
+        raise bad
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise bad from None
+    if math.isnan(number):
+        raise bad
+    return number
+
+
 @dataclass(frozen=True)
 class ParameterSpec:
     name: str
@@ -47,24 +60,12 @@ class ParameterSpec:
             if not isinstance(value, bool):
                 raise bad
         elif kind is int:
-            if isinstance(value, bool):
-                raise bad
-            try:
-                as_float = float(value)
-            except (TypeError, ValueError):
-                raise bad from None
+            as_float = _number(value, bad)
             if not as_float.is_integer():
                 raise bad
             value = int(as_float)
         elif kind is float:
-            if isinstance(value, bool):
-                raise bad
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise bad from None
-            if math.isnan(value):
-                raise bad
+            value = _number(value, bad)
         elif kind is list:
             if isinstance(value, str):
                 try:

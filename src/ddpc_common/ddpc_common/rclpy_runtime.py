@@ -105,6 +105,9 @@ class RclpyNodeContext:
     def subscriber_count(self, spec: contract.TopicSpec) -> int:
         return self._publishers[spec.name].get_subscription_count()
 
+    def publisher_count(self, spec: contract.TopicSpec) -> int:
+        return self.node.count_publishers(spec.name)  # the ROS graph's count: found by discovery
+
     def shutdown(self) -> None:
         for publisher in self._publishers.values():
             publisher.wait_for_all_acked(Duration(seconds=1))

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ddpc_common.validation import check_choice
 from ddpc_estimator.network import NetworkDimensions, RegressorHistory
 
 from .errors import ControllerParameterError
@@ -44,14 +45,8 @@ class ControllerSettings:
     qp_backend: str = "osqp"  # or "daqp" (exact dual active set, see qp.py)
 
     def __post_init__(self) -> None:
-        if self.law not in LAWS:
-            raise ControllerParameterError(f"law={self.law!r} is invalid: valid values are {LAWS}")
-        if self.reference_timing not in REFERENCE_TIMING:
-            raise ControllerParameterError(
-                f"reference_timing={self.reference_timing!r} is invalid: valid values are {REFERENCE_TIMING}"
-            )
-        if self.qp_backend not in BACKENDS:
-            raise ControllerParameterError(f"qp_backend={self.qp_backend!r} is invalid: valid values are {tuple(BACKENDS)}")
+        for name, choices in (("law", LAWS), ("reference_timing", REFERENCE_TIMING), ("qp_backend", BACKENDS)):
+            check_choice(name, getattr(self, name), choices, ControllerParameterError)
         if len(self.references) != len(self.selection):
             raise ControllerParameterError(
                 f"{len(self.references)} reference profiles given for {len(self.selection)} controlled outputs"

@@ -86,10 +86,8 @@ def _check_sample(dims: NetworkDimensions, regressor, output) -> tuple[np.ndarra
     return regressor, output
 
 
-class FullKalmanFilter:
-    """Eqs. 9-15 on the full covariance P (nr x nr). Test oracle."""
-
-    STORED_COVARIANCE = "covariance"  # the attribute holding what this filter keeps of P (checkpoints)
+class _KalmanFilter:
+    """What both implementations share: dimensions, settings, and the start of every (re)set."""
 
     def __init__(self, dims: NetworkDimensions, settings: FilterSettings | None = None):
         self.dims = dims
@@ -97,8 +95,21 @@ class FullKalmanFilter:
         self.reset()
 
     def reset(self, weights: np.ndarray | None = None) -> None:
+        raise NotImplementedError
+
+    def _start_vector(self, weights: np.ndarray | None) -> np.ndarray:
+        """x_0 (nr,): the settings' initial weights, or vec(``weights``) (r x n) to restart from."""
+        return self.settings.initial_vector(self.dims) if weights is None else vec(self.dims.check_weights(weights))
+
+
+class FullKalmanFilter(_KalmanFilter):
+    """Eqs. 9-15 on the full covariance P (nr x nr). Test oracle."""
+
+    STORED_COVARIANCE = "covariance"  # the attribute holding what this filter keeps of P (checkpoints)
+
+    def reset(self, weights: np.ndarray | None = None) -> None:
         nr = self.dims.weight_count
-        self.x = self.settings.initial_vector(self.dims) if weights is None else vec(self.dims.check_weights(weights))
+        self.x = self._start_vector(weights)
         self.covariance = self.settings.initial_covariance * np.eye(nr)
 
     @property
@@ -127,20 +138,14 @@ class FullKalmanFilter:
         return float(np.trace(self.covariance))
 
 
-class FastKalmanFilter:
+class FastKalmanFilter(_KalmanFilter):
     """Eqs. 9-15 with P = Pi kron I_r, exact when P_0 and Q are multiples of I."""
 
     STORED_COVARIANCE = "pi"  # Pi (n x n); P itself is never formed
 
-    def __init__(self, dims: NetworkDimensions, settings: FilterSettings | None = None):
-        self.dims = dims
-        self.settings = settings or FilterSettings()
-        self.reset()
-
     def reset(self, weights: np.ndarray | None = None) -> None:
         n = self.dims.regressor_size
-        x0 = self.settings.initial_vector(self.dims) if weights is None else vec(self.dims.check_weights(weights))
-        self._weights = unvec(x0, self.dims.outputs).copy()  # X (r x n)
+        self._weights = unvec(self._start_vector(weights), self.dims.outputs).copy()  # X (r x n)
         self.pi = self.settings.initial_covariance * np.eye(n)  # Pi (n x n)
         self._process_noise = self.settings.alpha * np.eye(n)  # Q = alpha I in the Pi form
 

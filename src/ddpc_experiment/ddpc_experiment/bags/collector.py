@@ -9,15 +9,39 @@ from ddpc_experiment.bags.samples import SampleStore
 
 
 class CollectorNode(DdpcNode):
-    """Subscribes to every topic; ``on_raw(topic, dims, offset, data)`` is called for each valid message."""
+    """Subscribes to every topic; ``on_raw(topic, dims, offset, data)`` is called for each valid message.
 
-    def __init__(self, context, samples: int):
+    ``hold_plant``: subscribe to ``levels`` only once every other topic has a publisher. A plant that
+    waits for this collector among its levels readers then cannot start before the collector has
+    found every node of the run (discovery between two of the nodes can be slower than the run).
+    """
+
+    def __init__(self, context, samples: int, hold_plant: bool = False):
         super().__init__(context)
         self.store = SampleStore(samples)
         self.received = 0  # every message taken from the readers, valid or not
+        self.levels_subscribed = False
         for spec in contract.ALL_TOPICS:
-            context.subscription(spec, lambda dims, off, data, spec=spec: self.on_message(spec, dims, off, data),
-                                 keep_all=True)
+            if spec is not contract.LEVELS:
+                self._subscribe(spec)
+        if hold_plant:
+            context.timer(0.05, self._release_plant)
+        else:
+            self._subscribe(contract.LEVELS)
+
+    def _subscribe(self, spec) -> None:
+        self.context.subscription(spec, lambda dims, off, data: self.on_message(spec, dims, off, data),
+                                  keep_all=True)
+        self.levels_subscribed = self.levels_subscribed or spec is contract.LEVELS
+
+    def without_publisher(self) -> list[str]:
+        """The topics (other than levels) on which no publisher has been found yet."""
+        return [spec.name for spec in contract.ALL_TOPICS
+                if spec is not contract.LEVELS and self.context.publisher_count(spec) == 0]
+
+    def _release_plant(self) -> None:
+        if not self.levels_subscribed and not self.without_publisher():
+            self._subscribe(contract.LEVELS)
 
     def on_message(self, spec, dims, data_offset, data) -> None:
         self.received += 1

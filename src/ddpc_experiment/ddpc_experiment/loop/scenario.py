@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ddpc_common.validation import check_choice
 from ddpc_controller.controller import ControllerSettings
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_estimator.network import NetworkDimensions
@@ -43,12 +44,8 @@ class Scenario:
     error_alignment: str = "next"
 
     def __post_init__(self) -> None:
-        if self.metric_samples not in METRIC_SAMPLES:
-            raise ScenarioError(f"metric_samples={self.metric_samples!r} is invalid: valid values are {METRIC_SAMPLES}")
-        if self.error_alignment not in ERROR_ALIGNMENT:
-            raise ScenarioError(
-                f"error_alignment={self.error_alignment!r} is invalid: valid values are {ERROR_ALIGNMENT}"
-            )
+        check_choice("metric_samples", self.metric_samples, METRIC_SAMPLES, ScenarioError)
+        check_choice("error_alignment", self.error_alignment, ERROR_ALIGNMENT, ScenarioError)
         if not (np.isfinite(self.duration) and self.duration > 0):
             raise ScenarioError(f"duration={self.duration!r} is invalid: finite and > 0 s")
 

@@ -106,7 +106,8 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     params["estimator"]["checkpoint"] = os.path.join(bag_dir, "estimator_checkpoint.npz")  # a restart resumes
     runtime_name = runtime.runtime_name()
     executor = runtime.executor()
-    recorder = RecorderNode(runtime.node_context("ddpc_recorder", namespace), scenario.samples, bag)
+    # the plant waits for the recorder's levels reader, which waits until every node's writers were found
+    recorder = RecorderNode(runtime.node_context("ddpc_recorder", namespace), scenario.samples, bag, hold_plant=True)
     executor.add_node(recorder)
     log_dir = log_dir or bag_dir
     procs: dict[str, subprocess.Popen] = {}
@@ -131,6 +132,10 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
                     raise RunError(f"{name} exited with status {code} at sample {recorder.store.measured}; "
                                    f"its log: {logs[name].name}")
             if time.monotonic() - start > timeout:
+                if not recorder.levels_subscribed:
+                    raise RunError(f"the recorder found no publisher of {recorder.without_publisher()} within "
+                                   f"{timeout:.0f} s, so the plant never started: are all nodes on one domain and "
+                                   "discovery range (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE)?")
                 raise RunError(f"scenario not finished after {timeout:.0f} s; missing {recorder.store.missing()}")
         progress.update(scenario.samples)
         codes = _wait(procs, 30.0, "the last sample was recorded")
