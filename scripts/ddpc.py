@@ -12,6 +12,7 @@
     ddpc.py record BAG [--namespace NS] [--samples N]     record every ddpc topic until N samples, Ctrl-C or SIGTERM
     ddpc.py recover BAG [--out DIR]                       rebuild a complete bag from what a killed recorder left
     ddpc.py bench [--quick] [--out FILE]                  benchmarks: estimator, control cycle, stack, memory, DDS
+    ddpc.py setpoint V [V ...] [--from-sample K]         new references on the setpoint topic (no ROS 2 needed)
     ddpc.py docs                                          regenerate the topic table of docs/interfaces.md
 """
 
@@ -73,6 +74,31 @@ def cmd_echo(args) -> int:
 
     context.subscription(spec, show)
     return runtime.executor(ContextNode(context)).spin_until_interrupted()
+
+
+def cmd_setpoint(args) -> int:
+    """Like `ros2 topic pub --once setpoint`: new references from sample --from-sample on."""
+    import time as _time
+
+    from ddpc_common import contract, runtime
+    from ddpc_common.node_base import ContextNode
+
+    context = runtime.node_context("ddpc_setpoint", args.namespace)
+    publish = context.publisher(contract.SETPOINT)
+    executor = runtime.executor(ContextNode(context))
+    deadline = _time.monotonic() + args.wait
+    while context.subscriber_count(contract.SETPOINT) < 1:
+        if _time.monotonic() > deadline:
+            print(f"ddpc.py setpoint: no reader of {args.namespace or ''}/setpoint within {args.wait:g} s "
+                  "(is the controller running, on this domain?)", file=sys.stderr)
+            executor.shutdown()
+            return 1
+        executor.spin_once(0.05)
+    publish(args.from_sample, 0.0, args.values)
+    context.shutdown()  # once every reader acknowledged it
+    executor.shutdown()
+    print(f"setpoint {args.values} from sample {args.from_sample} sent")
+    return 0
 
 
 def _scenario_from_args(args):
@@ -383,6 +409,12 @@ def build_parser() -> argparse.ArgumentParser:
     recover.add_argument("bag")
     recover.add_argument("--out", help="new bag directory (default BAG-recovered)")
     recover.set_defaults(func=cmd_recover)
+    setpoint = sub.add_parser("setpoint", help="publish new references for the controller (the setpoint topic)")
+    setpoint.add_argument("values", nargs="+", type=float, help="one value per controlled output, e.g. 0.3 0.2")
+    setpoint.add_argument("--from-sample", type=int, default=0, help="the sample they hold from (default: now)")
+    setpoint.add_argument("--namespace", default="")
+    setpoint.add_argument("--wait", type=float, default=10.0, help="wait this long for a reader, s")
+    setpoint.set_defaults(func=cmd_setpoint)
     docs = sub.add_parser("docs", help="rewrite the generated topic table of docs/interfaces.md from the contract")
     docs.set_defaults(func=cmd_docs)
     bench = sub.add_parser("bench", help="benchmarks, printed and written to out/bench.json")

@@ -19,7 +19,7 @@ from ddpc_experiment.results.table2 import scenario_for
 ROOT = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, str(ROOT / "scripts" / "ddpc.py")]
 TOPICS = {"/levels": 322, "/flows": 321, "/weights": 321, "/reference": 321, "/plant/diagnostics": 321,
-          "/estimator/diagnostics": 321, "/controller/diagnostics": 321}
+          "/estimator/diagnostics": 321, "/controller/diagnostics": 321, "/setpoint": 0}
 NUMBER = r"([0-9.]+e[-+][0-9]+)"
 
 

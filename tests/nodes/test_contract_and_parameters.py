@@ -26,8 +26,9 @@ def test_encode_decode_round_trip_with_labels_and_header():
     message = contract.decode(contract.WEIGHTS, dims, offset, data, (3, 4))
     assert message.sample == 7 and message.time == 35.0
     np.testing.assert_array_equal(message.values, np.arange(12.0).reshape(3, 4))
-    with pytest.raises(contract.ContractError, match="contract"):  # weights always have r = 3 rows
-        contract.decode(contract.WEIGHTS, [("output", 2, 6), ("regressor", 3, 3)], 2, [0.0] * 8)
+    with pytest.raises(contract.ContractError, match=r"publisher sends sizes \(2, 3\), this node is configured "
+                                                     r"for \(3, 4\)"):  # the receiver's sizes decide
+        contract.decode(contract.WEIGHTS, [("output", 2, 6), ("regressor", 3, 3)], 2, [0.0] * 8, (3, 4))
 
 
 @pytest.mark.parametrize("dims, offset, data, kind", [
@@ -105,5 +106,5 @@ def test_the_interface_document_shows_the_contract_in_force():
 
     document = (Path(__file__).resolve().parents[2] / "docs" / "interfaces.md").read_text(encoding="utf-8")
     assert contract_table.markdown() in document, "docs/interfaces.md is stale: run scripts/ddpc.py docs"
-    assert "| `levels` | plant_node | estimator_node, controller_node | `tank: 3` | h1, h2, h3 = y_k | m | [0, 10] |" \
-        in document
+    assert "| `levels` | plant_node | estimator_node, controller_node | `tank: r` | y_k, r = `outputs` values " \
+        "(h1, h2, h3) | m | [0, 10] |" in document

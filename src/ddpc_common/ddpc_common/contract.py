@@ -47,18 +47,29 @@ REJECT_FIELDS = tuple(f"rejected_{kind}" for kind in REJECT_KINDS)
 # Field order of the diagnostics payloads
 PLANT_FIELDS = ("applied_q1", "applied_q2", "flows_saturated", "overflow_h1", "overflow_h2", "overflow_h3",
                 "empty_h1", "empty_h2", "empty_h3") + REJECT_FIELDS
-ESTIMATOR_FIELDS = ("innovation_h1", "innovation_h2", "innovation_h3", "covariance_trace", "updated", "resets",
-                    "warming_up") + REJECT_FIELDS
+
+
+def estimator_fields(outputs: int) -> tuple[str, ...]:
+    """estimator/diagnostics for r = ``outputs``: one innovation per output, then the fixed fields."""
+    return tuple(f"innovation_{i + 1}" for i in range(outputs)) + ("covariance_trace", "updated", "resets",
+                                                                   "warming_up") + REJECT_FIELDS
+
+
+ESTIMATOR_FIELDS = estimator_fields(3)  # the three-tank plant
 CONTROLLER_FIELDS = ("law", "status", "rank", "iterations", "solve_time", "slack", "saturated", "fallback",
                      "watchdog") + REJECT_FIELDS
-LEVELS = TopicSpec("levels", ("tank",), "m", 0.0, 10.0, (3,))
-FLOWS = TopicSpec("flows", ("pump",), "m^3/s", 0.0, 1.0, (2,))
-WEIGHTS = TopicSpec("weights", ("output", "regressor"), "1", sizes=(3, None))  # columns: n = 3 n_y + 2 n_u + 1
-REFERENCE = TopicSpec("reference", ("controlled_output",), "m", sizes=(2,))
+# Sizes None: set by the receiving node's parameters (outputs r, inputs m, controlled outputs l, lags)
+LEVELS = TopicSpec("levels", ("tank",), "m", 0.0, 10.0)  # r measured outputs
+FLOWS = TopicSpec("flows", ("pump",), "m^3/s", 0.0, 1.0)  # m inputs
+WEIGHTS = TopicSpec("weights", ("output", "regressor"), "1")  # r x n, n = r n_y + m n_u + 1
+REFERENCE = TopicSpec("reference", ("controlled_output",), "m")  # l references in force
+SETPOINT = TopicSpec("setpoint", ("controlled_output",), "m")  # l values, holding from sample data[0]
 PLANT_DIAGNOSTICS = TopicSpec("plant/diagnostics", ("field",), "mixed", sizes=(len(PLANT_FIELDS),))
-ESTIMATOR_DIAGNOSTICS = TopicSpec("estimator/diagnostics", ("field",), "mixed", sizes=(len(ESTIMATOR_FIELDS),))
+ESTIMATOR_DIAGNOSTICS = TopicSpec("estimator/diagnostics", ("field",), "mixed")  # estimator_fields(r)
 CONTROLLER_DIAGNOSTICS = TopicSpec("controller/diagnostics", ("field",), "mixed", sizes=(len(CONTROLLER_FIELDS),))
-ALL_TOPICS = (LEVELS, FLOWS, WEIGHTS, REFERENCE, PLANT_DIAGNOSTICS, ESTIMATOR_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS)
+ALL_TOPICS = (LEVELS, FLOWS, WEIGHTS, REFERENCE, PLANT_DIAGNOSTICS, ESTIMATOR_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS,
+              SETPOINT)
+OPTIONAL_TOPICS = (SETPOINT,)  # a run needs no publisher on these
 LAW_CODES = {"training": 0, "minls": 1, "mpc": 2, "hold": 3, "pumps_off": 4}
 STATUS_CODES = {"ok": 0, "solved": 0, "unconstrained": 1, "rank_deficient": 2, "fallback": 3, "hold": 4,
                 "watchdog": 5, "warming_up": 6}
@@ -89,7 +100,9 @@ def decode(spec: TopicSpec, dims, data_offset: int, data, shape: tuple[int, ...]
     if data_offset != HEADER:
         raise ContractError("layout", f"{spec.name}: data_offset {data_offset} != {HEADER}")
     if shape is not None and sizes != tuple(shape):
-        raise ContractError("shape", f"{spec.name}: sizes {sizes} != expected {tuple(shape)}")
+        raise ContractError("shape", f"{spec.name}: the publisher sends sizes {sizes}, this node is configured "
+                                     f"for {tuple(shape)} (parameters outputs, inputs, output_lags, input_lags, "
+                                     "selection): configure both sides alike")
     if spec.sizes is not None and any(want is not None and got != want for got, want in zip(sizes, spec.sizes)):
         raise ContractError("shape", f"{spec.name}: sizes {sizes} != contract {spec.sizes}")
     expected_len = HEADER + int(np.prod(sizes, dtype=np.int64))

@@ -14,15 +14,18 @@ END = "<!-- topics: end -->"
 
 # who publishes and reads each topic, and what the payload means
 ROLES = {
-    "levels": ("plant_node", "estimator_node, controller_node", "h1, h2, h3 = y_k"),
-    "flows": ("controller_node", "plant_node, estimator_node", "Q1, Q2 = u_k, applied over [t_k, t_k+1)"),
+    "levels": ("plant_node", "estimator_node, controller_node", "y_k, r = `outputs` values (h1, h2, h3)"),
+    "flows": ("controller_node", "plant_node, estimator_node",
+              "u_k, m = `inputs` values (Q1, Q2), applied over [t_k, t_k+1)"),
     "weights": ("estimator_node", "controller_node",
-                "X̂_k = [A N B b] (eq. 5), n = 3·n_y + 2·n_u + 1 (26 in the paper)"),
-    "reference": ("controller_node", "(recorder)", "z_ref(t_k) for h1, h2"),
+                "X̂_k = [A N B b] (eq. 5), r × n, n = r·n_y + m·n_u + 1 (3 × 26 in the paper)"),
+    "reference": ("controller_node", "(recorder)", "z_ref(t_k), l values (h1, h2)"),
+    "setpoint": ("anyone (`ros2 topic pub`, `ddpc.py setpoint`)", "controller_node, (recorder)",
+                 "l new reference values, in force from sample data[0] on"),
     "plant/diagnostics": ("plant_node", "controller_node, (recorder)", ", ".join(contract.PLANT_FIELDS[:9])
                           + ", then the 7 rejection counts"),
-    "estimator/diagnostics": ("estimator_node", "(recorder)", ", ".join(contract.ESTIMATOR_FIELDS[:7])
-                              + ", then the 7 rejection counts"),
+    "estimator/diagnostics": ("estimator_node", "(recorder)", "innovation_1 … innovation_r, "
+                              + ", ".join(contract.ESTIMATOR_FIELDS[3:7]) + ", then the 7 rejection counts"),
     "controller/diagnostics": ("controller_node", "(recorder)", ", ".join(contract.CONTROLLER_FIELDS[:9])
                                + ", then the 7 rejection counts"),
 }
@@ -39,8 +42,10 @@ def valid_range(spec: contract.TopicSpec) -> str:
 
 
 def dims(spec: contract.TopicSpec) -> str:
-    sizes = spec.sizes or (None,) * len(spec.labels)
-    return ", ".join(f"`{label}: {'n' if size is None else size}`" for label, size in zip(spec.labels, sizes))
+    by_parameter = {"levels": ("r",), "flows": ("m",), "weights": ("r", "n"), "reference": ("l",),
+                    "setpoint": ("l",), "estimator/diagnostics": ("r + 11",)}
+    sizes = spec.sizes or by_parameter[spec.name]
+    return ", ".join(f"`{label}: {size}`" for label, size in zip(spec.labels, sizes))
 
 
 def markdown() -> str:

@@ -68,9 +68,16 @@ def discovery_qos() -> Qos:
     )
 
 
-def dds_topic_name(namespace: str, topic: str) -> str:
+def dds_topic_name(namespace: str, topic: str, remaps: dict | None = None) -> str:
+    """``rt/<namespace>/<topic>``, after the ROS remapping rules ``remaps`` (relative or absolute names)."""
     namespace = namespace.strip("/")
-    return "rt/" + (f"{namespace}/" if namespace else "") + topic
+    qualified = "/" + (f"{namespace}/" if namespace else "") + topic
+    for name in (topic, qualified):
+        if remaps and name in remaps:
+            target = remaps[name]
+            qualified = target if target.startswith("/") else "/" + (f"{namespace}/" if namespace else "") + target
+            break
+    return "rt" + qualified
 
 
 def gid(entity) -> Gid:

@@ -43,10 +43,11 @@ NAME = "cyclonedds"
 class CycloneNodeContext:
     """What a ddpc node sees of its runtime: publishers, subscriptions, timers, logger, parameters."""
 
-    def __init__(self, name: str, namespace: str, parameters: dict):
+    def __init__(self, name: str, namespace: str, parameters: dict, remaps: dict | None = None):
         self.name = name
         self.namespace = namespace
         self.parameters = parameters
+        self.remaps = dict(remaps or {})  # ROS remapping rules for topic names
         prefix = namespace.strip("/").replace("/", ".")
         self.logger = logging.getLogger(f"{prefix}.{name}" if prefix else name)
         self._participant = participant()
@@ -64,7 +65,8 @@ class CycloneNodeContext:
 
     def _topic(self, name: str) -> Topic:
         if name not in self._topics:
-            self._topics[name] = Topic(self._participant, dds_topic_name(self.namespace, name), Float64MultiArray)
+            self._topics[name] = Topic(self._participant, dds_topic_name(self.namespace, name, self.remaps),
+                                       Float64MultiArray)
         return self._topics[name]
 
     def publisher(self, spec: contract.TopicSpec):
@@ -178,7 +180,7 @@ def build_node(node_class, default_name: str, specs, argv: list[str]):
     args = parse_ros_arguments(argv)
     name = args.node_name or default_name
     values = resolve_parameters(list(specs), args, f"{args.namespace.rstrip('/')}/{name}")
-    return node_class(CycloneNodeContext(name, args.namespace, values))
+    return node_class(CycloneNodeContext(name, args.namespace, values, args.remaps))
 
 
 def configure_logging() -> None:

@@ -100,6 +100,7 @@ class RosArguments:
     namespace: str = ""
     node_name: str | None = None
     params_files: list[str] = field(default_factory=list)
+    remaps: dict = field(default_factory=dict)  # topic name -> new name (-r levels:=/my_plant/measurements)
 
 
 def _yaml_value(text: str):
@@ -149,8 +150,11 @@ def parse_ros_arguments(argv: list[str]) -> RosArguments:
                     args.namespace = text
                 elif name == "__node" or name == "__name":
                     args.node_name = text
+                elif name.startswith("__") or not name.strip("/") or not text.strip("/"):
+                    raise ParameterError(f"remapping {value!r} is not supported: use __ns:=, __node:= or "
+                                         "topic:=new_topic")
                 else:
-                    raise ParameterError(f"remapping {value!r} is not supported: use __ns:= or __node:=")
+                    args.remaps[name] = text
         elif in_ros and token.startswith("-"):
             raise ParameterError(f"unsupported ROS argument {token!r}")
         i += 1  # arguments outside --ros-args are the executable's own (ros2 run passes none)

@@ -71,9 +71,22 @@ class AdaptiveController:
                                             rank_tolerance=settings.rank_tolerance, **common)
         self.history = RegressorHistory(dims)
         self.last_flows = np.zeros(dims.inputs)
+        self.setpoints: list[tuple[float, np.ndarray]] = []  # (from time in s, z_ref (l,)), by time
+
+    def set_reference(self, from_time: float, values) -> None:
+        """z_ref = ``values`` (l,) from ``from_time`` (s) on, over the schedule and earlier setpoints."""
+        values = np.asarray(values, dtype=float)
+        if values.shape != (len(self.settings.selection),) or not np.all(np.isfinite(values)):
+            raise ControllerParameterError(f"setpoint {values.tolist()} is invalid: valid is "
+                                           f"{len(self.settings.selection)} finite values")
+        self.setpoints = sorted([*(s for s in self.setpoints if s[0] != from_time), (from_time, values)],
+                                key=lambda s: s[0])
 
     def reference(self, time: float) -> np.ndarray:
-        """z_ref at ``time`` (l,), m."""
+        """z_ref at ``time`` (l,), m: the latest setpoint in force, else the schedule."""
+        current = [values for start, values in self.setpoints if start <= time + 1e-9]
+        if current:
+            return current[-1].copy()
         return np.array([profile(time) for profile in self.settings.references])
 
     def target_reference(self, time: float) -> np.ndarray:

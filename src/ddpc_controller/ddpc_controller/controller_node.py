@@ -29,22 +29,32 @@ PARAMETERS = [
     ParameterSpec("control_horizon", 0, "n_c, free moves (0: n_p - 1)", 0, 499),
     ParameterSpec("qp_backend", "osqp", "QP solver: osqp or daqp", choices=("osqp", "daqp")),
     ParameterSpec("rank_tolerance", 1e-9, "min-LS: singular values below this times sigma_max count as 0", 0.0, 0.999),
+    ParameterSpec("outputs", 3, "r, measured outputs on the levels topic (must match the estimator)", 1, 1000),
+    ParameterSpec("inputs", 2, "m, inputs on the flows topic (must match the estimator)", 1, 1000),
+    ParameterSpec("selection", [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+                  "L (eq. 22), l x r row-major: which outputs are controlled (paper: h1, h2)", -1e6, 1e6),
     ParameterSpec("output_lags", 5, "n_y, must match the estimator", 1, 100),
     ParameterSpec("input_lags", 5, "n_u, must match the estimator", 1, 100),
     ParameterSpec("sample_time", 5.0, "Ts, s", 1e-3, 3600.0),
-    ParameterSpec("flow_min", [0.0, 0.0], "Lower bounds of Q1, Q2, m^3/s (eq. 40)", 0.0, 1.0),
-    ParameterSpec("flow_max", [1e-4, 1e-4], "Upper bounds of Q1, Q2, m^3/s (eq. 40)", 0.0, 1.0),
+    ParameterSpec("flow_min", [0.0, 0.0], "Lower bound of each input (eq. 40), m^3/s for the pumps", 0.0, 1.0),
+    ParameterSpec("flow_max", [1e-4, 1e-4], "Upper bound of each input (eq. 40), m^3/s for the pumps", 0.0, 1.0),
     ParameterSpec("training_duration", 100.0, "Training phase 0 <= t <= this, s (eq. 41)", 0.0, 1e9),
     ParameterSpec("training_amplitude", 2e-5, "u_t amplitude, m^3/s (eq. 41)", 0.0, 1.0),
     ParameterSpec("training_offset", 8e-5, "u_t offset, m^3/s (eq. 41)", 0.0, 1.0),
     ParameterSpec("training_period", 100.0, "u_t period, s (eq. 41)", 1e-3, 1e9),
+    ParameterSpec("training_phases", [], "Phase of each input's cosine, rad ([]: all 0, Q1 = Q2 as in eq. 41)",
+                  -1e3, 1e3),
     ParameterSpec("reference_delay", 105.0, "References (42-43) start at this time, s (after training)", 0.0, 1e9),
     ParameterSpec("reference_timing", "next", "Aim at z_ref(t_k+1) (next, eq. 23) or z_ref(t_k)", choices=("next", "current")),
     ParameterSpec("reference_h1_ends", [400.0, 700.0, 1500.0], "h1_ref segment end times, s (eq. 42)", 0.0, 1e9),
     ParameterSpec("reference_h1_values", [0.15, 0.3, 0.15], "h1_ref values, m (eq. 42)", 0.0, 10.0),
     ParameterSpec("reference_h2_ends", [400.0, 700.0, 1000.0, 1500.0], "h2_ref segment end times, s (eq. 43)", 0.0, 1e9),
     ParameterSpec("reference_h2_values", [0.2, 0.4, 0.2, 0.05], "h2_ref values, m (eq. 43)", 0.0, 10.0),
-    ParameterSpec("soft_bound_output", -1, "Output index (0..2) with a soft bound, -1: none (eq. 44: 2)", -1, 2),
+    ParameterSpec("reference_initial", [], "l constant references instead of the h1/h2 schedule ([]: the "
+                  "schedule); the setpoint topic changes them at run time", -1e9, 1e9),
+    ParameterSpec("setpoint_min", -math.inf, "Setpoints below this are rejected (range)", -math.inf, math.inf),
+    ParameterSpec("setpoint_max", math.inf, "Setpoints above this are rejected (range)", -math.inf, math.inf),
+    ParameterSpec("soft_bound_output", -1, "Output index (0..r-1) with a soft bound, -1: none (eq. 44: 2)", -1, 999),
     ParameterSpec("soft_bound_upper", math.inf, "Soft upper bound, m (inf: none)", -1e9, math.inf),
     ParameterSpec("soft_bound_lower", -math.inf, "Soft lower bound, m (-inf: none)", -math.inf, 1e9),
     ParameterSpec("soft_bound_weights", [1e4, 1e2], "Slack penalty [w2 per m^2, w1 per m]", 0.0, 1e12),
@@ -54,15 +64,35 @@ PARAMETERS = [
     ParameterSpec("max_ahead", 1000, "Reject samples more than this ahead of the one expected", 1, 10**9),
 ]
 
-OUTPUTS, INPUTS = 3, 2
+def _selection(p: dict) -> tuple[tuple[float, ...], ...]:
+    """L (l x r) from its row-major parameter."""
+    flat, outputs = p["selection"], p["outputs"]
+    if not flat or len(flat) % outputs:
+        raise ParameterError(f"parameter 'selection' = {flat} is invalid: valid is l x r = l x {outputs} values, "
+                             "row-major, l >= 1")
+    return tuple(tuple(flat[i:i + outputs]) for i in range(0, len(flat), outputs))
 
 
-def settings_from_parameters(p: dict) -> ControllerSettings:
+def _references(p: dict, controlled: int) -> tuple[PiecewiseConstant, ...]:
+    """The references in force before any setpoint: constant ones, or the paper's schedule (42-43)."""
+    if p["reference_initial"]:
+        if len(p["reference_initial"]) != controlled:
+            raise ParameterError(f"parameter 'reference_initial' = {p['reference_initial']} is invalid: valid is "
+                                 f"l = {controlled} values, one per controlled output")
+        return tuple(PiecewiseConstant((0.0,), (value,)) for value in p["reference_initial"])
+    if controlled != 2:
+        raise ParameterError(f"the h1/h2 reference schedule has 2 profiles but the selection controls {controlled} "
+                             "outputs: set 'reference_initial' (and publish setpoints)")
     delay = p["reference_delay"]
-    references = tuple(
+    return tuple(
         PiecewiseConstant(tuple(end + delay for end in p[f"reference_{name}_ends"]), tuple(p[f"reference_{name}_values"]))
         for name in ("h1", "h2")
     )
+
+
+def settings_from_parameters(p: dict) -> ControllerSettings:
+    selection = _selection(p)
+    references = _references(p, len(selection))
     soft = ()
     if p["soft_bound_output"] >= 0:
         upper = p["soft_bound_upper"] if math.isfinite(p["soft_bound_upper"]) else None
@@ -71,13 +101,14 @@ def settings_from_parameters(p: dict) -> ControllerSettings:
             raise ParameterError("parameter 'soft_bound_weights' is invalid: valid is [w2, w1]")
         soft = (SoftOutputBound(p["soft_bound_output"], upper, lower, *p["soft_bound_weights"]),)
     for name in ("flow_min", "flow_max"):
-        if len(p[name]) != INPUTS:
-            raise ParameterError(f"parameter '{name}' = {p[name]} is invalid: valid is {INPUTS} flows in m^3/s")
+        if len(p[name]) != p["inputs"]:
+            raise ParameterError(f"parameter '{name}' = {p[name]} is invalid: valid is m = {p['inputs']} values, "
+                                 "one bound per input")
     return ControllerSettings(
-        law=p["law"], horizon=p["horizon"], control_horizon=p["control_horizon"] or None,
+        law=p["law"], selection=selection, horizon=p["horizon"], control_horizon=p["control_horizon"] or None,
         lower=tuple(p["flow_min"]), upper=tuple(p["flow_max"]), soft_bounds=soft, references=references,
         training=TrainingExcitation(p["training_duration"], p["training_amplitude"], p["training_offset"],
-                                    p["training_period"], INPUTS),
+                                    p["training_period"], p["inputs"], tuple(p["training_phases"])),
         reference_timing=p["reference_timing"], rank_tolerance=p["rank_tolerance"], qp_backend=p["qp_backend"],
     )
 
@@ -98,7 +129,7 @@ class ControllerNode(DdpcNode):
         super().__init__(context)
         p = self.parameters
         with configuration(ControllerParameterError, NetworkShapeError):
-            self.dims = NetworkDimensions(OUTPUTS, INPUTS, p["output_lags"], p["input_lags"])
+            self.dims = NetworkDimensions(p["outputs"], p["inputs"], p["output_lags"], p["input_lags"])
             self.controller = AdaptiveController(self.dims, settings_from_parameters(p), p["sample_time"])
         self.warmup_length = max(p["output_lags"], p["input_lags"])
         self.next_sample = 0
@@ -114,6 +145,7 @@ class ControllerNode(DdpcNode):
         context.subscription(contract.LEVELS, self.on_levels)
         context.subscription(contract.WEIGHTS, self.on_weights)
         context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
+        context.subscription(contract.SETPOINT, self.on_setpoint)
 
     def describe(self) -> str:
         p = self.parameters
@@ -146,21 +178,34 @@ class ControllerNode(DdpcNode):
         return True
 
     def on_levels(self, dims, data_offset, data) -> None:
-        if self._accept(self.levels, self.receive(contract.LEVELS, dims, data_offset, data, (OUTPUTS,)), "levels"):
+        if self._accept(self.levels, self.receive(contract.LEVELS, dims, data_offset, data, (self.dims.outputs,)), "levels"):
             self._process()
 
     def on_weights(self, dims, data_offset, data) -> None:
-        shape = (OUTPUTS, self.dims.regressor_size)
+        shape = (self.dims.outputs, self.dims.regressor_size)
         if self._accept(self.weights, self.receive(contract.WEIGHTS, dims, data_offset, data, shape), "weights"):
             if self.stale:
                 self.stale = False
                 self.context.logger.info("weights are back: watchdog released")
             self._process()
 
+    def on_setpoint(self, dims, data_offset, data) -> None:
+        """New references, in force from sample data[0] on (l values, within [setpoint_min, setpoint_max])."""
+        controlled = len(self.controller.settings.selection)
+        message = self.receive(contract.SETPOINT, dims, data_offset, data, (controlled,))
+        if message is None:
+            return
+        low, high = self.parameters["setpoint_min"], self.parameters["setpoint_max"]
+        if np.any(message.values < low) or np.any(message.values > high):
+            self.reject("range", f"setpoint {message.values.tolist()} outside [{low:g}, {high:g}]")
+            return
+        self.controller.set_reference(message.sample * self.parameters["sample_time"], message.values)
+        self.context.logger.info(f"setpoint {message.values.tolist()} from sample {message.sample} on")
+
     def on_plant_diagnostics(self, dims, data_offset, data) -> None:
         message = self.receive(contract.PLANT_DIAGNOSTICS, dims, data_offset, data, (len(contract.PLANT_FIELDS),))
         if message is not None:
-            self.applied = message.values[:INPUTS].copy()
+            self.applied = message.values[: self.dims.inputs].copy()
 
     def _hold_flows(self):
         if self.applied is not None:
@@ -203,7 +248,7 @@ class ControllerNode(DdpcNode):
         levels = self.levels.pop(k)
         high = bool(np.any(levels.values >= self.parameters["pumps_off_level"]))
         if high:
-            result = self.controller.hold_step(levels.values, np.zeros(INPUTS), law="pumps_off", status="watchdog",
+            result = self.controller.hold_step(levels.values, np.zeros(self.dims.inputs), law="pumps_off", status="watchdog",
                                                reason="weights stale and a level near H_max")
         else:
             result = self.controller.hold_step(levels.values, self.controller.last_flows, status="watchdog",

@@ -49,8 +49,12 @@ def paper_references() -> tuple[PiecewiseConstant, PiecewiseConstant]:
 class TrainingExcitation:
     """Eq. 41: Q1 = Q2 = u_t when t* mod 10 is even, else 0, for 0 <= t* <= duration.
 
-    u_t = amplitude cos(2 pi t* / period) + offset. With Ts = 5 s the samples
+    u_t = amplitude cos(2 pi t* / period + phase_i) + offset. With Ts = 5 s the samples
     alternate between u_t (t* = 0, 10, 20 ...) and 0 (t* = 5, 15, ...).
+
+    ``phases`` (rad, one per input; empty: all 0, the paper's Q1 = Q2) shifts each
+    input's cosine: with different phases the inputs are no longer equal, so the
+    model can tell them apart (the paper's (41) never excites Q1 - Q2).
     """
 
     duration: float = 100.0  # s
@@ -58,17 +62,25 @@ class TrainingExcitation:
     offset: float = 8e-5  # m^3/s
     period: float = 100.0  # s
     inputs: int = 2
+    phases: tuple[float, ...] = ()  # rad
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration) and self.duration >= 0):
             raise ControllerParameterError(f"training duration={self.duration!r} is invalid: finite and >= 0 s")
         if not (math.isfinite(self.period) and self.period > 0):
             raise ControllerParameterError(f"training period={self.period!r} is invalid: finite and > 0 s")
+        if self.phases and (len(self.phases) != self.inputs or not all(math.isfinite(p) for p in self.phases)):
+            raise ControllerParameterError(f"training phases={list(self.phases)} are invalid: valid is none or "
+                                           f"{self.inputs} finite values in rad, one per input")
 
     def active(self, time: float) -> bool:
         return time <= self.duration + 1e-9
 
     def __call__(self, time: float) -> np.ndarray:
-        level = self.amplitude * math.cos(2.0 * math.pi * time / self.period) + self.offset
         even = (int(round(time)) % 10) % 2 == 0  # "t* mod 10 is even", t* in whole seconds
-        return np.full(self.inputs, level if even else 0.0)
+        if not even:
+            return np.zeros(self.inputs)
+        phases = self.phases or (0.0,) * self.inputs
+        # math.cos, not np.cos: the paper's case stays bit-identical (the closed loop amplifies round-off)
+        return np.array([self.amplitude * math.cos(2.0 * math.pi * time / self.period + phase) + self.offset
+                         for phase in phases])

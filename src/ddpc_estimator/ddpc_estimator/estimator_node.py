@@ -27,6 +27,8 @@ from .kalman import FilterSettings
 from .network import NetworkDimensions
 
 PARAMETERS = [
+    ParameterSpec("outputs", 3, "r, measured outputs on the levels topic (3 tanks in the paper)", 1, 1000),
+    ParameterSpec("inputs", 2, "m, inputs on the flows topic (2 pumps in the paper)", 1, 1000),
     ParameterSpec("output_lags", 5, "n_y, past outputs in the regressor", 1, 100),
     ParameterSpec("input_lags", 5, "n_u, past inputs in the regressor", 1, 100),
     ParameterSpec("alpha", 0.01, "Q = alpha I, learning rate (eq. 10)", 0.0, 1e12),
@@ -42,15 +44,12 @@ PARAMETERS = [
     ParameterSpec("checkpoint_every", 1, "Save the checkpoint every this many samples", 1, 10**9),
 ]
 
-OUTPUTS, INPUTS = 3, 2
-
-
 class EstimatorNode(DdpcNode):
     def __init__(self, context):
         super().__init__(context)
         p = self.parameters
         with configuration(EstimatorParameterError, NetworkShapeError):
-            self.dims = NetworkDimensions(OUTPUTS, INPUTS, p["output_lags"], p["input_lags"])
+            self.dims = NetworkDimensions(p["outputs"], p["inputs"], p["output_lags"], p["input_lags"])
             settings = FilterSettings(p["alpha"], p["beta"], p["initial_covariance"], p["initial_weights"])
             self.estimator = NetworkEstimator(self.dims, settings, p["filter"], p["max_covariance_trace"])
         self.next_sample = 0
@@ -69,7 +68,8 @@ class EstimatorNode(DdpcNode):
 
     def describe(self) -> str:
         p = self.parameters
-        return (f"n_y = {p['output_lags']}, n_u = {p['input_lags']}, {p['filter']} filter, "
+        return (f"r = {p['outputs']}, m = {p['inputs']}, n_y = {p['output_lags']}, n_u = {p['input_lags']}, "
+                f"{p['filter']} filter, "
                 f"alpha = {p['alpha']:g}, beta = {p['beta']:g}, {p['mode']}")
 
     def summary(self) -> str:
@@ -100,7 +100,7 @@ class EstimatorNode(DdpcNode):
         return bool(samples) and sample >= samples
 
     def on_levels(self, dims, data_offset, data) -> None:
-        message = self.receive(contract.LEVELS, dims, data_offset, data, (OUTPUTS,))
+        message = self.receive(contract.LEVELS, dims, data_offset, data, (self.dims.outputs,))
         if message is None or self._done(message.sample):
             return
         if message.sample < self.next_sample or message.sample in self.levels:
@@ -115,7 +115,7 @@ class EstimatorNode(DdpcNode):
         self._process()
 
     def on_flows(self, dims, data_offset, data) -> None:
-        message = self.receive(contract.FLOWS, dims, data_offset, data, (INPUTS,))
+        message = self.receive(contract.FLOWS, dims, data_offset, data, (self.dims.inputs,))
         if message is None:
             return
         if message.sample < self.next_sample - 1:
@@ -144,7 +144,7 @@ class EstimatorNode(DdpcNode):
                 if previous is None:
                     if not realtime:
                         return  # wait for flows_k-1
-                    previous = self.last_flows if self.last_flows is not None else np.zeros(INPUTS)
+                    previous = self.last_flows if self.last_flows is not None else np.zeros(self.dims.inputs)
             message = self.levels.pop(k)
             step = self.estimator.make_step(message.values, previous)
             if step.reset_reason:
@@ -170,7 +170,7 @@ class EstimatorNode(DdpcNode):
     def _finish(self, sample: int, time_s: float, step) -> bool:
         """Publish sample's output, checkpoint, advance; True when the run is over."""
         if step is None:
-            step = EstimatorStep(self.estimator.filter.weights, np.zeros(OUTPUTS),
+            step = EstimatorStep(self.estimator.filter.weights, np.zeros(self.dims.outputs),
                                  self.estimator.filter.covariance_trace, False)
         self.last_output = (sample, time_s, step)
         self._publish(sample, time_s, step)

@@ -36,8 +36,8 @@ class CollectorNode(DdpcNode):
 
     def without_publisher(self) -> list[str]:
         """The topics (other than levels) on which no publisher has been found yet."""
-        return [spec.name for spec in contract.ALL_TOPICS
-                if spec is not contract.LEVELS and self.context.publisher_count(spec) == 0]
+        return [spec.name for spec in contract.ALL_TOPICS if spec is not contract.LEVELS
+                and spec not in contract.OPTIONAL_TOPICS and self.context.publisher_count(spec) == 0]
 
     def _release_plant(self) -> None:
         if not self.levels_subscribed and not self.without_publisher():

@@ -22,9 +22,10 @@ class SampleStore:
     def __init__(self, samples: int):
         self.samples = samples
         self.times = np.zeros(samples + 1)
-        self.levels = np.zeros((samples + 1, 3))
-        self.flows = np.zeros((samples, 2))
-        self.references = np.zeros((samples, 2))
+        # sized by the first message of each (r outputs, m inputs, l references)
+        self.levels = np.zeros((samples + 1, 0))
+        self.flows = np.zeros((samples, 0))
+        self.references = np.zeros((samples, 0))
         self.laws = np.zeros(samples)
         self.present = {name: np.zeros(samples + 1, dtype=bool) for name in TOPICS}
         self.last: dict[str, contract.ArrayMessage] = {}
@@ -34,6 +35,11 @@ class SampleStore:
         limit = self.samples + 1 if topic == "levels" else self.samples
         if k >= limit:
             return  # beyond the run (a node that goes on)
+        array = {"levels": "levels", "flows": "flows", "reference": "references"}.get(topic)
+        if array is not None and getattr(self, array).shape[1] != message.values.size:
+            if self.present[topic].any():
+                return  # a message of another size than the run's (the nodes reject it too)
+            setattr(self, array, np.zeros((len(getattr(self, array)), message.values.size)))
         self.present[topic][k] = True
         self.last[topic] = message
         if topic == "levels":

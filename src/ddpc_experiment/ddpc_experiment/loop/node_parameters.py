@@ -26,6 +26,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "gamma_2": plant.gamma_2, "gamma_3": plant.gamma_3, "gamma_10": plant.gamma_10,
         },
         "estimator": {
+            "outputs": scenario.dims.outputs, "inputs": scenario.dims.inputs,
             "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,
             "alpha": scenario.estimator.alpha, "beta": scenario.estimator.beta,
             "initial_covariance": scenario.estimator.initial_covariance,
@@ -35,6 +36,8 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
         "controller": {
             "law": ctl.law, "horizon": ctl.horizon, "control_horizon": ctl.control_horizon or 0,
             "qp_backend": ctl.qp_backend, "rank_tolerance": ctl.rank_tolerance,
+            "outputs": scenario.dims.outputs, "inputs": scenario.dims.inputs,
+            "selection": [float(v) for row in ctl.selection for v in row],
             "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,
             "sample_time": plant.sample_time, "flow_min": list(ctl.lower), "flow_max": list(ctl.upper),
             "training_duration": ctl.training.duration, "training_amplitude": ctl.training.amplitude,
