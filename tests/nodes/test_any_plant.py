@@ -32,15 +32,23 @@ class LinearPlant(DdpcNode):
 
     def __init__(self, context, readers: int):
         super().__init__(context)
-        self.x, self.k, self.readers, self.started = np.zeros(2), 0, readers, False
+        self.x, self.k, self.readers, self.started, self.sent = np.zeros(2), 0, readers, False, 0.0
         self.publish = context.publisher(contract.LEVELS)
         context.subscription(contract.FLOWS, self.on_inputs)
         context.timer(0.02, self.on_timer)
 
+    def send(self):
+        self.publish(self.k, self.k * SAMPLE_TIME, self.x)
+        self.sent = time.monotonic()
+
     def on_timer(self):
+        """Start once the readers matched; re-send y_k when no input came within 1 s (the lockstep contract:
+        a node that matched late answers a re-sent sample)."""
         if not self.started and self.context.subscriber_count(contract.LEVELS) >= self.readers:
             self.started = True
-            self.publish(0, 0.0, self.x)
+            self.send()
+        elif self.started and time.monotonic() - self.sent > 1.0:
+            self.send()
 
     def on_inputs(self, dims, offset, data):
         message = self.receive(contract.FLOWS, dims, offset, data, (2,))
@@ -48,7 +56,7 @@ class LinearPlant(DdpcNode):
             return
         self.x = self.A @ self.x + self.B @ message.values
         self.k += 1
-        self.publish(self.k, self.k * SAMPLE_TIME, self.x)
+        self.send()
         if self.k >= SAMPLES:
             self.context.shutdown()
 
@@ -83,7 +91,7 @@ def test_a_users_plant_closes_the_loop_and_follows_a_setpoint_topic():
         send_setpoint(CHANGE, CHANGE * SAMPLE_TIME, [2.0, 0.5])  # out of [setpoint_min, setpoint_max]: rejected
         send_setpoint(CHANGE, CHANGE * SAMPLE_TIME, [0.1])  # wrong size: rejected
         send_setpoint(CHANGE, CHANGE * SAMPLE_TIME, SECOND)
-        while not collector.store.count("controller/diagnostics") >= SAMPLES and time.monotonic() < deadline:
+        while not collector.complete() and time.monotonic() < deadline:  # levels 0..N, the rest 0..N-1
             executor.spin_once(0.05)
         codes = [process.wait(timeout=60) for process in (estimator, controller)]
     finally:

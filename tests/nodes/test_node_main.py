@@ -55,8 +55,8 @@ def test_a_node_logs_what_it_runs_at_start_and_a_summary_at_the_end():
                          timeout=60)
     assert run.returncode == 0, run.stderr
     lines = [line for line in run.stderr.splitlines() if "[probe_main.plant_node]" in line]
-    assert lines[0].startswith("[INFO]") and ("started on cyclonedds in namespace /probe_main: three tanks, "
-                                              "realtime at 100x, Ts = 5 s, euler, 3 samples") in lines[0]
+    assert lines[0].startswith("[INFO]") and ("started on cyclonedds in namespace /probe_main: three tanks (euler), "
+                                              "realtime at 100x, Ts = 5 s, 3 samples") in lines[0]
     assert lines[-1].startswith("[INFO]") and "finished: 3 samples; rejected 0 message(s)" in lines[-1]
 
 

@@ -45,8 +45,14 @@ REJECT_KINDS = ("layout", "shape", "non_finite", "range", "sample", "duplicate",
 REJECT_FIELDS = tuple(f"rejected_{kind}" for kind in REJECT_KINDS)
 
 # Field order of the diagnostics payloads
-PLANT_FIELDS = ("applied_q1", "applied_q2", "flows_saturated", "overflow_h1", "overflow_h2", "overflow_h3",
-                "empty_h1", "empty_h2", "empty_h3") + REJECT_FIELDS
+def plant_fields(outputs: int, inputs: int) -> tuple[str, ...]:
+    """plant/diagnostics of a simulated plant with r = ``outputs`` levels and m = ``inputs`` flows."""
+    return (tuple(f"applied_{i + 1}" for i in range(inputs)) + ("flows_saturated",)
+            + tuple(f"overflow_{i + 1}" for i in range(outputs)) + tuple(f"empty_{i + 1}" for i in range(outputs))
+            + REJECT_FIELDS)
+
+
+PLANT_FIELDS = plant_fields(3, 2)  # the three tanks
 
 
 def estimator_fields(outputs: int) -> tuple[str, ...]:
@@ -64,7 +70,7 @@ FLOWS = TopicSpec("flows", ("pump",), "m^3/s", 0.0, 1.0)  # m inputs
 WEIGHTS = TopicSpec("weights", ("output", "regressor"), "1")  # r x n, n = r n_y + m n_u + 1
 REFERENCE = TopicSpec("reference", ("controlled_output",), "m")  # l references in force
 SETPOINT = TopicSpec("setpoint", ("controlled_output",), "m")  # l values, holding from sample data[0]
-PLANT_DIAGNOSTICS = TopicSpec("plant/diagnostics", ("field",), "mixed", sizes=(len(PLANT_FIELDS),))
+PLANT_DIAGNOSTICS = TopicSpec("plant/diagnostics", ("field",), "mixed")  # plant_fields(r, m)
 ESTIMATOR_DIAGNOSTICS = TopicSpec("estimator/diagnostics", ("field",), "mixed")  # estimator_fields(r)
 CONTROLLER_DIAGNOSTICS = TopicSpec("controller/diagnostics", ("field",), "mixed", sizes=(len(CONTROLLER_FIELDS),))
 ALL_TOPICS = (LEVELS, FLOWS, WEIGHTS, REFERENCE, PLANT_DIAGNOSTICS, ESTIMATOR_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS,

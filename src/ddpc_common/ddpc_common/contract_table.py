@@ -22,8 +22,9 @@ ROLES = {
     "reference": ("controller_node", "(recorder)", "z_ref(t_k), l values (h1, h2)"),
     "setpoint": ("anyone (`ros2 topic pub`, `ddpc.py setpoint`)", "controller_node, (recorder)",
                  "l new reference values, in force from sample data[0] on"),
-    "plant/diagnostics": ("plant_node", "controller_node, (recorder)", ", ".join(contract.PLANT_FIELDS[:9])
-                          + ", then the 7 rejection counts"),
+    "plant/diagnostics": ("plant_node", "controller_node, (recorder)",
+                          "applied_1 … applied_m (m³/s), flows_saturated, overflow_1 … overflow_r, empty_1 … empty_r, "
+                          "then the 7 rejection counts"),
     "estimator/diagnostics": ("estimator_node", "(recorder)", "innovation_1 … innovation_r, "
                               + ", ".join(contract.ESTIMATOR_FIELDS[3:7]) + ", then the 7 rejection counts"),
     "controller/diagnostics": ("controller_node", "(recorder)", ", ".join(contract.CONTROLLER_FIELDS[:9])
@@ -43,7 +44,8 @@ def valid_range(spec: contract.TopicSpec) -> str:
 
 def dims(spec: contract.TopicSpec) -> str:
     by_parameter = {"levels": ("r",), "flows": ("m",), "weights": ("r", "n"), "reference": ("l",),
-                    "setpoint": ("l",), "estimator/diagnostics": ("r + 11",)}
+                    "setpoint": ("l",), "estimator/diagnostics": ("r + 11",),
+                    "plant/diagnostics": ("m + 2r + 8",)}
     sizes = spec.sizes or by_parameter[spec.name]
     return ", ".join(f"`{label}: {size}`" for label, size in zip(spec.labels, sizes))
 

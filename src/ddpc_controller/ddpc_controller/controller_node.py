@@ -203,7 +203,8 @@ class ControllerNode(DdpcNode):
         self.context.logger.info(f"setpoint {message.values.tolist()} from sample {message.sample} on")
 
     def on_plant_diagnostics(self, dims, data_offset, data) -> None:
-        message = self.receive(contract.PLANT_DIAGNOSTICS, dims, data_offset, data, (len(contract.PLANT_FIELDS),))
+        fields = len(contract.plant_fields(self.dims.outputs, self.dims.inputs))
+        message = self.receive(contract.PLANT_DIAGNOSTICS, dims, data_offset, data, (fields,))
         if message is not None:
             self.applied = message.values[: self.dims.inputs].copy()
 

@@ -23,7 +23,7 @@ from ddpc_common.parameters import ParameterSpec
 from .errors import PlantParameterError
 from .three_tank import ThreeTankParameters, ThreeTankPlant
 
-PARAMETERS = [
+TIMING_PARAMETERS = [  # every simulated plant node
     ParameterSpec("sample_time", 5.0, "Sampling period Ts, s", 1e-3, 3600.0),
     ParameterSpec("mode", "lockstep", "Timing: lockstep (each sample completes first) or realtime", choices=("lockstep", "realtime")),
     ParameterSpec("rate", 1.0, "Realtime speed-up: the plant samples every sample_time / rate seconds", 1e-3, 1e4),
@@ -32,6 +32,8 @@ PARAMETERS = [
     ParameterSpec("start_delay", 0.5, "Wait this long after the readers matched before sample 0, s "
                   "(lets the other nodes match each other too)", 0.0, 60.0),
     ParameterSpec("resend_timeout", 1.0, "Lockstep: re-send levels if no flows arrive within this, s", 0.01, 60.0),
+]
+PARAMETERS = TIMING_PARAMETERS + [  # the three tanks
     ParameterSpec("initial_levels", [0.0, 0.0, 0.0], "Initial levels h1, h2, h3, m", 0.0, 10.0),
     ParameterSpec("integrator", "euler", "euler (the paper) or rk4 (sub-stepped truth)", choices=("euler", "rk4")),
     ParameterSpec("substeps", 50, "RK4 sub-steps per sample", 1, 100000),
@@ -53,17 +55,24 @@ def plant_from_parameters(values: dict) -> ThreeTankPlant:
     return ThreeTankPlant(params, values["initial_levels"])
 
 
-class PlantNode(DdpcNode):
+class SimulatedPlantNode(DdpcNode):
+    """A simulated plant on the ddpc topics: ``build_plant`` makes the pure model (``levels``, and
+    ``make_step(flows)`` returning a :class:`~ddpc_plant.three_tank.PlantStep`); ``inputs`` is m."""
+
+    inputs = 2
+    name = "plant"
+
+    def build_plant(self, parameters: dict):
+        raise NotImplementedError
+
     def __init__(self, context):
         super().__init__(context)
         p = self.parameters
-        if len(p["initial_levels"]) != 3:
-            raise ParameterError(f"parameter 'initial_levels' = {p['initial_levels']} is invalid: valid is 3 levels in m")
-        with configuration(PlantParameterError):
-            self.plant = plant_from_parameters(p)
+        self.plant = self.build_plant(p)
+        self.outputs = len(self.plant.levels)
         self.sample = 0
         self.started = False
-        self.flows = np.zeros(2)  # zero-order hold
+        self.flows = np.zeros(self.inputs)  # zero-order hold
         self.flows_sample = -1  # sample index of the flows held (realtime)
         self.last_sent = 0.0
         self._matched_at: float | None = None
@@ -78,8 +87,7 @@ class PlantNode(DdpcNode):
     def describe(self) -> str:
         p = self.parameters
         pace = "lockstep" if p["mode"] == "lockstep" else f"realtime at {p['rate']:g}x"
-        return (f"three tanks, {pace}, Ts = {p['sample_time']:g} s, {p['integrator']}, "
-                f"{p['samples'] or 'unlimited'} samples")
+        return f"{self.name}, {pace}, Ts = {p['sample_time']:g} s, {p['samples'] or 'unlimited'} samples"
 
     def summary(self) -> str:
         return f"{self.sample} samples; {super().summary()}"
@@ -103,8 +111,8 @@ class PlantNode(DdpcNode):
 
     def _step(self, flows) -> None:
         step = self.plant.make_step(flows)
-        overflow = [1.0 if i in step.overflow else 0.0 for i in range(3)]
-        empty = [1.0 if i in step.empty else 0.0 for i in range(3)]
+        overflow = [1.0 if i in step.overflow else 0.0 for i in range(self.outputs)]
+        empty = [1.0 if i in step.empty else 0.0 for i in range(self.outputs)]
         if step.overflow:
             self.warn_limited("overflow", f"sample {self.sample}: tank(s) {[i + 1 for i in step.overflow]} overflow "
                                           f"at H_max = {self.plant.parameters.max_level} m (level clipped)")
@@ -119,7 +127,7 @@ class PlantNode(DdpcNode):
             self.context.shutdown()
 
     def on_flows(self, dims, data_offset, data) -> None:
-        message = self.receive(contract.FLOWS, dims, data_offset, data, (2,))
+        message = self.receive(contract.FLOWS, dims, data_offset, data, (self.inputs,))
         if message is None:
             return
         if self.parameters["mode"] == "lockstep":
@@ -152,6 +160,21 @@ class PlantNode(DdpcNode):
                 self._send()
             return
         self._step(self.flows)
+
+
+class PlantNode(SimulatedPlantNode):
+    """The three tanks of section 4 (eqs. 33-39)."""
+
+    def build_plant(self, parameters: dict) -> ThreeTankPlant:
+        if len(parameters["initial_levels"]) != 3:
+            raise ParameterError(f"parameter 'initial_levels' = {parameters['initial_levels']} is invalid: "
+                                 "valid is 3 levels in m")
+        with configuration(PlantParameterError):
+            return plant_from_parameters(parameters)
+
+    def describe(self) -> str:
+        self.name = f"three tanks ({self.parameters['integrator']})"
+        return super().describe()
 
 
 def main(args=None):
