@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
-PACKAGES := src/ddpc_common src/ddpc_plant src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
+PACKAGES := src/ddpc_common src/ddpc_plant src/ddpc_quadruple_tank src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
 STAMP := $(VENV)/.ddpc-installed
 
 .PHONY: venv test test-fast test-ros2 demo table2 bench clean

@@ -9,6 +9,7 @@
 
   <exec_depend>ddpc_common</exec_depend>
   <exec_depend>ddpc_plant</exec_depend>
+  <exec_depend>ddpc_quadruple_tank</exec_depend>
   <exec_depend>ddpc_estimator</exec_depend>
   <exec_depend>ddpc_controller</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -18,7 +18,7 @@ pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[2]
 COLCON = Path(sys.executable).parent / "colcon"
-PACKAGES = ("ddpc_common", "ddpc_plant", "ddpc_estimator", "ddpc_controller", "ddpc_experiment")
+PACKAGES = ("ddpc_common", "ddpc_plant", "ddpc_quadruple_tank", "ddpc_estimator", "ddpc_controller", "ddpc_experiment")
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def install(tmp_path_factory):
 def _in_workspace(install: Path):
     def command(executable, arguments):
         package = {"plant_node": "ddpc_plant", "estimator_node": "ddpc_estimator",
-                   "controller_node": "ddpc_controller"}[executable]
+                   "controller_node": "ddpc_controller", "quadruple_tank_node": "ddpc_quadruple_tank"}[executable]
         exe = install / package / "lib" / package / executable
         line = f"source {shlex.quote(str(install / 'setup.bash'))} && exec {shlex.quote(str(exe))} "
         return ["bash", "-c", line + " ".join(shlex.quote(a) for a in arguments)]
@@ -48,11 +48,11 @@ def test_colcon_installs_every_package_the_ros_way(install):
         assert (install / package / "share" / package / "package.xml").is_file()
         assert (install / package / "share" / "ament_index" / "resource_index" / "packages" / package).is_file()
     for package, executable in (("ddpc_plant", "plant_node"), ("ddpc_estimator", "estimator_node"),
-                                ("ddpc_controller", "controller_node")):
+                                ("ddpc_controller", "controller_node"), ("ddpc_quadruple_tank", "quadruple_tank_node")):
         assert (install / package / "lib" / package / executable).is_file()
 
 
-@pytest.mark.parametrize("executable", ["plant_node", "estimator_node", "controller_node"])
+@pytest.mark.parametrize("executable", ["plant_node", "estimator_node", "controller_node", "quadruple_tank_node"])
 def test_installed_executables_answer_help(install, executable):
     run = subprocess.run(_in_workspace(install)(executable, ["--help"]), capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr

@@ -41,3 +41,24 @@ def test_bad_scenarios_are_rejected_with_the_field_named(data, words):
         scenario_from_dict(data)
     for word in words:
         assert word in str(caught.value)
+
+
+def test_every_shipped_scenario_loads_and_round_trips():
+    from pathlib import Path
+
+    import yaml
+
+    from ddpc_experiment.loop.scenario_file import load_scenario, scenario_from_dict, scenario_to_yaml
+
+    for path in sorted((Path(__file__).resolve().parents[2] / "scenarios").glob("*.yaml")):
+        scenario = load_scenario(str(path))
+        assert scenario_from_dict(yaml.safe_load(scenario_to_yaml(scenario))) == scenario, path.name
+
+
+def test_a_plant_field_of_another_model_is_named():
+    from ddpc_experiment.loop.scenario_file import scenario_from_dict
+
+    with pytest.raises(ScenarioError, match=r"plant.gamma_1'\] for plant.model quadruple_tank"):
+        scenario_from_dict({"plant": {"model": "quadruple_tank", "gamma_1": 0.3}})
+    with pytest.raises(ScenarioError, match="plant.model' = 'five_tank' is invalid"):
+        scenario_from_dict({"plant": {"model": "five_tank"}})

@@ -48,3 +48,17 @@ def test_realtime_mode_samples_on_the_plant_timer_and_tracks():
     live = compute_metrics(trajectory, scenario)
     assert live.samples == core.samples
     assert live.e2 < 2 * core.e2  # late flows are held, so the run may differ a little, but it tracks
+
+
+@pytest.mark.parametrize("config", ["quadruple_tank_mp", "quadruple_tank_nmp"])
+def test_the_quadruple_tank_runs_from_its_scenario_file_and_matches_the_core(config):
+    from pathlib import Path
+
+    from ddpc_experiment.loop.scenario_file import load_scenario
+
+    scenario = load_scenario(str(Path(__file__).resolve().parents[2] / "scenarios" / f"{config}.yaml"))
+    assert scenario.dims.outputs == 4 and len(scenario.initial_levels) == 4
+    collector = run_stack_in_process(scenario, fresh_namespace())
+    assert collector.complete() and collector.store.levels.shape == (scenario.samples + 1, 4)
+    _, core = simulate(scenario)
+    _assert_same(compute_metrics(collector.trajectory(), scenario), core)

@@ -15,12 +15,13 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from ddpc_quadruple_tank.quadruple_tank import QuadrupleTankPlant
 
 from ddpc_controller.controller import AdaptiveController
 from ddpc_controller.references import PiecewiseConstant
 from ddpc_estimator.estimator import NetworkEstimator
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
-from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.trajectory import Trajectory
 from ddpc_plant.three_tank import ThreeTankPlant
 
@@ -37,7 +38,8 @@ def controller_settings_for(scenario: Scenario):
 
 def build_blocks(scenario: Scenario):
     """(plant, estimator, controller) for ``scenario``."""
-    plant = ThreeTankPlant(scenario.plant, scenario.initial_levels)
+    plant_class = {"three_tank": ThreeTankPlant, "quadruple_tank": QuadrupleTankPlant}[plant_model(scenario.plant)]
+    plant = plant_class(scenario.plant, scenario.initial_levels)
     estimator = NetworkEstimator(scenario.dims, scenario.estimator, scenario.filter_implementation)
     controller = AdaptiveController(scenario.dims, controller_settings_for(scenario), scenario.sample_time)
     return plant, estimator, controller
@@ -47,8 +49,8 @@ def simulate(scenario: Scenario) -> tuple[Trajectory, Metrics]:
     plant, estimator, controller = build_blocks(scenario)
     count = scenario.samples
     times = np.arange(count) * scenario.sample_time
-    levels = np.zeros((count, 3))
-    flows = np.zeros((count, 2))
+    levels = np.zeros((count, scenario.dims.outputs))
+    flows = np.zeros((count, scenario.dims.inputs))
     references = np.zeros((count, len(scenario.controller.selection)))
     training = np.zeros(count, dtype=bool)
     previous = None

@@ -5,7 +5,11 @@ from __future__ import annotations
 
 import math
 
-from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.scenario import Scenario, plant_model
+
+# plant model -> (package, executable) of its node
+PLANT_NODES = {"three_tank": ("ddpc_plant", "plant_node"), "quadruple_tank": ("ddpc_quadruple_tank",
+                                                                              "quadruple_tank_node")}
 
 
 def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.0) -> dict[str, dict]:
@@ -17,14 +21,18 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
         raise ValueError("the controller node takes at most one soft output bound")
     soft = ctl.soft_bounds[0] if ctl.soft_bounds else None
     h1, h2 = ctl.references
+    timing = {"sample_time": plant.sample_time, "mode": mode, "rate": rate, "samples": samples,
+              "initial_levels": list(scenario.initial_levels)}
+    if plant_model(plant) == "three_tank":
+        model = {"integrator": plant.integrator, "substeps": plant.substeps, "tank_area": plant.tank_area,
+                 "pipe_area": plant.pipe_area, "max_level": plant.max_level, "max_flow": plant.max_flow,
+                 "gamma_1": plant.gamma_1, "gamma_2": plant.gamma_2, "gamma_3": plant.gamma_3,
+                 "gamma_10": plant.gamma_10}
+    else:
+        model = {"operating_point": plant.operating_point, "max_level": plant.max_level,
+                 "max_flow": plant.max_flow, "substeps": plant.substeps}
     return {
-        "plant": {
-            "sample_time": plant.sample_time, "mode": mode, "rate": rate, "samples": samples,
-            "initial_levels": list(scenario.initial_levels), "integrator": plant.integrator,
-            "substeps": plant.substeps, "tank_area": plant.tank_area, "pipe_area": plant.pipe_area,
-            "max_level": plant.max_level, "max_flow": plant.max_flow, "gamma_1": plant.gamma_1,
-            "gamma_2": plant.gamma_2, "gamma_3": plant.gamma_3, "gamma_10": plant.gamma_10,
-        },
+        "plant": {**timing, **model},
         "estimator": {
             "outputs": scenario.dims.outputs, "inputs": scenario.dims.inputs,
             "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from ddpc_quadruple_tank.quadruple_tank import QuadrupleTankParameters
 
 from ddpc_common.validation import check_choice
 from ddpc_controller.controller import ControllerSettings
@@ -29,10 +30,19 @@ METRIC_SAMPLES = ("all", "control")
 ERROR_ALIGNMENT = ("same", "next")
 
 
+# plant model name -> (parameters class, outputs r, inputs m)
+PLANT_MODELS = {"three_tank": (ThreeTankParameters, 3, 2), "quadruple_tank": (QuadrupleTankParameters, 4, 2)}
+
+
+def plant_model(plant) -> str:
+    """The name of ``plant``'s model (a key of PLANT_MODELS)."""
+    return next(name for name, (kind, _, _) in PLANT_MODELS.items() if isinstance(plant, kind))
+
+
 @dataclass
 class Scenario:
-    plant: ThreeTankParameters = field(default_factory=ThreeTankParameters)
-    initial_levels: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    plant: ThreeTankParameters | QuadrupleTankParameters = field(default_factory=ThreeTankParameters)
+    initial_levels: tuple[float, ...] = (0.0, 0.0, 0.0)
     output_lags: int = 5  # n_y
     input_lags: int = 5  # n_u
     estimator: FilterSettings = field(default_factory=FilterSettings)
@@ -51,7 +61,9 @@ class Scenario:
 
     @property
     def dims(self) -> NetworkDimensions:
-        return NetworkDimensions(outputs=3, inputs=2, output_lags=self.output_lags, input_lags=self.input_lags)
+        _, outputs, inputs = PLANT_MODELS[plant_model(self.plant)]
+        return NetworkDimensions(outputs=outputs, inputs=inputs, output_lags=self.output_lags,
+                                 input_lags=self.input_lags)
 
     @property
     def sample_time(self) -> float:

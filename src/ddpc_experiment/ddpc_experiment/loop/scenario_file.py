@@ -17,12 +17,12 @@ from ddpc_controller.predictive import SoftOutputBound
 from ddpc_controller.references import PiecewiseConstant, TrainingExcitation
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
-from ddpc_experiment.loop.scenario import Scenario
-from ddpc_plant.three_tank import ThreeTankParameters
+from ddpc_experiment.loop.scenario import PLANT_MODELS, Scenario, plant_model
 
-PLANT_KEYS = {f.name for f in dataclasses.fields(ThreeTankParameters)}
+PLANT_KEYS = {name: {f.name for f in dataclasses.fields(kind)} | {"model"}
+              for name, (kind, _, _) in PLANT_MODELS.items()}
 SECTIONS = {
-    "plant": PLANT_KEYS,
+    "plant": set().union(*PLANT_KEYS.values()),
     "initial_levels": None,
     "duration": None,
     "network": {"output_lags", "input_lags"},
@@ -30,7 +30,7 @@ SECTIONS = {
     "training": {"duration", "amplitude", "offset", "period", "inside_duration"},
     "references": {"h1", "h2", "timing"},
     "controller": {"law", "horizon", "control_horizon", "qp_backend", "rank_tolerance", "flow_min", "flow_max",
-                   "soft_bounds"},
+                   "soft_bounds", "selection"},
     "metrics": {"samples", "error_alignment"},
 }
 SOFT_BOUND_KEYS = {"output", "upper", "lower", "quadratic_weight", "linear_weight"}
@@ -91,8 +91,13 @@ def _controller(ctl: dict, refs: dict, training: TrainingExcitation, base: Contr
     for i, bound in enumerate(ctl.get("soft_bounds", []) or []):
         soft.append(SoftOutputBound(**_check_keys(f"controller.soft_bounds[{i}]", bound, SOFT_BOUND_KEYS)))
     control_horizon = ctl.get("control_horizon")
+    selection = ctl.get("selection", base.selection)
+    if not isinstance(selection, (list, tuple)) or not selection:
+        raise ScenarioError(f"scenario field 'controller.selection' = {selection!r} is invalid: expected l rows of r "
+                            "numbers (L of eq. 22)")
     return ControllerSettings(
         law=ctl.get("law", base.law),
+        selection=tuple(_numbers(f"controller.selection[{i}]", row) for i, row in enumerate(selection)),
         horizon=_number("controller.horizon", ctl.get("horizon", base.horizon), integer=True),
         control_horizon=None if control_horizon is None else _number("controller.control_horizon", control_horizon,
                                                                      integer=True),
@@ -105,11 +110,28 @@ def _controller(ctl: dict, refs: dict, training: TrainingExcitation, base: Contr
     )
 
 
+def _plant(section: dict):
+    """The plant's parameters: ``model`` picks the plant (three_tank, the paper's, by default)."""
+    section = dict(section)
+    model = section.pop("model", "three_tank")
+    if model not in PLANT_MODELS:
+        raise ScenarioError(f"scenario field 'plant.model' = {model!r} is invalid: valid values are "
+                            f"{sorted(PLANT_MODELS)}")
+    unknown = set(section) - PLANT_KEYS[model]
+    if unknown:
+        raise ScenarioError(f"unknown scenario field(s) {sorted(f'plant.{k}' for k in unknown)} for plant.model "
+                            f"{model}: valid fields are {sorted(PLANT_KEYS[model])}")
+    return PLANT_MODELS[model][0](**section)
+
+
 def _scenario(data: dict, base: Scenario) -> Scenario:
     network, est, train, metrics = (data.get(key, {}) for key in ("network", "estimator", "training", "metrics"))
+    plant = _plant(data.get("plant", {}))
+    outputs = PLANT_MODELS[plant_model(plant)][1]
+    default_levels = base.initial_levels if outputs == 3 else tuple(getattr(plant, "operating_levels", ()))
     return Scenario(
-        plant=dataclasses.replace(base.plant, **data.get("plant", {})),
-        initial_levels=_numbers("initial_levels", data.get("initial_levels", base.initial_levels), 3),
+        plant=plant,
+        initial_levels=_numbers("initial_levels", data.get("initial_levels", default_levels), outputs),
         output_lags=_number("network.output_lags", network.get("output_lags", base.output_lags), integer=True),
         input_lags=_number("network.input_lags", network.get("input_lags", base.input_lags), integer=True),
         estimator=_estimator(est, base.estimator), filter_implementation=est.get("filter", base.filter_implementation),
@@ -156,7 +178,7 @@ def load_scenario(path: str) -> Scenario:
 def scenario_to_dict(scenario: Scenario) -> dict:
     """The inverse of :func:`scenario_from_dict` (every field written out)."""
     ctl = scenario.controller
-    plant = dataclasses.asdict(scenario.plant)
+    plant = {"model": plant_model(scenario.plant), **dataclasses.asdict(scenario.plant)}
     return {
         "plant": plant,
         "initial_levels": list(scenario.initial_levels),
@@ -174,6 +196,7 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "controller": {"law": ctl.law, "horizon": ctl.horizon, "control_horizon": ctl.control_horizon,
                        "qp_backend": ctl.qp_backend, "rank_tolerance": ctl.rank_tolerance,
                        "flow_min": list(ctl.lower), "flow_max": list(ctl.upper),
+                       "selection": [list(row) for row in ctl.selection],
                        "soft_bounds": [dataclasses.asdict(b) for b in ctl.soft_bounds]},
         "metrics": {"samples": scenario.metric_samples, "error_alignment": scenario.error_alignment},
     }
@@ -185,7 +208,7 @@ def scenario_to_yaml(scenario: Scenario) -> str:
             return None
         if isinstance(value, dict):
             return {k: clean(v) for k, v in value.items()}
-        if isinstance(value, list):
+        if isinstance(value, (list, tuple)):
             return [clean(v) for v in value]
         return value
 

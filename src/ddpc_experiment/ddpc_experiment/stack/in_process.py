@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import time
 
+from ddpc_quadruple_tank.quadruple_tank_node import PARAMETERS as QUADRUPLE_PARAMETERS
+from ddpc_quadruple_tank.quadruple_tank_node import QuadrupleTankNode
+
 from ddpc_common import runtime
 from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
@@ -15,11 +18,12 @@ from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
 from ddpc_experiment.bags.collector import CollectorNode
 from ddpc_experiment.loop.node_parameters import node_parameters
+from ddpc_experiment.loop.scenario import plant_model
 from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
 
-NODES = ((PlantNode, PLANT_PARAMETERS, "plant"), (EstimatorNode, ESTIMATOR_PARAMETERS, "estimator"),
-         (ControllerNode, CONTROLLER_PARAMETERS, "controller"))
+NODES = ((EstimatorNode, ESTIMATOR_PARAMETERS, "estimator"), (ControllerNode, CONTROLLER_PARAMETERS, "controller"))
+PLANTS = {"three_tank": (PlantNode, PLANT_PARAMETERS), "quadruple_tank": (QuadrupleTankNode, QUADRUPLE_PARAMETERS)}
 
 
 def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode: str = "lockstep", rate: float = 1.0,
@@ -33,8 +37,9 @@ def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode:
     executor = runtime.executor()
     collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples)
     executor.add_node(collector)
+    plant_class, plant_specs = PLANTS[plant_model(scenario.plant)]
     nodes = [node_class(runtime.node_context(f"{key}_node", namespace, specs, params[key]))
-             for node_class, specs, key in NODES]
+             for node_class, specs, key in ((plant_class, plant_specs, "plant"), *NODES)]
     for node in nodes:
         executor.add_node(node)
     deadline = time.monotonic() + timeout

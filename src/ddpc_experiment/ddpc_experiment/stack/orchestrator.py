@@ -25,12 +25,11 @@ from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.errors import RunError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
-from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments
-from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, ros_arguments
+from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.scenario_file import scenario_to_yaml
 
-NODES = (("ddpc_estimator", "estimator_node", "estimator"), ("ddpc_controller", "controller_node", "controller"),
-         ("ddpc_plant", "plant_node", "plant"))
+NODES = (("ddpc_estimator", "estimator_node", "estimator"), ("ddpc_controller", "controller_node", "controller"))
 
 
 @dataclass
@@ -115,13 +114,14 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     start = time.monotonic()
     progress = Progress(scenario.samples, label)
     try:
-        _start_nodes(params, namespace, runtime_name, log_dir, procs, logs)
+        _start_nodes(scenario, params, namespace, runtime_name, log_dir, procs, logs)
 
         def finished() -> bool:
             if mode == "lockstep":
                 return recorder.complete()
             # realtime: the plant's clock rules; a sample the controller missed was held by the plant
-            return recorder.store.plant_complete() and procs["plant_node"].poll() is not None
+            plant = procs[PLANT_NODES[plant_model(scenario.plant)][1]]
+            return recorder.store.plant_complete() and plant.poll() is not None
 
         while not finished():
             executor.spin_once(0.05)
@@ -154,10 +154,11 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
                      recorder.store.late_samples())
 
 
-def _start_nodes(params: dict, namespace: str, runtime_name: str, log_dir: str, procs: dict, logs: dict) -> None:
+def _start_nodes(scenario, params: dict, namespace: str, runtime_name: str, log_dir: str, procs: dict,
+                 logs: dict) -> None:
     """Start the three node processes (into ``procs``, their logs into ``logs``)."""
     env = node_environment(runtime_name)
-    for package, executable, key in NODES:
+    for package, executable, key in (*NODES, (*PLANT_NODES[plant_model(scenario.plant)], "plant")):
         args = ros_arguments(params[key])
         if namespace:
             args += ["-r", f"__ns:={namespace}"]

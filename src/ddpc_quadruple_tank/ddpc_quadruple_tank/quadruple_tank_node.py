@@ -1,0 +1,50 @@
+"""quadruple_tank_node: Johansson's quadruple-tank process on the ddpc topics.
+
+The same node logic as plant_node (lockstep or realtime, zero-order hold,
+diagnostics), publishing four levels h1..h4 (m) on ``levels`` and applying two
+pump flows q1, q2 (m^3/s) from ``flows``.
+"""
+
+from __future__ import annotations
+
+from ddpc_common.node_base import configuration
+from ddpc_common.node_main import run_node
+from ddpc_common.parameters import ParameterSpec
+from ddpc_plant.plant_node import TIMING_PARAMETERS, SimulatedPlantNode
+
+from .errors import QuadrupleTankError
+from .quadruple_tank import OPERATING_POINTS, QuadrupleTankParameters, QuadrupleTankPlant
+
+PARAMETERS = TIMING_PARAMETERS + [
+    ParameterSpec("operating_point", "minimum_phase", "Johansson's P- (minimum_phase) or P+ (non_minimum_phase)",
+                  choices=tuple(OPERATING_POINTS)),
+    ParameterSpec("initial_levels", [], "h1..h4 at t = 0, m ([]: the operating point's levels)", 0.0, 10.0),
+    ParameterSpec("max_level", 0.2, "Tank height, m (levels are clipped and flagged there)", 1e-6, 1e3),
+    ParameterSpec("max_flow", 1e-4, "Largest pump flow, m^3/s", 1e-12, 1e3),
+    ParameterSpec("substeps", 50, "Euler sub-steps per sample", 1, 100000),
+]
+
+
+def plant_from_parameters(values: dict) -> QuadrupleTankPlant:
+    params = QuadrupleTankParameters(operating_point=values["operating_point"], max_level=values["max_level"],
+                                     max_flow=values["max_flow"], sample_time=values["sample_time"],
+                                     substeps=values["substeps"])
+    return QuadrupleTankPlant(params, values["initial_levels"] or None)
+
+
+class QuadrupleTankNode(SimulatedPlantNode):
+    def build_plant(self, parameters: dict) -> QuadrupleTankPlant:
+        with configuration(QuadrupleTankError):
+            return plant_from_parameters(parameters)
+
+    def describe(self) -> str:
+        self.name = f"quadruple tank ({self.parameters['operating_point'].replace('_', ' ')})"
+        return super().describe()
+
+
+def main(args=None):
+    return run_node(QuadrupleTankNode, "quadruple_tank_node", PARAMETERS, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,20 @@
+from setuptools import find_packages, setup
+
+package_name = "ddpc_quadruple_tank"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="ddpc developers",
+    maintainer_email="dev@ddpc.invalid",
+    description="Johansson's quadruple-tank process (IEEE TCST 2000), a second benchmark plant, and its ROS 2 node.",
+    license="Apache-2.0",
+    entry_points={"console_scripts": ["quadruple_tank_node = ddpc_quadruple_tank.quadruple_tank_node:main"]},
+)
