@@ -15,7 +15,7 @@ from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.loop.closed_loop import controller_settings_for
-from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments
+from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments, topic_shapes
 from ddpc_experiment.results.table2 import scenario_for
 from tests.nodes.stack import fresh_namespace
 
@@ -37,7 +37,7 @@ class Stack:
         self.bag = BagWriter(tmp_path / "bag", self.namespace)
         self.executor = CycloneExecutor()
         self.recorder = RecorderNode(CycloneNodeContext("recorder", self.namespace, {}), SCENARIO.samples, self.bag,
-                                     hold_plant=True)
+                                     hold_plant=True, shapes=topic_shapes(SCENARIO))
         self.executor.add_node(self.recorder)
         self.logs = tmp_path
         self.procs: dict[str, subprocess.Popen] = {}

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ddpc_common import runtime
 from ddpc_experiment.bags.collector import CollectorNode
-from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments
+from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments, topic_shapes
 
 _namespaces = itertools.count()
 BIN = Path(sys.executable).parent
@@ -29,7 +29,8 @@ def run_processes(scenario, timeout=120.0, command=venv_command):
     params = node_parameters(scenario)
     params["plant"]["wait_for_subscribers"] = 3
     executor = runtime.executor()
-    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples)
+    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples,
+                              shapes=topic_shapes(scenario))
     executor.add_node(collector)
     procs = [
         subprocess.Popen(command(exe, [*ros_arguments(params[key]), "-r", f"__ns:={namespace}"]),

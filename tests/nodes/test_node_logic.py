@@ -120,3 +120,16 @@ def test_a_collector_holding_the_plant_reads_levels_only_once_every_node_was_fou
     ctx.writers = 1  # every other topic now has a publisher
     release()
     assert "levels" in ctx.callbacks and collector.levels_subscribed and collector.without_publisher() == []
+
+
+def test_a_collector_with_the_runs_sizes_is_not_sized_by_a_rogue_writer():
+    from ddpc_experiment.bags.collector import CollectorNode
+    from ddpc_experiment.loop.node_parameters import topic_shapes
+    from ddpc_experiment.results.table2 import scenario_for
+
+    ctx = FakeContext([])
+    collector = CollectorNode(ctx, 10, shapes=topic_shapes(scenario_for("minls")))
+    ctx.deliver(contract.LEVELS, 0, 0.0, [0.1, 0.2])  # two values first: not the run's three
+    ctx.deliver(contract.LEVELS, 0, 0.0, [0.1, 0.2, 0.3])
+    assert collector.rejected["shape"] == 1
+    np.testing.assert_array_equal(collector.store.levels[0], [0.1, 0.2, 0.3])

@@ -13,7 +13,7 @@ rclpy = require_rclpy()
 
 from ddpc_experiment.loop.closed_loop import simulate  # noqa: E402
 from ddpc_experiment.loop.metrics import compute_metrics  # noqa: E402
-from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments  # noqa: E402
+from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments, topic_shapes  # noqa: E402
 from ddpc_experiment.results.table2 import scenario_for, table2_rows  # noqa: E402
 from ddpc_experiment.stack.in_process import run_stack_in_process  # noqa: E402
 from tests.nodes.stack import fresh_namespace  # noqa: E402
@@ -60,7 +60,8 @@ def test_a_mixed_graph_gives_the_same_metrics():
                               "-r", f"__ns:={namespace}"], env=env("cyclonedds"), stdout=subprocess.PIPE,
                              stderr=subprocess.STDOUT, text=True)
     executor = runtime.executor()
-    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples)
+    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples,
+                              shapes=topic_shapes(scenario))
     executor.add_node(collector)
     executor.add_node(EstimatorNode(runtime.node_context("estimator_node", namespace, ESTIMATOR, params["estimator"])))
     executor.add_node(ControllerNode(runtime.node_context("controller_node", namespace, CONTROLLER,

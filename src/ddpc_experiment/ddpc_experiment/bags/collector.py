@@ -11,14 +11,17 @@ from ddpc_experiment.bags.samples import SampleStore
 class CollectorNode(DdpcNode):
     """Subscribes to every topic; ``on_raw(topic, dims, offset, data)`` is called for each valid message.
 
+    ``shapes`` (``topic_shapes(scenario)``): the sizes of the run; a message of other sizes (a rogue
+    writer) is rejected and counted, so it cannot size the store.
     ``hold_plant``: subscribe to ``levels`` only once every other topic has a publisher. A plant that
     waits for this collector among its levels readers then cannot start before the collector has
     found every node of the run (discovery between two of the nodes can be slower than the run).
     """
 
-    def __init__(self, context, samples: int, hold_plant: bool = False):
+    def __init__(self, context, samples: int, hold_plant: bool = False, shapes: dict | None = None):
         super().__init__(context)
         self.store = SampleStore(samples)
+        self.shapes = dict(shapes or {})  # topic -> payload shape of the run (others are rejected); {}: any
         self.received = 0  # every message taken from the readers, valid or not
         self.levels_subscribed = False
         for spec in contract.ALL_TOPICS:
@@ -45,7 +48,7 @@ class CollectorNode(DdpcNode):
 
     def on_message(self, spec, dims, data_offset, data) -> None:
         self.received += 1
-        message = self.receive(spec, dims, data_offset, data)
+        message = self.receive(spec, dims, data_offset, data, self.shapes.get(spec.name))
         if message is not None:
             self.store.add(spec.name, message)
             self.on_raw(spec.name, dims, data_offset, data, message)

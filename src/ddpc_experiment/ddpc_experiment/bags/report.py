@@ -18,6 +18,7 @@ from ddpc_experiment.bags.bag import read_bag
 from ddpc_experiment.bags.samples import SampleStore
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
+from ddpc_experiment.loop.node_parameters import topic_shapes
 from ddpc_experiment.loop.scenario import Scenario
 from ddpc_experiment.loop.scenario_file import load_scenario, scenario_from_dict
 
@@ -43,14 +44,19 @@ def load_run(bag, config: str | None = None, namespace: str | None = None) -> Lo
     else:
         scenario, source = Scenario(), "paper (default)"
     store = SampleStore(scenario.samples)
+    shapes = topic_shapes(scenario)
+    rejected = contents.rejected
     for topic, message, _ in contents.messages:
+        if message.values.shape != shapes[topic]:
+            rejected += 1  # not of this run's sizes (another loop, or a rogue writer)
+            continue
         store.add(topic, message)
     if not store.plant_complete() or not store.count("flows"):
         where = f" in namespace {contents.namespace}" if contents.namespace else ""
         raise ScenarioError(f"{bag}: the bag is incomplete for a {scenario.samples}-sample run (scenario: {source})"
                             f"{where}, missing {store.missing()}")
     trajectory = store.trajectory()
-    return LoadedRun(scenario, source, trajectory, compute_metrics(trajectory, scenario), store, contents.rejected)
+    return LoadedRun(scenario, source, trajectory, compute_metrics(trajectory, scenario), store, rejected)
 
 
 def describe(scenario) -> str:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from ddpc_common import contract
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 
 # plant model -> (package, executable) of its node
@@ -60,6 +61,16 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "samples": samples,
         },
     }
+
+
+def topic_shapes(scenario: Scenario) -> dict[str, tuple[int, ...]]:
+    """The payload shape of every topic in a run of ``scenario`` (what its recorder accepts)."""
+    dims = scenario.dims
+    r, m, controlled = dims.outputs, dims.inputs, len(scenario.controller.selection)
+    return {"levels": (r,), "flows": (m,), "weights": (r, dims.regressor_size), "reference": (controlled,),
+            "setpoint": (controlled,), "plant/diagnostics": (len(contract.plant_fields(r, m)),),
+            "estimator/diagnostics": (len(contract.estimator_fields(r)),),
+            "controller/diagnostics": (len(contract.CONTROLLER_FIELDS),)}
 
 
 def ros_arguments(parameters: dict) -> list[str]:

@@ -17,7 +17,7 @@ from ddpc_controller.controller_node import ControllerNode
 from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
 from ddpc_experiment.bags.collector import CollectorNode
-from ddpc_experiment.loop.node_parameters import node_parameters
+from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
 from ddpc_experiment.loop.scenario import plant_model
 from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
@@ -35,7 +35,8 @@ def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode:
     params = node_parameters(scenario, mode, rate)
     params["plant"]["wait_for_subscribers"] = 3 + extra_readers  # estimator, controller, collector, others
     executor = runtime.executor()
-    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples)
+    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples,
+                              shapes=topic_shapes(scenario))
     executor.add_node(collector)
     plant_class, plant_specs = PLANTS[plant_model(scenario.plant)]
     nodes = [node_class(runtime.node_context(f"{key}_node", namespace, specs, params[key]))

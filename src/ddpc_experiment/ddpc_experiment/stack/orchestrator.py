@@ -25,7 +25,7 @@ from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.errors import RunError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
-from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, ros_arguments
+from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, ros_arguments, topic_shapes
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.scenario_file import scenario_to_yaml
 
@@ -106,7 +106,8 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     runtime_name = runtime.runtime_name()
     executor = runtime.executor()
     # the plant waits for the recorder's levels reader, which waits until every node's writers were found
-    recorder = RecorderNode(runtime.node_context("ddpc_recorder", namespace), scenario.samples, bag, hold_plant=True)
+    recorder = RecorderNode(runtime.node_context("ddpc_recorder", namespace), scenario.samples, bag, hold_plant=True,
+                            shapes=topic_shapes(scenario))
     executor.add_node(recorder)
     log_dir = log_dir or bag_dir
     procs: dict[str, subprocess.Popen] = {}
