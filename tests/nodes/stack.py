@@ -19,6 +19,17 @@ def fresh_namespace() -> str:
     return f"/t{os.getpid()}_{next(_namespaces)}"
 
 
+def listener(spec):
+    """(context, received data lists, executor) of a node on a fresh namespace that keeps every ``spec`` message."""
+    from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+    from ddpc_common.node_base import ContextNode
+
+    context = CycloneNodeContext("listener", fresh_namespace(), {})
+    received = []
+    context.subscription(spec, lambda dims, offset, data: received.append(list(data)))
+    return context, received, CycloneExecutor(ContextNode(context))
+
+
 def venv_command(executable: str, arguments: list[str]) -> list[str]:
     return [str(BIN / executable), *arguments]
 

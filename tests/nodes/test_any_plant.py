@@ -15,7 +15,7 @@ from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.node_base import ContextNode, DdpcNode
 from ddpc_experiment.bags.collector import CollectorNode
 
-from .stack import BIN, fresh_namespace
+from .stack import BIN, fresh_namespace, listener
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -127,11 +127,8 @@ def test_inconsistent_sizes_are_refused_at_start_up(parameters, words):
 
 
 def test_ddpc_setpoint_publishes_on_the_setpoint_topic():
-    namespace = fresh_namespace()
-    listener = CycloneNodeContext("listener", namespace, {})
-    received = []
-    listener.subscription(contract.SETPOINT, lambda dims, offset, data: received.append(list(data)))
-    executor = CycloneExecutor(ContextNode(listener))
+    context, received, executor = listener(contract.SETPOINT)
+    namespace = context.namespace
     tool = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "ddpc.py"), "setpoint", "0.3", "0.2",
                              "--from-sample", "42", "--namespace", namespace], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)

@@ -83,16 +83,9 @@ def test_invalid_samples_of_a_disposed_writer_are_ignored():
 
     from cyclonedds.pub import DataWriter
 
-    from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
-    from ddpc_common.node_base import ContextNode
+    from .stack import listener
 
-    from .stack import fresh_namespace
-
-    namespace = fresh_namespace()
-    context = CycloneNodeContext("listener", namespace, {})
-    received = []
-    context.subscription(contract.LEVELS, lambda dims, offset, data: received.append(list(data)))
-    executor = CycloneExecutor(ContextNode(context))
+    context, received, executor = listener(contract.LEVELS)
     writer = DataWriter(context._participant, context._topic("levels"), qos=endpoint_qos())
     deadline = time.monotonic() + 10
     while writer.get_publication_matched_status().current_count < 1 and time.monotonic() < deadline:

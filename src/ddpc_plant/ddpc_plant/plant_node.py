@@ -15,7 +15,6 @@ import time
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.errors import ParameterError
 from ddpc_common.node_base import DdpcNode, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
@@ -56,19 +55,23 @@ def plant_from_parameters(values: dict) -> ThreeTankPlant:
 
 
 class SimulatedPlantNode(DdpcNode):
-    """A simulated plant on the ddpc topics: ``build_plant`` makes the pure model (``levels``, and
-    ``make_step(flows)`` returning a :class:`~ddpc_plant.three_tank.PlantStep`); ``inputs`` is m."""
+    """A simulated plant on the ddpc topics. A subclass names ``make_plant(parameters)``, which builds
+    the pure model (``levels``, and ``make_step(flows)`` returning a
+    :class:`~ddpc_plant.three_tank.PlantStep`), the model's own validation ``errors`` (exit status 2),
+    ``inputs`` (m) and a ``label`` for the log."""
 
     inputs = 2
-    name = "plant"
+    errors: tuple[type[Exception], ...] = ()
+    make_plant = None  # staticmethod(parameters dict -> model)
 
-    def build_plant(self, parameters: dict):
-        raise NotImplementedError
+    def label(self) -> str:
+        return "plant"
 
     def __init__(self, context):
         super().__init__(context)
         p = self.parameters
-        self.plant = self.build_plant(p)
+        with configuration(*self.errors):
+            self.plant = self.make_plant(p)
         self.outputs = len(self.plant.levels)
         self.sample = 0
         self.started = False
@@ -87,7 +90,7 @@ class SimulatedPlantNode(DdpcNode):
     def describe(self) -> str:
         p = self.parameters
         pace = "lockstep" if p["mode"] == "lockstep" else f"realtime at {p['rate']:g}x"
-        return f"{self.name}, {pace}, Ts = {p['sample_time']:g} s, {p['samples'] or 'unlimited'} samples"
+        return f"{self.label()}, {pace}, Ts = {p['sample_time']:g} s, {p['samples'] or 'unlimited'} samples"
 
     def summary(self) -> str:
         return f"{self.sample} samples; {super().summary()}"
@@ -165,16 +168,11 @@ class SimulatedPlantNode(DdpcNode):
 class PlantNode(SimulatedPlantNode):
     """The three tanks of section 4 (eqs. 33-39)."""
 
-    def build_plant(self, parameters: dict) -> ThreeTankPlant:
-        if len(parameters["initial_levels"]) != 3:
-            raise ParameterError(f"parameter 'initial_levels' = {parameters['initial_levels']} is invalid: "
-                                 "valid is 3 levels in m")
-        with configuration(PlantParameterError):
-            return plant_from_parameters(parameters)
+    errors = (PlantParameterError,)
+    make_plant = staticmethod(plant_from_parameters)
 
-    def describe(self) -> str:
-        self.name = f"three tanks ({self.parameters['integrator']})"
-        return super().describe()
+    def label(self) -> str:
+        return f"three tanks ({self.parameters['integrator']})"
 
 
 def main(args=None):

@@ -98,7 +98,7 @@ class ThreeTankPlant:
     def _check_levels(self, levels) -> np.ndarray:
         levels = np.asarray(levels, dtype=float)
         if levels.shape != (3,) or not np.all(np.isfinite(levels)):
-            raise PlantParameterError(f"initial levels {levels!r} are invalid: need 3 finite values in m")
+            raise PlantParameterError(f"initial levels {levels.tolist()} are invalid: valid is 3 finite values in m")
         if np.any(levels < 0) or np.any(levels > self.parameters.max_level):
             raise PlantParameterError(
                 f"initial levels {levels.tolist()} are invalid: valid range is [0, {self.parameters.max_level}] m"

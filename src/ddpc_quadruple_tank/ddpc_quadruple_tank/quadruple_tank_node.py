@@ -7,7 +7,6 @@ pump flows q1, q2 (m^3/s) from ``flows``.
 
 from __future__ import annotations
 
-from ddpc_common.node_base import configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
 from ddpc_plant.plant_node import TIMING_PARAMETERS, SimulatedPlantNode
@@ -33,13 +32,11 @@ def plant_from_parameters(values: dict) -> QuadrupleTankPlant:
 
 
 class QuadrupleTankNode(SimulatedPlantNode):
-    def build_plant(self, parameters: dict) -> QuadrupleTankPlant:
-        with configuration(QuadrupleTankError):
-            return plant_from_parameters(parameters)
+    errors = (QuadrupleTankError,)
+    make_plant = staticmethod(plant_from_parameters)
 
-    def describe(self) -> str:
-        self.name = f"quadruple tank ({self.parameters['operating_point'].replace('_', ' ')})"
-        return super().describe()
+    def label(self) -> str:
+        return f"quadruple tank ({self.parameters['operating_point'].replace('_', ' ')})"
 
 
 def main(args=None):
