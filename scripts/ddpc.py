@@ -236,6 +236,7 @@ def cmd_demo(args) -> int:
     lines = ["# ddpc demo: the paper experiment through the node stack", "",
              "| run | Σu²/N (live) | Σe²/N (live) | max h3 (m) | Σu²/N (from bag) | Σe²/N (from bag) | wall (s) |",
              "|---|---|---|---|---|---|---|"]
+    loaded = []  # each bag read back once, for the table and the figures
     for name, scenario in runs:
         shutil.rmtree(bags / name, ignore_errors=True)
         try:
@@ -243,11 +244,12 @@ def cmd_demo(args) -> int:
         except RunError as error:
             print(f"demo: {name} failed: {error}", file=sys.stderr)
             return 1
-        replay = load_run(bags / name).metrics
+        loaded.append(load_run(bags / name))
+        replay = loaded[-1].metrics
         _print_metrics(describe(scenario), result.metrics)
         lines.append(f"| {describe(scenario)} | {result.metrics.u2:.6e} | {result.metrics.e2:.6e} | "
                      f"{result.metrics.h3_max:.4f} | {replay.u2:.6e} | {replay.e2:.6e} | {result.wall_time:.1f} |")
-    figures = _plot([load_run(bags / name) for name, _ in runs], out)
+    figures = _plot(loaded, out)
     lines += ["", "## Table 2 (in-process core, every horizon) beside the paper", "", format_table(table2_rows())]
     (out / "table2.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines[-10:]))

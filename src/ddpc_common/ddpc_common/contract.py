@@ -81,6 +81,12 @@ STATUS_CODES = {"ok": 0, "solved": 0, "unconstrained": 1, "rank_deficient": 2, "
                 "watchdog": 5, "warming_up": 6}
 
 
+def full_topic(namespace: str, topic: str) -> str:
+    """The fully qualified ROS name ``/<namespace>/<topic>`` of a relative topic name."""
+    namespace = namespace.strip("/")
+    return f"/{namespace}/{topic}" if namespace else f"/{topic}"
+
+
 def encode(spec: TopicSpec, sample: int, time: float, values) -> tuple[list[tuple[str, int, int]], int, list[float]]:
     """(dims as (label, size, stride), data_offset, data) for a Float64MultiArray."""
     values = np.asarray(values, dtype=float)

@@ -21,6 +21,7 @@ from cyclonedds.qos import Policy, Qos
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
+from .contract import full_topic
 from .dds_config import domain_id, effective_config
 from .qos import (
     FLOAT64_MULTI_ARRAY_TYPEHASH,
@@ -70,12 +71,11 @@ def discovery_qos() -> Qos:
 
 def dds_topic_name(namespace: str, topic: str, remaps: dict | None = None) -> str:
     """``rt/<namespace>/<topic>``, after the ROS remapping rules ``remaps`` (relative or absolute names)."""
-    namespace = namespace.strip("/")
-    qualified = "/" + (f"{namespace}/" if namespace else "") + topic
+    qualified = full_topic(namespace, topic)
     for name in (topic, qualified):
         if remaps and name in remaps:
             target = remaps[name]
-            qualified = target if target.startswith("/") else "/" + (f"{namespace}/" if namespace else "") + target
+            qualified = target if target.startswith("/") else full_topic(namespace, target)
             break
     return "rt" + qualified
 

@@ -24,6 +24,7 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from ddpc_common import contract
+from ddpc_common.contract import full_topic
 from ddpc_common.qos import FLOAT64_MULTI_ARRAY_TYPEHASH, QUEUE_DEPTH
 
 SCHEMA_NAME = "std_msgs/msg/Float64MultiArray"
@@ -65,11 +66,6 @@ def deserialize(payload: bytes):
     """(dims, data_offset, data) of one CDR Float64MultiArray."""
     message = TYPESTORE.deserialize_cdr(payload, SCHEMA_NAME)
     return ([(d.label, d.size, d.stride) for d in message.layout.dim], message.layout.data_offset, message.data)
-
-
-def full_topic(namespace: str, topic: str) -> str:
-    namespace = namespace.strip("/")
-    return f"/{namespace}/{topic}" if namespace else f"/{topic}"
 
 
 class BagWriter:
