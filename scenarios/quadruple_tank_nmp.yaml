@@ -26,8 +26,9 @@ training:                   # the excitation (41) around the operating flows (ab
   period: 100.0
   inside_duration: false
 references:                 # steps of h1 and h2 around the operating point, m
-  h1: {ends: [600.0, 1400.0, 2400.0], values: [0.125, 0.135, 0.125]}
-  h2: {ends: [1000.0, 1800.0, 2400.0], values: [0.130, 0.120, 0.130]}
+  profiles:                 # one per controlled output (selection order): h1, h2
+    - {ends: [600.0, 1400.0, 2400.0], values: [0.125, 0.135, 0.125]}
+    - {ends: [1000.0, 1800.0, 2400.0], values: [0.130, 0.120, 0.130]}
   timing: next
 controller:
   law: mpc

@@ -4,6 +4,7 @@
     ddpc.py table2 [--json] [--qp-backend osqp|daqp]   Table 2 beside the paper's values
     ddpc.py conventions                                  how each open convention moves Table 2
     ddpc.py sensitivity                                  how much of Table 2 is round-off
+    ddpc.py excitation [--np N]                          the paper's MPC under each training excitation
     ddpc.py echo TOPIC [--namespace NS] [--count N]      print a ddpc topic (no ROS 2 needed)
     ddpc.py run [--controller minls|mpc] [--np N] ...    the experiment through the node stack, into a bag
     ddpc.py report BAG                                    metrics recomputed from a bag alone
@@ -13,7 +14,7 @@
     ddpc.py recover BAG [--out DIR]                       rebuild a complete bag from what a killed recorder left
     ddpc.py bench [--quick] [--out FILE]                  benchmarks: estimator, control cycle, stack, memory, DDS
     ddpc.py setpoint V [V ...] [--from-sample K]         new references on the setpoint topic (no ROS 2 needed)
-    ddpc.py docs                                          regenerate the topic table of docs/interfaces.md
+    ddpc.py docs                                          regenerate docs/interfaces.md's topic table, docs/parameters.md
 """
 
 from __future__ import annotations
@@ -33,6 +34,13 @@ def cmd_table2(args) -> int:
     else:
         print(f"Table 2 (QP backend: {args.qp_backend}); last row: MPC n_p = 20 with h3 <= 0.3 m (eq. 44)\n")
         print(format_table(rows))
+    return 0
+
+
+def cmd_excitation(args) -> int:
+    from ddpc_experiment.results.excitation import excitation_table
+
+    print(excitation_table(args.np))
     return 0
 
 
@@ -307,13 +315,19 @@ def cmd_recover(args) -> int:
 
 
 def cmd_docs(args) -> int:
-    """Rewrite the generated parts of the docs from the code (the topic table of docs/interfaces.md)."""
+    """Rewrite the generated parts of the docs from the code: the topic table of docs/interfaces.md
+    (from the contract) and docs/parameters.md (from the nodes' parameter specs)."""
     from pathlib import Path
 
-    from ddpc_common import contract_table
+    from ddpc_common import contract_table, parameter_table
+    from ddpc_experiment.loop.node_parameters import node_parameter_specs
 
-    path = Path(__file__).resolve().parents[1] / "docs" / "interfaces.md"
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    path = docs / "interfaces.md"
     path.write_text(contract_table.rewrite(path.read_text(encoding="utf-8")), encoding="utf-8")
+    print(f"written: {path}")
+    path = docs / "parameters.md"
+    path.write_text(parameter_table.markdown(node_parameter_specs()), encoding="utf-8")
     print(f"written: {path}")
     return 0
 
@@ -380,6 +394,9 @@ def build_parser() -> argparse.ArgumentParser:
     conventions.set_defaults(func=cmd_conventions)
     sensitivity = sub.add_parser("sensitivity", help="how much of Table 2 is round-off (picometre perturbations)")
     sensitivity.set_defaults(func=cmd_sensitivity)
+    excitation = sub.add_parser("excitation", help="the paper's MPC under each training excitation (README table)")
+    excitation.add_argument("--np", type=int, default=20, help="prediction horizon n_p")
+    excitation.set_defaults(func=cmd_excitation)
     echo = sub.add_parser("echo", help="print the messages of one ddpc topic")
     echo.add_argument("topic", help="levels, flows, weights, reference, plant/diagnostics, ...")
     echo.add_argument("--namespace", default="", help="node namespace, e.g. /tank1")
@@ -417,7 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     setpoint.add_argument("--namespace", default="")
     setpoint.add_argument("--wait", type=float, default=10.0, help="wait this long for a reader, s")
     setpoint.set_defaults(func=cmd_setpoint)
-    docs = sub.add_parser("docs", help="rewrite the generated topic table of docs/interfaces.md from the contract")
+    docs = sub.add_parser("docs", help="rewrite docs/interfaces.md's topic table (contract) and docs/parameters.md (node specs)")
     docs.set_defaults(func=cmd_docs)
     bench = sub.add_parser("bench", help="benchmarks, printed and written to out/bench.json")
     bench.add_argument("--quick", action="store_true", help="few repetitions (a smoke run)")

@@ -62,3 +62,34 @@ def test_a_plant_field_of_another_model_is_named():
         scenario_from_dict({"plant": {"model": "quadruple_tank", "gamma_1": 0.3}})
     with pytest.raises(ScenarioError, match="plant.model' = 'five_tank' is invalid"):
         scenario_from_dict({"plant": {"model": "five_tank"}})
+
+
+@pytest.mark.parametrize("name", ["paper.yaml", "quadruple_tank_mp.yaml", "quadruple_tank_nmp.yaml"])
+def test_the_node_parameters_of_a_scenario_build_the_same_controller(name):
+    """Scenario -> node parameters -> the node's own validation and settings: the same controller as in process."""
+    import dataclasses
+
+    import numpy as np
+
+    from ddpc_common.parameters import RosArguments, resolve_parameters
+    from ddpc_controller.controller_node import settings_from_parameters
+    from ddpc_experiment.loop.closed_loop import controller_settings_for
+    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters
+    from ddpc_experiment.loop.scenario import plant_model
+
+    scenario = load_scenario(str(ROOT / "scenarios" / name))
+    scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
+        scenario.controller, training=dataclasses.replace(scenario.controller.training, signals=("prbs", "multisine")),
+        dither=dataclasses.replace(scenario.controller.dither, amplitudes=(1e-6, 2e-6)), input_weights=(0.5, 0.25)))
+    specs = node_parameter_specs()
+    parameters = node_parameters(scenario)
+    resolved = {role: resolve_parameters(specs[executable], RosArguments(parameters=parameters[role]), f"/{role}")
+                for role, executable in (("plant", PLANT_NODES[plant_model(scenario.plant)][1]),
+                                         ("estimator", "estimator_node"),
+                                         ("controller", "controller_node"))}
+    from_nodes = settings_from_parameters(resolved["controller"])
+    in_process = controller_settings_for(scenario)
+    assert dataclasses.replace(from_nodes, references=in_process.references) == in_process
+    for time in np.arange(0.0, scenario.samples * scenario.sample_time, 2.5):
+        assert [p(time) for p in from_nodes.references] == [p(time) for p in in_process.references]
+    assert resolved["plant"]["sample_time"] == resolved["controller"]["sample_time"] == scenario.sample_time

@@ -108,3 +108,17 @@ def test_the_interface_document_shows_the_contract_in_force():
     assert contract_table.markdown() in document, "docs/interfaces.md is stale: run scripts/ddpc.py docs"
     assert "| `levels` | plant_node | estimator_node, controller_node | `tank: r` | y_k, r = `outputs` values " \
         "(h1, h2, h3) | m | [0, 10] |" in document
+
+
+def test_the_parameter_document_is_rendered_from_the_node_specs():
+    """docs/parameters.md is the nodes' PARAMETERS; regenerate with `scripts/ddpc.py docs`."""
+    from pathlib import Path
+
+    from ddpc_common import parameter_table
+    from ddpc_experiment.loop.node_parameters import node_parameter_specs
+
+    document = (Path(__file__).resolve().parents[2] / "docs" / "parameters.md").read_text(encoding="utf-8")
+    assert document == parameter_table.markdown(node_parameter_specs()), \
+        "docs/parameters.md is stale: run scripts/ddpc.py docs"
+    assert "| `sample_time` | `5.0` | a number in [0.001, 3600] | s | Ts, the sampling period |" in document
+    assert "| `samples` | `0` | an integer in [0, 2147483648] |" in document

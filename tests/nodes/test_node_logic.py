@@ -1,9 +1,12 @@
 """Node logic without DDS: ordering, duplicates, lockstep re-sends, shutdown."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from ddpc_common import contract
+from ddpc_common.errors import ParameterError
 from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
 from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
@@ -133,3 +136,33 @@ def test_a_collector_with_the_runs_sizes_is_not_sized_by_a_rogue_writer():
     ctx.deliver(contract.LEVELS, 0, 0.0, [0.1, 0.2, 0.3])
     assert collector.rejected["shape"] == 1
     np.testing.assert_array_equal(collector.store.levels[0], [0.1, 0.2, 0.3])
+
+
+def test_a_plant_in_other_units_passes_with_its_labels_and_ranges_configured():
+    """A driver node publishing temperatures (K) labelled "sensor": the range and label are parameters."""
+    ctx = FakeContext(ESTIMATOR_PARAMETERS, outputs=2, output_label="sensor", output_unit="K",
+                      output_range=[250.0, 400.0], input_label="heater", input_unit="W", input_range=[0.0, 2000.0])
+    node = EstimatorNode(ctx)
+    levels = dataclasses.replace(contract.LEVELS, labels=("sensor",))
+    ctx.deliver(levels, 0, 0.0, [300.0, 310.0])
+    assert len(ctx.sent["weights"]) == 1
+    ctx.deliver(levels, 1, 5.0, [500.0, 310.0])  # above output_range
+    ctx.deliver(contract.LEVELS, 1, 5.0, [300.0, 310.0])  # labelled "tank": not this plant's layout
+    assert node.rejected["range"] == 1 and node.rejected["layout"] == 1
+    ctx.deliver(dataclasses.replace(contract.FLOWS, labels=("heater",)), 0, 0.0, [1500.0, 800.0])
+    ctx.deliver(levels, 1, 5.0, [301.0, 311.0])
+    assert len(ctx.sent["weights"]) == 2
+
+
+@pytest.mark.parametrize("parameters, words", [
+    ({"output_range": [1.0, 1.0]}, ["output_range", "min < max"]),
+    ({"reference_values": [0.1, 0.2, 0.3]}, ["reference_values", "2 x 4"]),
+    ({"dither_amplitude": [1e-6, 1e-6, 1e-6]}, ["dither_amplitude", "m = 2"]),
+    ({"input_weights": [1.0]}, ["input_weights", "2 values"]),
+    ({"training_signal": "chirp"}, ["training signals", "prbs"]),
+])
+def test_controller_configuration_errors_name_the_parameter_and_what_is_valid(parameters, words):
+    with pytest.raises(ParameterError) as caught:
+        ControllerNode(FakeContext(CONTROLLER_PARAMETERS, **parameters))
+    for word in words:
+        assert word in str(caught.value)

@@ -19,7 +19,7 @@ def print_help(default_name: str, specs) -> None:
     print(f"usage: {default_name} [--ros-args -p name:=value ... -r __ns:=/ns -r __node:=name "
           f"--params-file file.yaml]\n\nparameters (read at start-up):")
     for spec in specs:
-        print(f"  {spec.name} (default {spec.default!r}; {spec.valid_range()}): {spec.description}")
+        print(f"  {spec.name} (default {spec.default!r}; {spec.valid_range()}): {spec.text}")
 
 
 def _parameter_errors(runtime_name: str) -> tuple[type[Exception], ...]:

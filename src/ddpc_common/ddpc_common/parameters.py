@@ -36,6 +36,12 @@ class ParameterSpec:
     minimum: float | None = None
     maximum: float | None = None
     choices: tuple = ()
+    unit: str = ""  # SI unit of the value ("" for counts, names and dimensionless numbers)
+
+    @property
+    def text(self) -> str:
+        """The description with the unit, as --help, ros2 param describe and the docs show it."""
+        return f"{self.description} [{self.unit}]" if self.unit else self.description
 
     @property
     def kind(self) -> type:
@@ -44,8 +50,12 @@ class ParameterSpec:
     def valid_range(self) -> str:
         if self.choices:
             return f"one of {list(self.choices)}"
-        low = "-inf" if self.minimum is None else f"{self.minimum:g}"
-        high = "inf" if self.maximum is None else f"{self.maximum:g}"
+        def bound(value, infinite):
+            if value is None or math.isinf(value):
+                return infinite
+            return str(int(value)) if self.kind is int else f"{value:g}"
+
+        low, high = bound(self.minimum, "-inf"), bound(self.maximum, "inf")
         what = {bool: "true or false", int: "an integer", float: "a number", str: "a string", list: "a list of numbers"}
         text = what[self.kind]
         return f"{text} in [{low}, {high}]" if self.kind in (int, float, list) else text

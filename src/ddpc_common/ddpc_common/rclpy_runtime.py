@@ -43,7 +43,7 @@ def _qos(depth: int | None) -> QoSProfile:
 
 def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     """Read-only, with the spec's description and range (what ``ros2 param describe`` shows)."""
-    result = ParameterDescriptor(description=spec.description, read_only=True,
+    result = ParameterDescriptor(description=spec.text, read_only=True,
                                  dynamic_typing=spec.kind in (float, list))
     if spec.minimum is not None and spec.maximum is not None and spec.kind is int:
         result.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]

@@ -16,11 +16,12 @@ from ddpc_common.validation import check_choice
 from ddpc_estimator.network import NetworkDimensions, RegressorHistory
 
 from .errors import ControllerParameterError
+from .excitation import Dither, TrainingExcitation
 from .law import ControlLaw, ControlResult
 from .minls import MinNormLeastSquaresController
 from .predictive import PredictiveController, SoftOutputBound
 from .qp import BACKENDS
-from .references import PiecewiseConstant, TrainingExcitation, paper_references
+from .references import PiecewiseConstant, paper_references
 
 LAWS = ("minls", "mpc")
 REFERENCE_TIMING = ("next", "current")
@@ -37,8 +38,11 @@ class ControllerSettings:
     lower: tuple[float, ...] = (0.0, 0.0)  # m^3/s (40)
     upper: tuple[float, ...] = (1e-4, 1e-4)  # m^3/s (40)
     soft_bounds: tuple[SoftOutputBound, ...] = ()
+    output_weights: tuple[float, ...] = ()  # diagonal of Q^PC (32), one per controlled output; (): all 1
+    input_weights: tuple[float, ...] = ()  # diagonal of R^PC (32), one per input; (): all 1
     references: tuple[PiecewiseConstant, ...] = field(default_factory=paper_references)
     training: TrainingExcitation = field(default_factory=TrainingExcitation)
+    dither: Dither = field(default_factory=Dither)  # added to the law's inputs during control (none by default)
     # Which reference the law aims at from sample k: "next" uses z_ref(t_{k+1}) as in eq. 23, "current" z_ref(t_k).
     reference_timing: str = "next"
     rank_tolerance: float = 1e-9
@@ -47,6 +51,14 @@ class ControllerSettings:
     def __post_init__(self) -> None:
         for name, choices in (("law", LAWS), ("reference_timing", REFERENCE_TIMING), ("qp_backend", BACKENDS)):
             check_choice(name, getattr(self, name), choices, ControllerParameterError)
+        if self.dither.active and len(self.dither.amplitudes) != len(self.lower):
+            raise ControllerParameterError(f"dither amplitudes={list(self.dither.amplitudes)} are invalid: valid is "
+                                           f"m = {len(self.lower)} values, one per input")
+        for name, size in (("output_weights", len(self.selection)), ("input_weights", len(self.lower))):
+            weights = getattr(self, name)
+            if weights and (len(weights) != size or any(not (np.isfinite(w) and w >= 0) for w in weights)):
+                raise ControllerParameterError(f"{name}={list(weights)} are invalid: valid is none or {size} finite "
+                                               "values >= 0")
         if len(self.references) != len(self.selection):
             raise ControllerParameterError(
                 f"{len(self.references)} reference profiles given for {len(self.selection)} controlled outputs"
@@ -68,7 +80,11 @@ class AdaptiveController:
             self.law = PredictiveController(dims, horizon=settings.horizon, control_horizon=settings.control_horizon,
                                             soft_bounds=settings.soft_bounds,
                                             backend_factory=BACKENDS[settings.qp_backend],
-                                            rank_tolerance=settings.rank_tolerance, **common)
+                                            rank_tolerance=settings.rank_tolerance,
+                                            output_weight=np.diag(settings.output_weights) if settings.output_weights
+                                            else None,
+                                            input_weight=np.diag(settings.input_weights) if settings.input_weights
+                                            else None, **common)
         self.history = RegressorHistory(dims)
         self.last_flows = np.zeros(dims.inputs)
         self.setpoints: list[tuple[float, np.ndarray]] = []  # (from time in s, z_ref (l,)), by time
@@ -101,8 +117,12 @@ class AdaptiveController:
         (min-LS found a rank-0 model, or the weights or the answer are not finite).
         """
         self.history.push_output(levels)
-        if self.settings.training.active(time):
-            result = ControlResult(flows=self.settings.training(time), law="training")
+        training = self.settings.training
+        if training.active(time):
+            flows = training(time)
+            if training.signals and set(training.signals) != {"cosine"}:  # (41) itself stays exactly as printed
+                flows = np.clip(flows, self.settings.lower, self.settings.upper)
+            result = ControlResult(flows=flows, law="training")
         elif not np.all(np.isfinite(weights)):
             result = self._hold("the weights are not finite")
         else:
@@ -113,6 +133,9 @@ class AdaptiveController:
                                     "min-LS model has rank 0 (no input effect identified)")
             elif not np.all(np.isfinite(result.flows)):
                 result = self._hold("the control law returned non-finite flows")
+            elif self.settings.dither.active:
+                result.flows = np.clip(result.flows + self.settings.dither(time), self.settings.lower,
+                                       self.settings.upper)
         self.history.push_input(result.flows)
         self.last_flows = result.flows.copy()
         return result

@@ -15,13 +15,15 @@ from ddpc_common.errors import ParameterError
 from ddpc_common.node_base import DdpcNode, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
+from ddpc_common.shared_parameters import MAX_AHEAD, NETWORK, SAMPLE_TIME, SAMPLES, SIGNALS, signal_topics
 from ddpc_estimator.errors import NetworkShapeError
 from ddpc_estimator.network import NetworkDimensions
 
 from .controller import AdaptiveController, ControllerSettings
 from .errors import ControllerParameterError
+from .excitation import Dither, TrainingExcitation
 from .predictive import SoftOutputBound
-from .references import PiecewiseConstant, TrainingExcitation
+from .references import PiecewiseConstant, schedule
 
 PARAMETERS = [
     ParameterSpec("law", "mpc", "Control law after training: minls (eq. 28) or mpc (eq. 32)", choices=("minls", "mpc")),
@@ -29,40 +31,60 @@ PARAMETERS = [
     ParameterSpec("control_horizon", 0, "n_c, free moves (0: n_p - 1)", 0, 499),
     ParameterSpec("qp_backend", "osqp", "QP solver: osqp or daqp", choices=("osqp", "daqp")),
     ParameterSpec("rank_tolerance", 1e-9, "min-LS: singular values below this times sigma_max count as 0", 0.0, 0.999),
-    ParameterSpec("outputs", 3, "r, measured outputs on the levels topic (must match the estimator)", 1, 1000),
-    ParameterSpec("inputs", 2, "m, inputs on the flows topic (must match the estimator)", 1, 1000),
+    *NETWORK,
     ParameterSpec("selection", [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
                   "L (eq. 22), l x r row-major: which outputs are controlled (paper: h1, h2)", -1e6, 1e6),
-    ParameterSpec("output_lags", 5, "n_y, must match the estimator", 1, 100),
-    ParameterSpec("input_lags", 5, "n_u, must match the estimator", 1, 100),
-    ParameterSpec("sample_time", 5.0, "Ts, s", 1e-3, 3600.0),
-    ParameterSpec("flow_min", [0.0, 0.0], "Lower bound of each input (eq. 40), m^3/s for the pumps", 0.0, 1.0),
-    ParameterSpec("flow_max", [1e-4, 1e-4], "Upper bound of each input (eq. 40), m^3/s for the pumps", 0.0, 1.0),
-    ParameterSpec("training_duration", 100.0, "Training phase 0 <= t <= this, s (eq. 41)", 0.0, 1e9),
-    ParameterSpec("training_amplitude", 2e-5, "u_t amplitude, m^3/s (eq. 41)", 0.0, 1.0),
-    ParameterSpec("training_offset", 8e-5, "u_t offset, m^3/s (eq. 41)", 0.0, 1.0),
-    ParameterSpec("training_period", 100.0, "u_t period, s (eq. 41)", 1e-3, 1e9),
-    ParameterSpec("training_phases", [], "Phase of each input's cosine, rad ([]: all 0, Q1 = Q2 as in eq. 41)",
-                  -1e3, 1e3),
-    ParameterSpec("reference_delay", 105.0, "References (42-43) start at this time, s (after training)", 0.0, 1e9),
+    ParameterSpec("output_weights", [], "Diagonal of Q^PC (eq. 32), one per controlled output ([]: all 1)", 0.0, 1e12),
+    ParameterSpec("input_weights", [], "Diagonal of R^PC (eq. 32), one per input, on the absolute input "
+                  "([]: all 1, the paper; lower it for inputs of order 1)", 0.0, 1e12),
+    SAMPLE_TIME,
+    ParameterSpec("flow_min", [0.0, 0.0], "Lower bound of each input (eq. 40)", -1e12, 1e12, unit="input unit"),
+    ParameterSpec("flow_max", [1e-4, 1e-4], "Upper bound of each input (eq. 40)", -1e12, 1e12, unit="input unit"),
+    ParameterSpec("training_duration", 100.0, "Training phase 0 <= t <= this (eq. 41)", 0.0, 1e9, unit="s"),
+    ParameterSpec("training_signal", "cosine", "Training excitation: cosine (eq. 41), prbs or multisine; one for "
+                  "all inputs or one per input, comma-separated"),
+    ParameterSpec("training_amplitude", 2e-5, "Excitation amplitude (eq. 41)", 0.0, 1e12, unit="input unit"),
+    ParameterSpec("training_offset", 8e-5, "Excitation offset (eq. 41)", -1e12, 1e12, unit="input unit"),
+    ParameterSpec("training_period", 100.0, "Cosine period (eq. 41), multisine fundamental period", 1e-3, 1e9,
+                  unit="s"),
+    ParameterSpec("training_phases", [], "Phase of each input's cosine ([]: all 0, Q1 = Q2 as in eq. 41)",
+                  -1e3, 1e3, unit="rad"),
+    ParameterSpec("training_seed", 0, "Seed of the PRBS levels and the multisine phases", 0, 2**31),
+    ParameterSpec("training_hold", 10.0, "PRBS: each level holds this long", 1e-3, 1e9, unit="s"),
+    ParameterSpec("training_harmonics", 3, "Multisine: sines per input (input i takes harmonics i+1, i+1+m, ...)",
+                  1, 1000),
+    ParameterSpec("dither_amplitude", [], "During control, add a PRBS of +- this to each input ([]: none; one "
+                  "value for all inputs or one per input)", 0.0, 1e12, unit="input unit"),
+    ParameterSpec("dither_hold", 10.0, "Dither: each level holds this long", 1e-3, 1e9, unit="s"),
+    ParameterSpec("dither_seed", 0, "Seed of the dither", 0, 2**31),
+    ParameterSpec("reference_delay", -1.0, "The schedule's times count from here (-1: training_duration + "
+                  "sample_time, the paper's start after training)", -1.0, 1e9, unit="s"),
     ParameterSpec("reference_timing", "next", "Aim at z_ref(t_k+1) (next, eq. 23) or z_ref(t_k)", choices=("next", "current")),
-    ParameterSpec("reference_h1_ends", [400.0, 700.0, 1500.0], "h1_ref segment end times, s (eq. 42)", 0.0, 1e9),
-    ParameterSpec("reference_h1_values", [0.15, 0.3, 0.15], "h1_ref values, m (eq. 42)", 0.0, 10.0),
-    ParameterSpec("reference_h2_ends", [400.0, 700.0, 1000.0, 1500.0], "h2_ref segment end times, s (eq. 43)", 0.0, 1e9),
-    ParameterSpec("reference_h2_values", [0.2, 0.4, 0.2, 0.05], "h2_ref values, m (eq. 43)", 0.0, 10.0),
-    ParameterSpec("reference_initial", [], "l constant references instead of the h1/h2 schedule ([]: the "
-                  "schedule); the setpoint topic changes them at run time", -1e9, 1e9),
-    ParameterSpec("setpoint_min", -math.inf, "Setpoints below this are rejected (range)", -math.inf, math.inf),
-    ParameterSpec("setpoint_max", math.inf, "Setpoints above this are rejected (range)", -math.inf, math.inf),
+    ParameterSpec("reference_ends", [400.0, 700.0, 1000.0, 1500.0],
+                  "Schedule: row i of reference_values holds for ends[i-1] < t <= ends[i] (eqs. 42-43)", 0.0, 1e9,
+                  unit="s"),
+    ParameterSpec("reference_values", [0.15, 0.2, 0.3, 0.4, 0.15, 0.2, 0.15, 0.05],
+                  "Schedule: one row of l references per end time, row-major (eqs. 42-43: h1, h2)", -1e12, 1e12,
+                  unit="output unit"),
+    ParameterSpec("reference_initial", [], "l constant references instead of the schedule ([]: the "
+                  "schedule); the setpoint topic changes them at run time", -1e12, 1e12, unit="output unit"),
+    ParameterSpec("setpoint_min", -math.inf, "Setpoints below this are rejected (range)", -math.inf, math.inf,
+                  unit="output unit"),
+    ParameterSpec("setpoint_max", math.inf, "Setpoints above this are rejected (range)", -math.inf, math.inf,
+                  unit="output unit"),
     ParameterSpec("soft_bound_output", -1, "Output index (0..r-1) with a soft bound, -1: none (eq. 44: 2)", -1, 999),
-    ParameterSpec("soft_bound_upper", math.inf, "Soft upper bound, m (inf: none)", -1e9, math.inf),
-    ParameterSpec("soft_bound_lower", -math.inf, "Soft lower bound, m (-inf: none)", -math.inf, 1e9),
-    ParameterSpec("soft_bound_weights", [1e4, 1e2], "Slack penalty [w2 per m^2, w1 per m]", 0.0, 1e12),
-    ParameterSpec("samples", 0, "Stop after this many samples (0: never)", 0, 2**31),
+    ParameterSpec("soft_bound_upper", math.inf, "Soft upper bound (inf: none)", -1e12, math.inf, unit="output unit"),
+    ParameterSpec("soft_bound_lower", -math.inf, "Soft lower bound (-inf: none)", -math.inf, 1e12, unit="output unit"),
+    ParameterSpec("soft_bound_weights", [1e4, 1e2], "Slack penalty [w2 per output unit^2, w1 per output unit]",
+                  0.0, 1e12),
+    SAMPLES,
     ParameterSpec("watchdog_samples", 3, "Safe action when the weights are this many samples behind the levels", 1, 10**6),
-    ParameterSpec("pumps_off_level", 0.55, "Watchdog: pumps off when a level is at or above this, m", 0.0, 10.0),
-    ParameterSpec("max_ahead", 1000, "Reject samples more than this ahead of the one expected", 1, 10**9),
+    ParameterSpec("pumps_off_level", 0.55, "Watchdog: inputs to flow_min when an output is at or above this", -1e12,
+                  1e12, unit="output unit"),
+    MAX_AHEAD,
+    *SIGNALS,
 ]
+
 
 def _selection(p: dict) -> tuple[tuple[float, ...], ...]:
     """L (l x r) from its row-major parameter."""
@@ -73,21 +95,42 @@ def _selection(p: dict) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(flat[i:i + outputs]) for i in range(0, len(flat), outputs))
 
 
+def reference_delay(p: dict) -> float:
+    """Where the schedule's clock starts, s (the default: one sample after training)."""
+    delay = p["reference_delay"]
+    return p["training_duration"] + p["sample_time"] if delay < 0 else delay
+
+
 def _references(p: dict, controlled: int) -> tuple[PiecewiseConstant, ...]:
-    """The references in force before any setpoint: constant ones, or the paper's schedule (42-43)."""
+    """The references in force before any setpoint: constant ones, or the schedule (42-43)."""
     if p["reference_initial"]:
         if len(p["reference_initial"]) != controlled:
             raise ParameterError(f"parameter 'reference_initial' = {p['reference_initial']} is invalid: valid is "
                                  f"l = {controlled} values, one per controlled output")
         return tuple(PiecewiseConstant((0.0,), (value,)) for value in p["reference_initial"])
-    if controlled != 2:
-        raise ParameterError(f"the h1/h2 reference schedule has 2 profiles but the selection controls {controlled} "
-                             "outputs: set 'reference_initial' (and publish setpoints)")
-    delay = p["reference_delay"]
-    return tuple(
-        PiecewiseConstant(tuple(end + delay for end in p[f"reference_{name}_ends"]), tuple(p[f"reference_{name}_values"]))
-        for name in ("h1", "h2")
-    )
+    ends, values = p["reference_ends"], p["reference_values"]
+    if len(values) != controlled * len(ends):
+        raise ParameterError(f"parameter 'reference_values' has {len(values)} values: valid is l x "
+                             f"len(reference_ends) = {controlled} x {len(ends)}, one row of l references per end "
+                             "time (or set 'reference_initial')")
+    delay = reference_delay(p)
+    return schedule([end + delay for end in ends], values)
+
+
+def _per_input(p: dict, name: str) -> tuple[float, ...]:
+    """A per-input list parameter: [] (none), one value for all inputs, or m values."""
+    values, inputs = p[name], p["inputs"]
+    if len(values) not in (0, 1, inputs):
+        raise ParameterError(f"parameter '{name}' = {values} is invalid: valid is [], one value, or m = {inputs} "
+                             "values, one per input")
+    return tuple(values) * inputs if len(values) == 1 else tuple(values)
+
+
+def _weights(p: dict, name: str, size: int, what: str) -> tuple[float, ...]:
+    values = p[name]
+    if values and len(values) != size:
+        raise ParameterError(f"parameter '{name}' = {values} is invalid: valid is [] or {size} values, one per {what}")
+    return tuple(values)
 
 
 def settings_from_parameters(p: dict) -> ControllerSettings:
@@ -104,11 +147,16 @@ def settings_from_parameters(p: dict) -> ControllerSettings:
         if len(p[name]) != p["inputs"]:
             raise ParameterError(f"parameter '{name}' = {p[name]} is invalid: valid is m = {p['inputs']} values, "
                                  "one bound per input")
+    signals = tuple(s.strip() for s in p["training_signal"].split(",")) if p["training_signal"] else ()
     return ControllerSettings(
         law=p["law"], selection=selection, horizon=p["horizon"], control_horizon=p["control_horizon"] or None,
         lower=tuple(p["flow_min"]), upper=tuple(p["flow_max"]), soft_bounds=soft, references=references,
         training=TrainingExcitation(p["training_duration"], p["training_amplitude"], p["training_offset"],
-                                    p["training_period"], p["inputs"], tuple(p["training_phases"])),
+                                    p["training_period"], p["inputs"], tuple(p["training_phases"]), signals,
+                                    p["training_seed"], p["training_hold"], p["training_harmonics"]),
+        dither=Dither(_per_input(p, "dither_amplitude"), p["dither_hold"], p["dither_seed"]),
+        output_weights=_weights(p, "output_weights", len(selection), "controlled output"),
+        input_weights=_weights(p, "input_weights", p["inputs"], "input"),
         reference_timing=p["reference_timing"], rank_tolerance=p["rank_tolerance"], qp_backend=p["qp_backend"],
     )
 
@@ -119,7 +167,7 @@ class ControllerNode(DdpcNode):
     Watchdog: if the weights fall ``watchdog_samples`` samples behind the levels
     (estimator down or late), the controller stops waiting and takes the safe
     action for every sample until fresh weights return: hold the last flows, or
-    shut both pumps off when a level is at or above ``pumps_off_level``.
+    set every input to its ``flow_min`` (pumps off) when a level is at or above ``pumps_off_level``.
     Warm-up: after a gap in the levels (or a start in the middle of a run) the
     regressor history is not consecutive, so for max(n_y, n_u) samples the
     controller holds the flows the plant last applied, then resumes the law.
@@ -139,10 +187,11 @@ class ControllerNode(DdpcNode):
         self.levels: dict[int, contract.ArrayMessage] = {}
         self.weights: dict[int, contract.ArrayMessage] = {}
         self.last_output = None  # (sample, time, ControlResult) last published
-        self.publish_flows = context.publisher(contract.FLOWS)
+        self.levels_topic, self.flows_topic = signal_topics(p)
+        self.publish_flows = context.publisher(self.flows_topic)
         self.publish_reference = context.publisher(contract.REFERENCE)
         self.publish_diagnostics = context.publisher(contract.CONTROLLER_DIAGNOSTICS)
-        context.subscription(contract.LEVELS, self.on_levels)
+        context.subscription(self.levels_topic, self.on_levels)
         context.subscription(contract.WEIGHTS, self.on_weights)
         context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
         context.subscription(contract.SETPOINT, self.on_setpoint)
@@ -178,7 +227,7 @@ class ControllerNode(DdpcNode):
         return True
 
     def on_levels(self, dims, data_offset, data) -> None:
-        if self._accept(self.levels, self.receive(contract.LEVELS, dims, data_offset, data, (self.dims.outputs,)), "levels"):
+        if self._accept(self.levels, self.receive(self.levels_topic, dims, data_offset, data, (self.dims.outputs,)), "levels"):
             self._process()
 
     def on_weights(self, dims, data_offset, data) -> None:
@@ -249,7 +298,8 @@ class ControllerNode(DdpcNode):
         levels = self.levels.pop(k)
         high = bool(np.any(levels.values >= self.parameters["pumps_off_level"]))
         if high:
-            result = self.controller.hold_step(levels.values, np.zeros(self.dims.inputs), law="pumps_off", status="watchdog",
+            result = self.controller.hold_step(levels.values, self.controller.settings.lower, law="pumps_off",
+                                               status="watchdog",
                                                reason="weights stale and a level near H_max")
         else:
             result = self.controller.hold_step(levels.values, self.controller.last_flows, status="watchdog",

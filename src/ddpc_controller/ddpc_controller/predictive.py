@@ -162,6 +162,7 @@ class PredictiveController:
             constraint_mask[rows, self.control_horizon * m + index] = True
         self.qp_masks = (hessian_mask, constraint_mask)  # the sparsity of (P, A), fixed for the controller's life
         self.backend = backend_factory(*self.qp_masks)
+        self.last_qp = None
 
     def _constraint_rows(self) -> list[tuple[int, float, float, float, float]]:
         """(output, sign, bound, w2, w1) per soft bound: sign +1 upper, -1 lower."""
@@ -246,6 +247,7 @@ class PredictiveController:
         """u_k from X_hat_k, ybar_k, ubar_{k-1} and the reference z_ref (l,)."""
         m = self.dims.inputs
         qp = self.build_qp(weights, outputs_history, inputs_history, reference)
+        self.last_qp = qp  # (P, q, A, l, u) of this step, for inspection (conditioning, residuals)
         try:
             solution = self.unconstrained_solution(*qp) or self.backend.solve(*qp)
         except QpError as error:

@@ -1,13 +1,11 @@
-"""Signals the controller follows: the training excitation (41) and the
-piecewise-constant references (42-43). Times in s, flows in m^3/s, levels in m.
+"""The references the controller follows: piecewise-constant profiles (42-43).
+Times in s, levels in m. The training excitation (41) is in excitation.py.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
-import numpy as np
 
 from .errors import ControllerParameterError
 
@@ -45,42 +43,23 @@ def paper_references() -> tuple[PiecewiseConstant, PiecewiseConstant]:
     )
 
 
-@dataclass(frozen=True)
-class TrainingExcitation:
-    """Eq. 41: Q1 = Q2 = u_t when t* mod 10 is even, else 0, for 0 <= t* <= duration.
+def schedule(ends, values) -> tuple[PiecewiseConstant, ...]:
+    """One profile per controlled output from a table: row i (l values, m) holds for ends[i-1] < t <= ends[i].
 
-    u_t = amplitude cos(2 pi t* / period + phase_i) + offset. With Ts = 5 s the samples
-    alternate between u_t (t* = 0, 10, 20 ...) and 0 (t* = 5, 15, ...).
-
-    ``phases`` (rad, one per input; empty: all 0, the paper's Q1 = Q2) shifts each
-    input's cosine: with different phases the inputs are no longer equal, so the
-    model can tell them apart (the paper's (41) never excites Q1 - Q2).
+    ``values`` is a list of rows of l values, or its row-major flattening. The paper's
+    (42-43) on their common end times 400, 700, 1000, 1500 s is ``schedule((400, 700,
+    1000, 1500), ((0.15, 0.2), (0.3, 0.4), (0.15, 0.2), (0.15, 0.05)))``.
     """
+    ends = tuple(float(end) for end in ends)
+    flat = [float(v) for row in values for v in (row if isinstance(row, (list, tuple)) else (row,))]
+    if not ends or not flat or len(flat) % len(ends):
+        raise ControllerParameterError(f"reference schedule: {len(flat)} values for {len(ends)} end times; valid is "
+                                       "one row of l values per end time (l >= 1)")
+    controlled = len(flat) // len(ends)
+    return tuple(PiecewiseConstant(ends, tuple(flat[i::controlled])) for i in range(controlled))
 
-    duration: float = 100.0  # s
-    amplitude: float = 2e-5  # m^3/s
-    offset: float = 8e-5  # m^3/s
-    period: float = 100.0  # s
-    inputs: int = 2
-    phases: tuple[float, ...] = ()  # rad
 
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.duration) and self.duration >= 0):
-            raise ControllerParameterError(f"training duration={self.duration!r} is invalid: finite and >= 0 s")
-        if not (math.isfinite(self.period) and self.period > 0):
-            raise ControllerParameterError(f"training period={self.period!r} is invalid: finite and > 0 s")
-        if self.phases and (len(self.phases) != self.inputs or not all(math.isfinite(p) for p in self.phases)):
-            raise ControllerParameterError(f"training phases={list(self.phases)} are invalid: valid is none or "
-                                           f"{self.inputs} finite values in rad, one per input")
-
-    def active(self, time: float) -> bool:
-        return time <= self.duration + 1e-9
-
-    def __call__(self, time: float) -> np.ndarray:
-        even = (int(round(time)) % 10) % 2 == 0  # "t* mod 10 is even", t* in whole seconds
-        if not even:
-            return np.zeros(self.inputs)
-        phases = self.phases or (0.0,) * self.inputs
-        # math.cos, not np.cos: the paper's case stays bit-identical (the closed loop amplifies round-off)
-        return np.array([self.amplitude * math.cos(2.0 * math.pi * time / self.period + phase) + self.offset
-                         for phase in phases])
+def schedule_table(references) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]:
+    """The inverse of :func:`schedule`: (ends, rows) on the union of the profiles' end times."""
+    ends = tuple(sorted({end for profile in references for end in profile.ends}))
+    return ends, tuple(tuple(profile(end) for profile in references) for end in ends)

@@ -20,6 +20,7 @@ from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
+from ddpc_common.shared_parameters import MAX_AHEAD, MODE, NETWORK, SAMPLES, SIGNALS, signal_topics
 
 from .errors import EstimatorParameterError, NetworkShapeError
 from .estimator import EstimatorStep, NetworkEstimator
@@ -27,21 +28,17 @@ from .kalman import FilterSettings
 from .network import NetworkDimensions
 
 PARAMETERS = [
-    ParameterSpec("outputs", 3, "r, measured outputs on the levels topic (3 tanks in the paper)", 1, 1000),
-    ParameterSpec("inputs", 2, "m, inputs on the flows topic (2 pumps in the paper)", 1, 1000),
-    ParameterSpec("output_lags", 5, "n_y, past outputs in the regressor", 1, 100),
-    ParameterSpec("input_lags", 5, "n_u, past inputs in the regressor", 1, 100),
+    *NETWORK,
     ParameterSpec("alpha", 0.01, "Q = alpha I, learning rate (eq. 10)", 0.0, 1e12),
     ParameterSpec("beta", 0.001, "R = beta I (eq. 12)", 1e-300, 1e12),
     ParameterSpec("initial_covariance", 1e10, "P_0 = p0 I", 1e-300, 1e300),
     ParameterSpec("initial_weights", "unit", "x_0: unit = eye(nr,1), ones, zeros", choices=("unit", "ones", "zeros")),
     ParameterSpec("filter", "fast", "fast (Pi kron I_r, O(n^2)) or full (nr x nr)", choices=("fast", "full")),
     ParameterSpec("max_covariance_trace", 1e20, "Reset the filter when trace(P) exceeds this", 1.0, 1e300),
-    ParameterSpec("mode", "lockstep", "lockstep or realtime", choices=("lockstep", "realtime")),
-    ParameterSpec("samples", 0, "Stop after publishing this many samples (0: never)", 0, 2**31),
-    ParameterSpec("max_ahead", 1000, "Reject samples more than this ahead of the one expected", 1, 10**9),
+    MODE, SAMPLES, MAX_AHEAD,
     ParameterSpec("checkpoint", "", "File to save the filter state to and resume from ('' : none)"),
     ParameterSpec("checkpoint_every", 1, "Save the checkpoint every this many samples", 1, 10**9),
+    *SIGNALS,
 ]
 
 class EstimatorNode(DdpcNode):
@@ -63,8 +60,9 @@ class EstimatorNode(DdpcNode):
         if p["checkpoint"] and os.path.exists(p["checkpoint"]):
             with configuration(EstimatorParameterError, NetworkShapeError):
                 self._restore(p["checkpoint"])
-        context.subscription(contract.LEVELS, self.on_levels)
-        context.subscription(contract.FLOWS, self.on_flows)
+        self.levels_topic, self.flows_topic = signal_topics(p)
+        context.subscription(self.levels_topic, self.on_levels)
+        context.subscription(self.flows_topic, self.on_flows)
 
     def describe(self) -> str:
         p = self.parameters
@@ -100,7 +98,7 @@ class EstimatorNode(DdpcNode):
         return bool(samples) and sample >= samples
 
     def on_levels(self, dims, data_offset, data) -> None:
-        message = self.receive(contract.LEVELS, dims, data_offset, data, (self.dims.outputs,))
+        message = self.receive(self.levels_topic, dims, data_offset, data, (self.dims.outputs,))
         if message is None or self._done(message.sample):
             return
         if message.sample < self.next_sample or message.sample in self.levels:
@@ -115,7 +113,7 @@ class EstimatorNode(DdpcNode):
         self._process()
 
     def on_flows(self, dims, data_offset, data) -> None:
-        message = self.receive(contract.FLOWS, dims, data_offset, data, (self.dims.inputs,))
+        message = self.receive(self.flows_topic, dims, data_offset, data, (self.dims.inputs,))
         if message is None:
             return
         if message.sample < self.next_sample - 1:

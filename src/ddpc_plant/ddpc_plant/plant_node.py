@@ -18,28 +18,30 @@ from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
+from ddpc_common.shared_parameters import MODE, SAMPLE_TIME, SAMPLES, SIGNALS, signal_topics
 
 from .errors import PlantParameterError
 from .three_tank import ThreeTankParameters, ThreeTankPlant
 
 TIMING_PARAMETERS = [  # every simulated plant node
-    ParameterSpec("sample_time", 5.0, "Sampling period Ts, s", 1e-3, 3600.0),
-    ParameterSpec("mode", "lockstep", "Timing: lockstep (each sample completes first) or realtime", choices=("lockstep", "realtime")),
+    SAMPLE_TIME, MODE,
     ParameterSpec("rate", 1.0, "Realtime speed-up: the plant samples every sample_time / rate seconds", 1e-3, 1e4),
-    ParameterSpec("samples", 0, "Stop after this many samples (0: run until stopped)", 0, 2**31),
+    SAMPLES,
     ParameterSpec("wait_for_subscribers", 2, "Start once this many readers match the levels topic", 0, 100),
-    ParameterSpec("start_delay", 0.5, "Wait this long after the readers matched before sample 0, s "
-                  "(lets the other nodes match each other too)", 0.0, 60.0),
-    ParameterSpec("resend_timeout", 1.0, "Lockstep: re-send levels if no flows arrive within this, s", 0.01, 60.0),
+    ParameterSpec("start_delay", 0.5, "Wait this long after the readers matched before sample 0 "
+                  "(lets the other nodes match each other too)", 0.0, 60.0, unit="s"),
+    ParameterSpec("resend_timeout", 1.0, "Lockstep: re-send levels if no flows arrive within this", 0.01, 60.0,
+                  unit="s"),
+    *SIGNALS,
 ]
 PARAMETERS = TIMING_PARAMETERS + [  # the three tanks
-    ParameterSpec("initial_levels", [0.0, 0.0, 0.0], "Initial levels h1, h2, h3, m", 0.0, 10.0),
+    ParameterSpec("initial_levels", [0.0, 0.0, 0.0], "Initial levels h1, h2, h3", 0.0, 10.0, unit="m"),
     ParameterSpec("integrator", "euler", "euler (the paper) or rk4 (sub-stepped truth)", choices=("euler", "rk4")),
     ParameterSpec("substeps", 50, "RK4 sub-steps per sample", 1, 100000),
-    ParameterSpec("tank_area", 0.0154, "S_A, m^2", 1e-9, 1e3),
-    ParameterSpec("pipe_area", 5e-5, "S_n, m^2", 1e-12, 1e3),
-    ParameterSpec("max_level", 0.6, "H_max, m", 1e-6, 1e3),
-    ParameterSpec("max_flow", 1e-4, "Q_max, m^3/s", 1e-12, 1e3),
+    ParameterSpec("tank_area", 0.0154, "S_A, tank cross-section", 1e-9, 1e3, unit="m^2"),
+    ParameterSpec("pipe_area", 5e-5, "S_n, pipe cross-section", 1e-12, 1e3, unit="m^2"),
+    ParameterSpec("max_level", 0.6, "H_max, tank height", 1e-6, 1e3, unit="m"),
+    ParameterSpec("max_flow", 1e-4, "Q_max, largest pump flow", 1e-12, 1e3, unit="m^3/s"),
     ParameterSpec("gamma_1", 0.22, "Outflow coefficient pipe 1-3", 0.0, 1.0),
     ParameterSpec("gamma_2", 0.28, "Outflow coefficient tank 2", 0.0, 1.0),
     ParameterSpec("gamma_3", 0.27, "Outflow coefficient pipe 3-2", 0.0, 1.0),
@@ -79,9 +81,10 @@ class SimulatedPlantNode(DdpcNode):
         self.flows_sample = -1  # sample index of the flows held (realtime)
         self.last_sent = 0.0
         self._matched_at: float | None = None
-        self.publish_levels = context.publisher(contract.LEVELS)
+        self.levels_topic, self.flows_topic = signal_topics(p)
+        self.publish_levels = context.publisher(self.levels_topic)
         self.publish_diagnostics = context.publisher(contract.PLANT_DIAGNOSTICS)
-        context.subscription(contract.FLOWS, self.on_flows)
+        context.subscription(self.flows_topic, self.on_flows)
         if p["mode"] == "lockstep":
             context.timer(0.02, self.on_lockstep_timer)
         else:
@@ -101,7 +104,7 @@ class SimulatedPlantNode(DdpcNode):
 
     def _ready(self) -> bool:
         """True once enough readers matched and start_delay has passed since (checked on the timer)."""
-        if self.context.subscriber_count(contract.LEVELS) < self.parameters["wait_for_subscribers"]:
+        if self.context.subscriber_count(self.levels_topic) < self.parameters["wait_for_subscribers"]:
             self._matched_at = None
             return False
         if self._matched_at is None:
@@ -130,7 +133,7 @@ class SimulatedPlantNode(DdpcNode):
             self.context.shutdown()
 
     def on_flows(self, dims, data_offset, data) -> None:
-        message = self.receive(contract.FLOWS, dims, data_offset, data, (self.inputs,))
+        message = self.receive(self.flows_topic, dims, data_offset, data, (self.inputs,))
         if message is None:
             return
         if self.parameters["mode"] == "lockstep":

@@ -17,9 +17,9 @@ from .quadruple_tank import OPERATING_POINTS, QuadrupleTankParameters, Quadruple
 PARAMETERS = TIMING_PARAMETERS + [
     ParameterSpec("operating_point", "minimum_phase", "Johansson's P- (minimum_phase) or P+ (non_minimum_phase)",
                   choices=tuple(OPERATING_POINTS)),
-    ParameterSpec("initial_levels", [], "h1..h4 at t = 0, m ([]: the operating point's levels)", 0.0, 10.0),
-    ParameterSpec("max_level", 0.2, "Tank height, m (levels are clipped and flagged there)", 1e-6, 1e3),
-    ParameterSpec("max_flow", 1e-4, "Largest pump flow, m^3/s", 1e-12, 1e3),
+    ParameterSpec("initial_levels", [], "h1..h4 at t = 0 ([]: the operating point's levels)", 0.0, 10.0, unit="m"),
+    ParameterSpec("max_level", 0.2, "Tank height (levels are clipped and flagged there)", 1e-6, 1e3, unit="m"),
+    ParameterSpec("max_flow", 1e-4, "Largest pump flow", 1e-12, 1e3, unit="m^3/s"),
     ParameterSpec("substeps", 50, "Euler sub-steps per sample", 1, 100000),
 ]
 

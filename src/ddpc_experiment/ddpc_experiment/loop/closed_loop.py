@@ -45,7 +45,8 @@ def build_blocks(scenario: Scenario):
     return plant, estimator, controller
 
 
-def simulate(scenario: Scenario) -> tuple[Trajectory, Metrics]:
+def simulate(scenario: Scenario, observe=None) -> tuple[Trajectory, Metrics]:
+    """Run ``scenario``; ``observe(k, controller, result)``, if given, sees every control step."""
     plant, estimator, controller = build_blocks(scenario)
     count = scenario.samples
     times = np.arange(count) * scenario.sample_time
@@ -58,6 +59,8 @@ def simulate(scenario: Scenario) -> tuple[Trajectory, Metrics]:
         measured = plant.levels.copy()
         weights = estimator.make_step(measured, previous).weights
         result = controller.make_step(time, measured, weights)
+        if observe is not None:
+            observe(k, controller, result)
         plant.make_step(result.flows)
         previous = result.flows
         levels[k], flows[k], references[k] = measured, result.flows, controller.reference(time)

@@ -6,11 +6,23 @@ from __future__ import annotations
 import math
 
 from ddpc_common import contract
+from ddpc_controller.references import schedule_table
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 
 # plant model -> (package, executable) of its node
 PLANT_NODES = {"three_tank": ("ddpc_plant", "plant_node"), "quadruple_tank": ("ddpc_quadruple_tank",
                                                                               "quadruple_tank_node")}
+
+
+def node_parameter_specs() -> dict[str, list]:
+    """Every node executable's ParameterSpec list, by executable name (docs/parameters.md is made of these)."""
+    from ddpc_controller import controller_node
+    from ddpc_estimator import estimator_node
+    from ddpc_plant import plant_node
+    from ddpc_quadruple_tank import quadruple_tank_node
+
+    return {"plant_node": plant_node.PARAMETERS, "quadruple_tank_node": quadruple_tank_node.PARAMETERS,
+            "estimator_node": estimator_node.PARAMETERS, "controller_node": controller_node.PARAMETERS}
 
 
 def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.0) -> dict[str, dict]:
@@ -21,7 +33,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
     if len(ctl.soft_bounds) > 1:
         raise ValueError("the controller node takes at most one soft output bound")
     soft = ctl.soft_bounds[0] if ctl.soft_bounds else None
-    h1, h2 = ctl.references
+    ends, rows = schedule_table(ctl.references)
     timing = {"sample_time": plant.sample_time, "mode": mode, "rate": rate, "samples": samples,
               "initial_levels": list(scenario.initial_levels)}
     if plant_model(plant) == "three_tank":
@@ -49,11 +61,16 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "selection": [float(v) for row in ctl.selection for v in row],
             "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,
             "sample_time": plant.sample_time, "flow_min": list(ctl.lower), "flow_max": list(ctl.upper),
+            "output_weights": list(ctl.output_weights), "input_weights": list(ctl.input_weights),
             "training_duration": ctl.training.duration, "training_amplitude": ctl.training.amplitude,
             "training_offset": ctl.training.offset, "training_period": ctl.training.period,
+            "training_phases": list(ctl.training.phases),
+            "training_signal": ",".join(ctl.training.signals) or "cosine", "training_seed": ctl.training.seed,
+            "training_hold": ctl.training.hold, "training_harmonics": ctl.training.harmonics,
+            "dither_amplitude": list(ctl.dither.amplitudes), "dither_hold": ctl.dither.hold,
+            "dither_seed": ctl.dither.seed,
             "reference_delay": scenario.time_offset, "reference_timing": ctl.reference_timing,
-            "reference_h1_ends": list(h1.ends), "reference_h1_values": list(h1.values),
-            "reference_h2_ends": list(h2.ends), "reference_h2_values": list(h2.values),
+            "reference_ends": list(ends), "reference_values": [value for row in rows for value in row],
             "soft_bound_output": soft.output if soft else -1,
             "soft_bound_upper": soft.upper if soft and soft.upper is not None else math.inf,
             "soft_bound_lower": soft.lower if soft and soft.lower is not None else -math.inf,

@@ -13,8 +13,9 @@ import math
 import yaml
 
 from ddpc_controller.controller import ControllerSettings
+from ddpc_controller.excitation import SIGNALS, Dither, TrainingExcitation
 from ddpc_controller.predictive import SoftOutputBound
-from ddpc_controller.references import PiecewiseConstant, TrainingExcitation
+from ddpc_controller.references import PiecewiseConstant
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.scenario import PLANT_MODELS, Scenario, plant_model
@@ -27,14 +28,16 @@ SECTIONS = {
     "duration": None,
     "network": {"output_lags", "input_lags"},
     "estimator": {"alpha", "beta", "initial_covariance", "initial_weights", "filter"},
-    "training": {"duration", "amplitude", "offset", "period", "inside_duration"},
-    "references": {"h1", "h2", "timing"},
+    "training": {"duration", "amplitude", "offset", "period", "inside_duration", "signal", "phases", "seed", "hold",
+                 "harmonics"},
+    "references": {"profiles", "timing"},
     "controller": {"law", "horizon", "control_horizon", "qp_backend", "rank_tolerance", "flow_min", "flow_max",
-                   "soft_bounds", "selection"},
+                   "soft_bounds", "selection", "output_weights", "input_weights", "dither"},
     "metrics": {"samples", "error_alignment"},
 }
 SOFT_BOUND_KEYS = {"output", "upper", "lower", "quadratic_weight", "linear_weight"}
 REFERENCE_KEYS = {"ends", "values"}
+DITHER_KEYS = {"amplitude", "hold", "seed"}
 
 
 def _check_keys(where: str, mapping, allowed: set[str]) -> dict:
@@ -72,17 +75,50 @@ def _estimator(est: dict, base: FilterSettings) -> FilterSettings:
     )
 
 
-def _training(train: dict, base: TrainingExcitation) -> TrainingExcitation:
-    return TrainingExcitation(**{name: _number(f"training.{name}", train.get(name, getattr(base, name)))
-                                 for name in ("duration", "amplitude", "offset", "period")})
+def _signals(value) -> tuple[str, ...]:
+    """training.signal: one name for every input, or a list of one per input."""
+    names = [value] if isinstance(value, str) else value
+    if not isinstance(names, (list, tuple)) or not all(isinstance(n, str) for n in names):
+        raise ScenarioError(f"scenario field 'training.signal' = {value!r} is invalid: expected one of "
+                            f"{list(SIGNALS)} or a list of them, one per input")
+    return () if tuple(names) == ("cosine",) else tuple(names)  # (): the paper's cosine on every input
+
+
+def _training(train: dict, base: TrainingExcitation, inputs: int) -> TrainingExcitation:
+    numbers = {name: _number(f"training.{name}", train.get(name, getattr(base, name)))
+               for name in ("duration", "amplitude", "offset", "period", "hold")}
+    return TrainingExcitation(**numbers, inputs=inputs,
+                              phases=_numbers("training.phases", train.get("phases", base.phases)),
+                              signals=_signals(train.get("signal", list(base.signals) or "cosine")),
+                              seed=_number("training.seed", train.get("seed", base.seed), integer=True),
+                              harmonics=_number("training.harmonics", train.get("harmonics", base.harmonics),
+                                                integer=True))
+
+
+def _dither(section, inputs: int) -> Dither:
+    section = _check_keys("controller.dither", section or {}, DITHER_KEYS)
+    amplitude = section.get("amplitude", [])
+    amplitudes = _numbers("controller.dither.amplitude", [amplitude] if isinstance(amplitude, (int, float)) else
+                          amplitude)
+    return Dither(amplitudes * inputs if len(amplitudes) == 1 else amplitudes,
+                  _number("controller.dither.hold", section.get("hold", 10.0)),
+                  _number("controller.dither.seed", section.get("seed", 0), integer=True))
 
 
 def _references(refs: dict, base: tuple[PiecewiseConstant, ...]) -> tuple[PiecewiseConstant, ...]:
+    """references.profiles: one {ends, values} per controlled output, in the selection's order."""
+    profiles = refs.get("profiles")
+    if profiles is None:
+        return base
+    if not isinstance(profiles, (list, tuple)) or not profiles:
+        raise ScenarioError(f"scenario field 'references.profiles' = {profiles!r} is invalid: expected a list of "
+                            "{ends, values}, one per controlled output")
     references = []
-    for name, default in zip(("h1", "h2"), base):
-        ref = _check_keys(f"references.{name}", refs.get(name, {}), REFERENCE_KEYS)
-        references.append(PiecewiseConstant(_numbers(f"references.{name}.ends", ref.get("ends", default.ends)),
-                                             _numbers(f"references.{name}.values", ref.get("values", default.values))))
+    for i, profile in enumerate(profiles):
+        where = f"references.profiles[{i}]"
+        profile = _check_keys(where, profile, REFERENCE_KEYS)
+        references.append(PiecewiseConstant(_numbers(f"{where}.ends", profile.get("ends")),
+                                             _numbers(f"{where}.values", profile.get("values"))))
     return tuple(references)
 
 
@@ -101,8 +137,11 @@ def _controller(ctl: dict, refs: dict, training: TrainingExcitation, base: Contr
         horizon=_number("controller.horizon", ctl.get("horizon", base.horizon), integer=True),
         control_horizon=None if control_horizon is None else _number("controller.control_horizon", control_horizon,
                                                                      integer=True),
-        lower=_numbers("controller.flow_min", ctl.get("flow_min", base.lower), 2),
-        upper=_numbers("controller.flow_max", ctl.get("flow_max", base.upper), 2),
+        lower=_numbers("controller.flow_min", ctl.get("flow_min", base.lower), training.inputs),
+        upper=_numbers("controller.flow_max", ctl.get("flow_max", base.upper), training.inputs),
+        output_weights=_numbers("controller.output_weights", ctl.get("output_weights", base.output_weights)),
+        input_weights=_numbers("controller.input_weights", ctl.get("input_weights", base.input_weights)),
+        dither=_dither(ctl.get("dither"), training.inputs),
         soft_bounds=tuple(soft), references=_references(refs, base.references), training=training,
         reference_timing=refs.get("timing", base.reference_timing),
         rank_tolerance=_number("controller.rank_tolerance", ctl.get("rank_tolerance", base.rank_tolerance)),
@@ -127,7 +166,7 @@ def _plant(section: dict):
 def _scenario(data: dict, base: Scenario) -> Scenario:
     network, est, train, metrics = (data.get(key, {}) for key in ("network", "estimator", "training", "metrics"))
     plant = _plant(data.get("plant", {}))
-    outputs = PLANT_MODELS[plant_model(plant)][1]
+    _, outputs, inputs = PLANT_MODELS[plant_model(plant)]
     default_levels = base.initial_levels if outputs == 3 else tuple(getattr(plant, "operating_levels", ()))
     return Scenario(
         plant=plant,
@@ -136,7 +175,7 @@ def _scenario(data: dict, base: Scenario) -> Scenario:
         input_lags=_number("network.input_lags", network.get("input_lags", base.input_lags), integer=True),
         estimator=_estimator(est, base.estimator), filter_implementation=est.get("filter", base.filter_implementation),
         controller=_controller(data.get("controller", {}), data.get("references", {}),
-                               _training(train, base.controller.training), base.controller),
+                               _training(train, base.controller.training, inputs), base.controller),
         duration=_number("duration", data.get("duration", base.duration)),
         training_inside=bool(train.get("inside_duration", base.training_inside)),
         metric_samples=metrics.get("samples", base.metric_samples),
@@ -189,14 +228,18 @@ def scenario_to_dict(scenario: Scenario) -> dict:
                       "filter": scenario.filter_implementation},
         "training": {"duration": ctl.training.duration, "amplitude": ctl.training.amplitude,
                      "offset": ctl.training.offset, "period": ctl.training.period,
-                     "inside_duration": scenario.training_inside},
-        "references": {"h1": {"ends": list(ctl.references[0].ends), "values": list(ctl.references[0].values)},
-                       "h2": {"ends": list(ctl.references[1].ends), "values": list(ctl.references[1].values)},
+                     "inside_duration": scenario.training_inside,
+                     "signal": list(ctl.training.signals) or "cosine", "phases": list(ctl.training.phases),
+                     "seed": ctl.training.seed, "hold": ctl.training.hold, "harmonics": ctl.training.harmonics},
+        "references": {"profiles": [{"ends": list(ref.ends), "values": list(ref.values)} for ref in ctl.references],
                        "timing": ctl.reference_timing},
         "controller": {"law": ctl.law, "horizon": ctl.horizon, "control_horizon": ctl.control_horizon,
                        "qp_backend": ctl.qp_backend, "rank_tolerance": ctl.rank_tolerance,
                        "flow_min": list(ctl.lower), "flow_max": list(ctl.upper),
                        "selection": [list(row) for row in ctl.selection],
+                       "output_weights": list(ctl.output_weights), "input_weights": list(ctl.input_weights),
+                       "dither": {"amplitude": list(ctl.dither.amplitudes), "hold": ctl.dither.hold,
+                                  "seed": ctl.dither.seed},
                        "soft_bounds": [dataclasses.asdict(b) for b in ctl.soft_bounds]},
         "metrics": {"samples": scenario.metric_samples, "error_alignment": scenario.error_alignment},
     }

@@ -1,0 +1,132 @@
+"""What the controller sends while the model learns (training, eq. 41) and the
+small dither it may add during control. Times in s, flows in the inputs' units
+(m^3/s for the pumps).
+
+Signals, chosen per input (``signals``; empty: the paper's cosine on every input):
+
+* ``cosine`` (eq. 41): amplitude cos(2 pi t*/period + phase_i) + offset when t* mod 10
+  is even, else 0. With one phase for all inputs (the paper) the inputs are
+  equal, so the model never sees their difference (README, "Excitation").
+* ``prbs``: offset +- amplitude, a pseudo-random binary level held for ``hold`` s,
+  drawn from ``seed`` and the input's index (inputs uncorrelated).
+* ``multisine``: offset + amplitude s_i(t)/max|s_i|, s_i a sum of ``harmonics``
+  sines of the fundamental 1/period with random phases from ``seed``; input i
+  takes the harmonics i+1, i+1+m, i+1+2m, ... so no two inputs share a
+  frequency (orthogonal over one period).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ControllerParameterError
+
+SIGNALS = ("cosine", "prbs", "multisine")
+
+
+def _binary_levels(seed: int, index: int, count: int) -> np.ndarray:
+    """``count`` values of +-1 from the generator seeded by (seed, input index)."""
+    return np.where(np.random.default_rng((seed, index)).random(count) < 0.5, -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class TrainingExcitation:
+    """u(t) for 0 <= t <= duration (see the module docstring); ``__call__`` gives the (m,) inputs."""
+
+    duration: float = 100.0  # s
+    amplitude: float = 2e-5  # m^3/s
+    offset: float = 8e-5  # m^3/s
+    period: float = 100.0  # s, cosine period and multisine fundamental period
+    inputs: int = 2
+    phases: tuple[float, ...] = ()  # rad, cosine only (empty: all 0, the paper's Q1 = Q2)
+    signals: tuple[str, ...] = ()  # one per input, or one for all (empty: cosine)
+    seed: int = 0
+    hold: float = 10.0  # s, PRBS: each level holds this long
+    harmonics: int = 3  # multisine: sines per input
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration) and self.duration >= 0):
+            raise ControllerParameterError(f"training duration={self.duration!r} is invalid: finite and >= 0 s")
+        if not (math.isfinite(self.period) and self.period > 0):
+            raise ControllerParameterError(f"training period={self.period!r} is invalid: finite and > 0 s")
+        if not (math.isfinite(self.hold) and self.hold > 0):
+            raise ControllerParameterError(f"training hold={self.hold!r} is invalid: finite and > 0 s")
+        if self.harmonics < 1:
+            raise ControllerParameterError(f"training harmonics={self.harmonics!r} is invalid: valid is >= 1")
+        if self.phases and (len(self.phases) != self.inputs or not all(math.isfinite(p) for p in self.phases)):
+            raise ControllerParameterError(f"training phases={list(self.phases)} are invalid: valid is none or "
+                                           f"{self.inputs} finite values in rad, one per input")
+        if len(self.signals) not in (0, 1, self.inputs) or any(s not in SIGNALS for s in self.signals):
+            raise ControllerParameterError(f"training signals={list(self.signals)} are invalid: valid is one of "
+                                           f"{list(SIGNALS)} for all inputs, or {self.inputs} of them, one per input")
+        object.__setattr__(self, "_prbs", [_binary_levels(self.seed, i, int(self.duration // self.hold) + 2)
+                                           for i in range(self.inputs)])
+        object.__setattr__(self, "_multisine", [self._multisine_terms(i) for i in range(self.inputs)])
+
+    def signal(self, index: int) -> str:
+        return self.signals[index if len(self.signals) > 1 else 0] if self.signals else "cosine"
+
+    def _multisine_terms(self, index: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """(harmonic numbers, phases, peak) of input ``index``'s multisine."""
+        harmonics = index + 1 + self.inputs * np.arange(self.harmonics)
+        phases = np.random.default_rng((self.seed, index, 1)).uniform(0.0, 2.0 * math.pi, self.harmonics)
+        grid = np.linspace(0.0, 1.0, 4096, endpoint=False)
+        peak = np.max(np.abs(np.sin(2.0 * math.pi * np.outer(grid, harmonics) + phases).sum(axis=1)))
+        return harmonics, phases, float(peak)
+
+    def active(self, time: float) -> bool:
+        return time <= self.duration + 1e-9
+
+    def _value(self, index: int, time: float, even: bool) -> float:
+        kind = self.signal(index)
+        if kind == "cosine":
+            if not even:
+                return 0.0
+            phase = self.phases[index] if self.phases else 0.0
+            # math.cos, not np.cos: the paper's case stays bit-identical (the closed loop amplifies round-off)
+            return self.amplitude * math.cos(2.0 * math.pi * time / self.period + phase) + self.offset
+        if kind == "prbs":
+            levels = self._prbs[index]
+            return self.offset + self.amplitude * float(levels[min(int(time / self.hold + 1e-9), len(levels) - 1)])
+        harmonics, phases, peak = self._multisine[index]
+        total = float(np.sin(2.0 * math.pi * harmonics * time / self.period + phases).sum())
+        return self.offset + self.amplitude * total / peak
+
+    def __call__(self, time: float) -> np.ndarray:
+        even = (int(round(time)) % 10) % 2 == 0  # eq. 41: "t* mod 10 is even", t* in whole seconds
+        return np.array([self._value(i, time, even) for i in range(self.inputs)])
+
+
+@dataclass(frozen=True)
+class Dither:
+    """A small PRBS added to the law's inputs during control: +- amplitude_i, held ``hold`` s.
+
+    It keeps the inputs' difference excited after training, at the cost of
+    tracking (README, "Excitation"). ``amplitudes`` is one value per input;
+    all zeros (the default) is no dither.
+    """
+
+    amplitudes: tuple[float, ...] = ()
+    hold: float = 10.0  # s
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if any(not (math.isfinite(a) and a >= 0) for a in self.amplitudes):
+            raise ControllerParameterError(f"dither amplitudes={list(self.amplitudes)} are invalid: valid is finite "
+                                           "values >= 0, one per input")
+        if not (math.isfinite(self.hold) and self.hold > 0):
+            raise ControllerParameterError(f"dither hold={self.hold!r} is invalid: finite and > 0 s")
+
+    @property
+    def active(self) -> bool:
+        return any(a > 0 for a in self.amplitudes)
+
+    def __call__(self, time: float) -> np.ndarray:
+        """The dither at ``time`` (m,): a level per input, the same for a whole ``hold``."""
+        block = int(time / self.hold + 1e-9)
+        signs = [1.0 if np.random.default_rng((self.seed, i, 2, block)).random() < 0.5 else -1.0
+                 for i in range(len(self.amplitudes))]
+        return np.asarray(self.amplitudes) * np.array(signs)
