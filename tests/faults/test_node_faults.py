@@ -118,7 +118,7 @@ def test_watchdog_shuts_the_pumps_near_h_max():
 
 def test_controller_warms_up_after_starting_in_the_middle_of_a_run():
     ctx, node = _controller()
-    ctx.deliver(contract.PLANT_DIAGNOSTICS, 99, 495.0, [3e-5, 4e-5] + [0.0] * (len(contract.PLANT_FIELDS) - 2))
+    ctx.deliver(contract.PLANT_DIAGNOSTICS, 99, 495.0, [3e-5, 4e-5] + [0.0] * (len(contract.plant_fields(3, 2)) - 2))
     for k in range(100, 106):
         ctx.deliver(contract.WEIGHTS, k, 5.0 * k, np.zeros((3, 26)))
         ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
@@ -137,12 +137,12 @@ def test_estimator_resyncs_after_a_gap_in_realtime():
     ctx.deliver(contract.LEVELS, 1, 5.0, LEVELS)
     ctx.deliver(contract.LEVELS, 40, 200.0, LEVELS)  # samples 2..39 missed
     assert ctx.last("weights").sample == 40
-    diag = _diag(ctx, "estimator/diagnostics", contract.ESTIMATOR_FIELDS)
+    diag = _diag(ctx, "estimator/diagnostics", contract.estimator_fields(3))
     assert diag["updated"] == 0.0 and diag["warming_up"] == 5.0
     for k in range(41, 47):
         ctx.deliver(contract.FLOWS, k - 1, 5.0 * (k - 1), [1e-4, 1e-4])
         ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
-    assert _diag(ctx, "estimator/diagnostics", contract.ESTIMATOR_FIELDS)["updated"] == 1.0
+    assert _diag(ctx, "estimator/diagnostics", contract.estimator_fields(3))["updated"] == 1.0
     assert node.next_sample == 47
 
 

@@ -75,8 +75,8 @@ def test_bad_input_into_a_running_stack_is_rejected_and_counted(tmp_path, baseli
         stack.spin_until(lambda: False, 0.3)
     codes = stack.finish()
     rejected = 0
-    for topic, fields in (("plant/diagnostics", contract.PLANT_FIELDS),
-                          ("estimator/diagnostics", contract.ESTIMATOR_FIELDS),
+    for topic, fields in (("plant/diagnostics", contract.plant_fields(3, 2)),
+                          ("estimator/diagnostics", contract.estimator_fields(3)),
                           ("controller/diagnostics", contract.CONTROLLER_FIELDS)):
         diag = stack.last_diagnostics(topic, fields)
         rejected += int(sum(diag[f"rejected_{kind}"] for kind in REJECT))

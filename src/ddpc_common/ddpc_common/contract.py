@@ -52,8 +52,6 @@ def plant_fields(outputs: int, inputs: int) -> tuple[str, ...]:
             + REJECT_FIELDS)
 
 
-PLANT_FIELDS = plant_fields(3, 2)  # the three tanks
-
 
 def estimator_fields(outputs: int) -> tuple[str, ...]:
     """estimator/diagnostics for r = ``outputs``: one innovation per output, then the fixed fields."""
@@ -61,7 +59,6 @@ def estimator_fields(outputs: int) -> tuple[str, ...]:
                                                                    "warming_up") + REJECT_FIELDS
 
 
-ESTIMATOR_FIELDS = estimator_fields(3)  # the three-tank plant
 CONTROLLER_FIELDS = ("law", "status", "rank", "iterations", "solve_time", "slack", "saturated", "fallback",
                      "watchdog") + REJECT_FIELDS
 # Sizes None: set by the receiving node's parameters (outputs r, inputs m, controlled outputs l, lags)

@@ -26,7 +26,7 @@ ROLES = {
                           "applied_1 … applied_m (m³/s), flows_saturated, overflow_1 … overflow_r, empty_1 … empty_r, "
                           "then the 7 rejection counts"),
     "estimator/diagnostics": ("estimator_node", "(recorder)", "innovation_1 … innovation_r, "
-                              + ", ".join(contract.ESTIMATOR_FIELDS[3:7]) + ", then the 7 rejection counts"),
+                              + ", ".join(contract.estimator_fields(0)[:4]) + ", then the 7 rejection counts"),
     "controller/diagnostics": ("controller_node", "(recorder)", ", ".join(contract.CONTROLLER_FIELDS[:9])
                                + ", then the 7 rejection counts"),
 }

@@ -12,7 +12,7 @@ import numpy as np
 class Metrics:
     u2: float  # Sigma ||u_i||^2 / N, m^6/s^2
     e2: float  # Sigma ||e_i||^2 / N, m^2
-    h3_max: float  # m, over the counted samples
+    h3_max: float  # m, over the counted samples: the output with a soft upper bound (h3 in the paper, eq. 44)
     h3_violation: float  # max(0, max h3 - bound), m; 0 without a bound
     samples: int  # N
 
@@ -20,11 +20,15 @@ class Metrics:
         return asdict(self)
 
 
+PAPER_BOUNDED_OUTPUT = 2  # h3, the level eq. 44 bounds
+
+
 def compute_metrics(trajectory, scenario, h3_bound: float | None = None) -> Metrics:
     """Metrics over the samples the scenario's conventions select (see scenario.py).
 
-    ``trajectory`` needs ``levels`` (N, 3), ``flows`` (N, 2), ``references`` (N, l),
-    ``training`` (N,) and ``final_levels`` (3,).
+    ``trajectory`` needs ``levels`` (N, r), ``flows`` (N, m), ``references`` (N, l),
+    ``training`` (N,) and ``final_levels`` (r,). ``h3_max`` watches the output of the
+    first soft upper bound, else the paper's h3.
     """
     selection = np.asarray(scenario.controller.selection, dtype=float)
     levels = np.asarray(trajectory.levels)
@@ -40,9 +44,11 @@ def compute_metrics(trajectory, scenario, h3_bound: float | None = None) -> Metr
         counted = ~np.asarray(trajectory.training)
     flows = np.asarray(trajectory.flows)[counted]
     errors = errors[counted]
-    h3 = levels[counted, 2]
+    upper_bounds = [b for b in scenario.controller.soft_bounds if b.upper is not None]
+    watched = upper_bounds[0].output if upper_bounds else min(PAPER_BOUNDED_OUTPUT, levels.shape[1] - 1)
+    h3 = levels[counted, watched]
     if h3_bound is None:
-        bounds = [b.upper for b in scenario.controller.soft_bounds if b.output == 2 and b.upper is not None]
+        bounds = [b.upper for b in upper_bounds if b.output == watched]
         h3_bound = min(bounds) if bounds else None
     h3_max = float(np.max(h3)) if h3.size else 0.0
     violation = max(0.0, h3_max - h3_bound) if h3_bound is not None else 0.0

@@ -167,7 +167,7 @@ def _scenario(data: dict, base: Scenario) -> Scenario:
     network, est, train, metrics = (data.get(key, {}) for key in ("network", "estimator", "training", "metrics"))
     plant = _plant(data.get("plant", {}))
     _, outputs, inputs = PLANT_MODELS[plant_model(plant)]
-    default_levels = base.initial_levels if outputs == 3 else tuple(getattr(plant, "operating_levels", ()))
+    default_levels = tuple(getattr(plant, "operating_levels", (0.0,) * outputs))  # the tanks start empty (paper)
     return Scenario(
         plant=plant,
         initial_levels=_numbers("initial_levels", data.get("initial_levels", default_levels), outputs),
