@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from rosbags.highlevel import AnyReader
 
+from ddpc_experiment.bags.bag import CHUNK_SIZE
 from ddpc_experiment.results.table2 import scenario_for
 from ddpc_experiment.stack.in_process import run_stack_in_process
 from tests.nodes.stack import fresh_namespace
@@ -40,6 +41,16 @@ def _count(bag: Path) -> int:
         return sum(1 for _ in reader.messages())
 
 
+def _samples_and_sizes(bag: Path) -> tuple[dict, dict]:
+    """Per topic: the sample indices in the bag, and the serialized sizes of its messages."""
+    samples, sizes = {}, {}
+    with AnyReader([bag]) as reader:
+        for connection, _, raw in reader.messages():
+            samples.setdefault(connection.topic, set()).add(int(reader.deserialize(raw, connection.msgtype).data[0]))
+            sizes.setdefault(connection.topic, []).append(len(raw))
+    return samples, sizes
+
+
 def _unique(bag: Path) -> int:
     """Distinct (topic, sample) pairs: a lockstep re-send repeats a sample, it adds none."""
     with AnyReader([bag]) as reader:
@@ -68,5 +79,12 @@ def test_after_sigkill_the_complete_chunks_are_recovered(tmp_path):
     fixed = Path(str(bag) + "-recovered")
     count = _count(fixed)
     assert f"recovered {count} messages" in recovered.stdout
-    # only the chunk being written can be lost: 64 KiB, about 50 messages (~7 samples of every topic)
-    assert PUBLISHED - 100 <= _unique(fixed) < PUBLISHED
+    # only the chunk being written can be lost: the newest messages, at most CHUNK_SIZE bytes of them
+    samples, sizes = _samples_and_sizes(fixed)
+    assert _unique(fixed) < PUBLISHED
+    lost_bytes = 0
+    for topic, kept in samples.items():
+        expected = 322 if topic.endswith("/levels") else 321
+        assert kept == set(range(len(kept))), topic  # what is kept is every sample from the first on
+        lost_bytes += (expected - len(kept)) * max(sizes[topic])
+    assert 0 < lost_bytes <= CHUNK_SIZE

@@ -17,8 +17,11 @@ class FakeContext:
         self.callbacks: dict[str, object] = {}
         self.timers = []
         self.readers = 0  # what subscriber_count answers
-        self.writers = 0  # what publisher_count answers
+        self.writer_count = 0  # what publisher_count answers
         self.done = False
+        self.source = None  # MessageSource of the message being delivered
+        self.attributes_writers = True  # like Cyclone; set False to act like rclpy
+        self.discovered: dict[str, list] = {}  # topic -> Writer list that writers() answers
 
     def publisher(self, spec):
         self.sent[spec.name] = []
@@ -38,7 +41,10 @@ class FakeContext:
         return self.readers
 
     def publisher_count(self, spec):
-        return self.writers
+        return self.writer_count
+
+    def writers(self, spec):
+        return list(self.discovered.get(spec.name, []))
 
     def shutdown(self):
         self.done = True
@@ -46,8 +52,17 @@ class FakeContext:
     def close(self):
         self.callbacks, self.timers = {}, []
 
-    def deliver(self, spec, sample, time_s, values):
-        self.callbacks[spec.name](*contract.encode(spec, sample, time_s, values))
+    def deliver(self, spec, sample, time_s, values, source=None):
+        """Deliver one message, as if written by ``source`` (a MessageSource; None: unknown writer and time)."""
+        self.source = source
+        try:
+            self.callbacks[spec.name](*contract.encode(spec, sample, time_s, values))
+        finally:
+            self.source = None
+
+    def run_timers(self):
+        for _, callback in list(self.timers):
+            callback()
 
     def deliver_raw(self, topic, dims, offset, data):
         self.callbacks[topic](dims, offset, data)

@@ -72,7 +72,8 @@ def test_a_users_plant_closes_the_loop_and_follows_a_setpoint_topic():
     namespace = fresh_namespace()
     own = {"levels": f"/lin{namespace}/y", "flows": f"/lin{namespace}/u"}  # the plant's own topic names
     remaps = [f"{name}:={target}" for name, target in own.items()]
-    sizes = ["outputs:=2", "inputs:=2", "output_lags:=2", "input_lags:=2", f"samples:={SAMPLES}"]
+    sizes = ["outputs:=2", "inputs:=2", "output_lags:=2", "input_lags:=2", f"samples:={SAMPLES}",
+             "levels_writers:=linear_plant"]  # the user's plant node, by its name
     estimator = _node("estimator_node", namespace, remaps, *sizes, "alpha:=0.001", "beta:=0.001")
     controller = _node("controller_node", namespace, remaps, *sizes, "law:=minls",
                        "selection:=[1.0,0.0,0.0,1.0]", f"sample_time:={SAMPLE_TIME}", "flow_min:=[0.0,0.0]",
@@ -110,6 +111,7 @@ def test_a_users_plant_closes_the_loop_and_follows_a_setpoint_topic():
     np.testing.assert_allclose(levels[SAMPLES - 5:].mean(axis=0), SECOND, atol=0.03)
     diagnostics = dict(zip(contract.CONTROLLER_FIELDS, collector.store.last["controller/diagnostics"].values))
     assert diagnostics["rejected_range"] == 1 and diagnostics["rejected_shape"] == 1
+    assert diagnostics["rejected_intruder"] == 0 and diagnostics["unexpected_writers"] == 0
     assert diagnostics["law"] == contract.LAW_CODES["minls"] and diagnostics["fallback"] == 0.0
 
 

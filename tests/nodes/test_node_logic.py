@@ -120,7 +120,7 @@ def test_a_collector_holding_the_plant_reads_levels_only_once_every_node_was_fou
     (_, release), = ctx.timers
     release()
     assert "levels" not in ctx.callbacks and "controller/diagnostics" in collector.without_publisher()
-    ctx.writers = 1  # every other topic now has a publisher
+    ctx.writer_count = 1  # every other topic now has a publisher
     release()
     assert "levels" in ctx.callbacks and collector.levels_subscribed and collector.without_publisher() == []
 

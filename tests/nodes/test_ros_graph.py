@@ -84,7 +84,7 @@ def test_a_node_and_its_endpoints_are_announced_and_withdrawn():
 
     sample = _latest(reader, executor, lambda s: bool(ours(s)))
     (node,) = ours(sample)
-    assert [bytes(g.data) for g in node.writer_gid_seq] == [context.writers["levels"].guid.bytes]
+    assert [bytes(g.data) for g in node.writer_gid_seq] == [context.data_writers["levels"].guid.bytes]
     assert [bytes(g.data) for g in node.reader_gid_seq] == [context.readers[0][0].guid.bytes]
     context.shutdown()
     executor.spin_once(0.01)  # retires the node: its entities are deleted and it leaves the graph

@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Callable, Protocol
 
 from .contract import TopicSpec
+from .writers import MessageSource, Writer
 
 # callback(dims as [(label, size, stride)], data_offset, data) for every message received
 MessageCallback = Callable[[list, int, object], None]
@@ -22,6 +23,8 @@ class NodeContext(Protocol):
     parameters: dict  # validated values by parameter name
     logger: object  # .info / .warning / .error
     done: bool  # set by shutdown(); the executor then retires the node
+    source: MessageSource | None  # of the message being delivered (set by the runtime before each callback)
+    attributes_writers: bool  # True if ``source.writer`` names each message's writer (Cyclone), False (rclpy)
 
     def publisher(self, spec: TopicSpec) -> Publish: ...
 
@@ -35,6 +38,10 @@ class NodeContext(Protocol):
 
     def publisher_count(self, spec: TopicSpec) -> int:
         """Writers found for this node's subscription of ``spec``."""
+        ...
+
+    def writers(self, spec: TopicSpec) -> list[Writer]:
+        """The writers discovered for this node's subscription of ``spec``, with their ROS nodes."""
         ...
 
     def shutdown(self) -> None: ...

@@ -41,8 +41,13 @@ class ArrayMessage:
 
 
 # Kinds of rejected message; every diagnostics payload ends with one count per kind.
-REJECT_KINDS = ("layout", "shape", "non_finite", "range", "sample", "duplicate", "stale")
-REJECT_FIELDS = tuple(f"rejected_{kind}" for kind in REJECT_KINDS)
+# causality: flows (or weights) sent before the levels of their sample; intruder: from a writer this node does
+# not expect (writers.py); conflict: a second, different message for a sample already received.
+REJECT_KINDS = ("layout", "shape", "non_finite", "range", "sample", "duplicate", "stale", "causality", "intruder",
+                "conflict")
+# the tail of every diagnostics payload: one running count per reject kind, then the writers discovered on this
+# node's subscriptions that it does not expect
+REJECT_FIELDS = tuple(f"rejected_{kind}" for kind in REJECT_KINDS) + ("unexpected_writers",)
 
 # Field order of the diagnostics payloads
 def plant_fields(outputs: int, inputs: int) -> tuple[str, ...]:
@@ -75,7 +80,7 @@ ALL_TOPICS = (LEVELS, FLOWS, WEIGHTS, REFERENCE, PLANT_DIAGNOSTICS, ESTIMATOR_DI
 OPTIONAL_TOPICS = (SETPOINT,)  # a run needs no publisher on these
 LAW_CODES = {"training": 0, "minls": 1, "mpc": 2, "hold": 3, "pumps_off": 4}
 STATUS_CODES = {"ok": 0, "solved": 0, "unconstrained": 1, "rank_deficient": 2, "fallback": 3, "hold": 4,
-                "watchdog": 5, "warming_up": 6}
+                "watchdog": 5, "warming_up": 6, "conflict": 7}
 
 
 def full_topic(namespace: str, topic: str) -> str:

@@ -24,11 +24,11 @@ ROLES = {
                  "l new reference values, in force from sample data[0] on"),
     "plant/diagnostics": ("plant_node", "controller_node, (recorder)",
                           "applied_1 … applied_m (m³/s), flows_saturated, overflow_1 … overflow_r, empty_1 … empty_r, "
-                          "then the 7 rejection counts"),
+                          f"then the {len(contract.REJECT_FIELDS)} guard counts"),
     "estimator/diagnostics": ("estimator_node", "(recorder)", "innovation_1 … innovation_r, "
-                              + ", ".join(contract.estimator_fields(0)[:4]) + ", then the 7 rejection counts"),
+                              + ", ".join(contract.estimator_fields(0)[:4]) + f", then the {len(contract.REJECT_FIELDS)} guard counts"),
     "controller/diagnostics": ("controller_node", "(recorder)", ", ".join(contract.CONTROLLER_FIELDS[:9])
-                               + ", then the 7 rejection counts"),
+                               + f", then the {len(contract.REJECT_FIELDS)} guard counts"),
 }
 
 
@@ -44,8 +44,8 @@ def valid_range(spec: contract.TopicSpec) -> str:
 
 def dims(spec: contract.TopicSpec) -> str:
     by_parameter = {"levels": ("r",), "flows": ("m",), "weights": ("r", "n"), "reference": ("l",),
-                    "setpoint": ("l",), "estimator/diagnostics": ("r + 11",),
-                    "plant/diagnostics": ("m + 2r + 8",)}
+                    "setpoint": ("l",), "estimator/diagnostics": (f"r + {4 + len(contract.REJECT_FIELDS)}",),
+                    "plant/diagnostics": (f"m + 2r + {1 + len(contract.REJECT_FIELDS)}",)}
     sizes = spec.sizes or by_parameter[spec.name]
     return ", ".join(f"`{label}: {size}`" for label, size in zip(spec.labels, sizes))
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
+from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
@@ -85,19 +86,46 @@ def gid(entity) -> Gid:
     return Gid(entity.guid.bytes)
 
 
+def _node_name(info: NodeEntitiesInfo) -> str:
+    return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+
+
 class RosGraph:
-    """The ``ros_discovery_info`` of this participant: every node with its endpoints' GIDs.
+    """The ``ros_discovery_info`` of this participant, and what the others publish.
 
     Nodes register with :meth:`update` whenever they create endpoints and with
     :meth:`remove` when they close; each change republishes the whole list,
-    as rmw_dds_common's graph cache expects.
+    as rmw_dds_common's graph cache expects. :meth:`node_of` finds the ROS node
+    that owns a writer GUID, here or in any participant that published its
+    ``ros_discovery_info`` (rmw_cyclonedds_cpp does, and so do our nodes).
     """
 
     def __init__(self, participant: DomainParticipant):
         self._gid = gid(participant)
         topic = Topic(participant, DISCOVERY_TOPIC, ParticipantEntitiesInfo)
         self._writer = DataWriter(participant, topic, qos=discovery_qos())
+        # keep every participant's latest list: the topic is keyless, so a keep-last-1 reader would lose some
+        self._reader = DataReader(participant, topic, qos=Qos(
+            Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.TransientLocal,
+            Policy.History.KeepAll, Policy.DataRepresentation(use_cdrv0_representation=True)))
         self._nodes: dict[int, NodeEntitiesInfo] = {}
+        self._remote: dict[bytes, list[NodeEntitiesInfo]] = {}  # participant GID -> its nodes
+
+    def _refresh(self) -> None:
+        for sample in self._reader.take(N=1024):
+            if sample.sample_info.valid_data:
+                self._remote[bytes(sample.gid.data)] = list(sample.node_entities_info_seq)
+
+    def node_of(self, writer_guid: bytes) -> str | None:
+        """The fully qualified name of the ROS node whose writer has ``writer_guid``, or None."""
+        for attempt in range(2):
+            for nodes in (self._nodes.values(), *self._remote.values()):
+                for info in nodes:
+                    if any(bytes(g.data) == writer_guid for g in info.writer_gid_seq):
+                        return _node_name(info)
+            if attempt == 0:
+                self._refresh()
+        return None
 
     def update(self, key: int, namespace: str, name: str, readers, writers) -> None:
         self._nodes[key] = NodeEntitiesInfo("/" + namespace.strip("/"), name, [gid(r) for r in readers],

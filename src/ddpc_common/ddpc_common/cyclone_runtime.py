@@ -36,6 +36,7 @@ from .node_base import NodeExecutor
 from .parameters import RosArguments, parse_ros_arguments, resolve_parameters
 from .qos import READER_DEPTH
 from .ros_types import Float64MultiArray
+from .writers import MessageSource, Writer
 
 NAME = "cyclonedds"
 
@@ -53,15 +54,18 @@ class CycloneNodeContext:
         self._participant = participant()
         self._graph = ros_graph()
         self._topics: dict[str, Topic] = {}
-        self.writers: dict[str, DataWriter] = {}
+        self.data_writers: dict[str, DataWriter] = {}
         self.readers: list[tuple[DataReader, ReadCondition, object]] = []
         self._reader_topics: dict[str, DataReader] = {}
         self.timers: list[list] = []  # [period, next_due, callback]
         self.done = False
+        self.source: MessageSource | None = None  # of the sample being delivered
+        self.attributes_writers = True  # each sample's publication handle names its writer
+        self._writers: dict[int, Writer] = {}  # publication handle -> writer, once its ROS node is known
         self._publish_graph()
 
     def _publish_graph(self) -> None:
-        self._graph.update(id(self), self.namespace, self.name, [r for r, _, _ in self.readers], self.writers.values())
+        self._graph.update(id(self), self.namespace, self.name, [r for r, _, _ in self.readers], self.data_writers.values())
 
     def _topic(self, name: str) -> Topic:
         if name not in self._topics:
@@ -71,7 +75,7 @@ class CycloneNodeContext:
 
     def publisher(self, spec: contract.TopicSpec):
         writer = DataWriter(self._participant, self._topic(spec.name), qos=endpoint_qos())
-        self.writers[spec.name] = writer
+        self.data_writers[spec.name] = writer
         self._publish_graph()
 
         def publish(sample: int, time_s: float, values) -> None:
@@ -95,10 +99,28 @@ class CycloneNodeContext:
         self.timers.append([period, time.monotonic() + period, callback])
 
     def subscriber_count(self, spec: contract.TopicSpec) -> int:
-        return self.writers[spec.name].get_publication_matched_status().current_count
+        return self.data_writers[spec.name].get_publication_matched_status().current_count
 
     def publisher_count(self, spec: contract.TopicSpec) -> int:
         return self._reader_topics[spec.name].get_subscription_matched_status().current_count
+
+    def writer_of(self, reader: DataReader, handle: int) -> Writer:
+        """The writer behind a publication handle, with its ROS node from the graph (cached once known)."""
+        handle &= 2**64 - 1  # matched-publication lists give it signed, sample infos unsigned
+        if handle in self._writers:
+            return self._writers[handle]
+        try:
+            guid = reader.get_matched_publication_data(handle).key.bytes
+        except (DDSException, AttributeError):
+            return Writer(gid=f"handle:{handle:x}", node=None)  # no longer matched and never seen: unknown
+        writer = Writer(guid.hex(), self._graph.node_of(guid))
+        if writer.node is not None:
+            self._writers[handle] = writer
+        return writer
+
+    def writers(self, spec: contract.TopicSpec) -> list[Writer]:
+        reader = self._reader_topics[spec.name]
+        return [self.writer_of(reader, handle) for handle in reader.get_matched_publications()]
 
     def close(self) -> None:
         """Delete this node's DDS entities now (cyclonedds-python deletes an entity in ``__del__``
@@ -108,14 +130,14 @@ class CycloneNodeContext:
         for reader, condition, _ in self.readers:
             condition.__del__()
             reader.__del__()
-        for writer in self.writers.values():
+        for writer in self.data_writers.values():
             writer.__del__()
-        self.readers, self.writers, self._reader_topics = [], {}, {}
+        self.readers, self.data_writers, self._reader_topics = [], {}, {}
         self.timers = []
 
     def shutdown(self) -> None:
         """Stop after the current callback, once every reader has acknowledged what was written."""
-        for name, writer in self.writers.items():
+        for name, writer in self.data_writers.items():
             try:
                 writer.wait_for_acks(duration(seconds=1))
             except (DDSException, AttributeError):
@@ -153,10 +175,15 @@ class CycloneExecutor(NodeExecutor):
         self._waitset.wait(duration(microseconds=int(wait * 1e6)))
         for node in list(self.nodes):
             for reader, _, callback in node.context.readers:
+                context = node.context
                 for sample in reader.take(N=64):
-                    if sample.sample_info.valid_data:  # a disposed writer leaves invalid samples
+                    info = sample.sample_info
+                    if info.valid_data:  # a disposed writer leaves invalid samples
+                        context.source = MessageSource(context.writer_of(reader, info.publication_handle),
+                                                       info.source_timestamp * 1e-9)
                         callback([(d.label, d.size, d.stride) for d in sample.layout.dim],
                                  sample.layout.data_offset, sample.data)
+                context.source = None
             now = time.monotonic()
             for entry in node.context.timers:
                 if entry[1] <= now:

@@ -14,8 +14,10 @@ import time
 
 from . import contract
 from .errors import ParameterError
+from .writers import UNKNOWN, WriterPolicy
 
 LOG_INTERVAL = 1.0  # s: at most one log line per kind of rejected message per second
+WRITER_CHECK_PERIOD = 0.25  # s: how often a node looks at the writers discovered on its topics
 
 
 @contextlib.contextmanager
@@ -29,13 +31,55 @@ def configuration(*error_types: type[Exception]):
 
 
 class DdpcNode:
-    """Base class: ``receive`` validates a message against the contract and counts rejects."""
+    """Base class: ``receive`` validates a message against the contract and its writer against the
+    node's :class:`~ddpc_common.writers.WriterPolicy`, and counts rejects.
+
+    ``safe_mode`` (a reason, or "") latches when the node can no longer trust an
+    input: a conflict (two different messages for one sample), or an unexpected
+    writer on a topic whose messages the runtime cannot attribute (rclpy). Each
+    node then takes its safe action for the rest of the run.
+    """
 
     def __init__(self, context):
         self.context = context
         self.parameters = context.parameters
         self.rejected = collections.Counter()
         self._last_log: dict[str, float] = {}
+        self.safe_mode = ""
+        self.policy = WriterPolicy(context.namespace, {})
+        self._guarded: list[contract.TopicSpec] = []
+
+    def guard_writers(self, topics: dict[contract.TopicSpec, str]) -> None:
+        """Accept each topic only from the writers its ``*_writers`` parameter names, and watch discovery."""
+        self.policy = WriterPolicy(self.context.namespace, {spec.name: text for spec, text in topics.items()})
+        self._guarded = list(topics)
+        self.context.timer(WRITER_CHECK_PERIOD, self.check_writers)
+
+    def check_writers(self) -> None:
+        """Report every unexpected writer discovered on a guarded topic, once, before it sends anything."""
+        for spec in self._guarded:
+            for writer in self.policy.new_unexpected(spec.name, self.context.writers(spec)):
+                refused = "its messages are refused" if self.context.attributes_writers else \
+                    "this runtime cannot tell its messages apart: safe action from now on"
+                self.context.logger.error(f"unexpected writer on {spec.name}: {writer}; expected "
+                                          f"{self.policy.expected(spec.name)}; {refused}")
+                if not self.context.attributes_writers:
+                    self.enter_safe_mode(f"unexpected writer {writer} on {spec.name}")
+
+    def enter_safe_mode(self, reason: str) -> None:
+        if not self.safe_mode:
+            self.safe_mode = reason
+            self.context.logger.error(f"safe action for the rest of the run: {reason}")
+
+    def conflict(self, text: str) -> None:
+        """A second, different message for a sample already received: count it and latch the safe mode."""
+        self.reject("conflict", text)
+        self.enter_safe_mode(text)
+
+    @property
+    def source(self):
+        """The :class:`~ddpc_common.writers.MessageSource` of the message being delivered."""
+        return getattr(self.context, "source", None) or UNKNOWN
 
     def describe(self) -> str:
         """One line for the start-up log: what this node runs (subclasses say more)."""
@@ -43,10 +87,16 @@ class DdpcNode:
 
     def summary(self) -> str:
         """One line for the log at the end."""
-        return f"rejected {self.rejected_total} message(s)"
+        guard = self.summary_guard()
+        return f"rejected {self.rejected_total} message(s)" + (f"; {guard}" if guard else "")
 
     def receive(self, spec: contract.TopicSpec, dims, data_offset, data, shape=None):
         """The decoded :class:`~ddpc_common.contract.ArrayMessage`, or None if rejected (and counted)."""
+        writer = self.source.writer
+        if not self.policy.permits(spec.name, writer):
+            self.reject("intruder", f"{spec.name} from {writer}: expected {self.policy.expected(spec.name)}")
+            self.policy.new_unexpected(spec.name, [writer])
+            return None
         try:
             return contract.decode(spec, dims, data_offset, data, shape)
         except contract.ContractError as error:
@@ -69,8 +119,17 @@ class DdpcNode:
         return sum(self.rejected.values())
 
     def rejected_counts(self) -> list[float]:
-        """One count per kind, in the order of contract.REJECT_KINDS (the tail of every diagnostics payload)."""
-        return [float(self.rejected[kind]) for kind in contract.REJECT_KINDS]
+        """The tail of every diagnostics payload (contract.REJECT_FIELDS): one count per reject kind, then
+        the unexpected writers seen."""
+        return [float(self.rejected[kind]) for kind in contract.REJECT_KINDS] + [float(len(self.policy.reported))]
+
+    def summary_guard(self) -> str:
+        parts = []
+        if self.policy.reported:
+            parts.append(f"{len(self.policy.reported)} unexpected writer(s)")
+        if self.safe_mode:
+            parts.append(f"safe mode: {self.safe_mode}")
+        return "; ".join(parts)
 
 
 class ContextNode:

@@ -28,6 +28,7 @@ from . import contract
 from .node_base import NodeExecutor
 from .parameters import ParameterSpec
 from .qos import QUEUE_DEPTH, READER_DEPTH
+from .writers import MessageSource, Writer
 
 NAME = "rclpy"
 
@@ -71,7 +72,10 @@ class RclpyNodeContext:
         self.namespace = node.get_namespace()
         self.logger = node.get_logger()
         self.done = False
+        self.source = None  # MessageSource of the message being delivered
+        self.attributes_writers = False  # MessageInfo has the source timestamp, not the writer (Jazzy)
         self._publishers = {}
+        self._subscriptions = {}
         self.parameters = {}
         for spec in specs:
             default = list(spec.default) if spec.kind is list else spec.default
@@ -93,11 +97,21 @@ class RclpyNodeContext:
         return publish
 
     def subscription(self, spec: contract.TopicSpec, callback, keep_all: bool = False) -> None:
-        def on_message(msg: Float64MultiArray) -> None:
-            callback([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.layout.data_offset, msg.data)
+        def on_message(msg: Float64MultiArray, info) -> None:  # two arguments: rclpy passes the MessageInfo
+            self.source = MessageSource(None, info["source_timestamp"] * 1e-9)
+            try:
+                callback([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.layout.data_offset, msg.data)
+            finally:
+                self.source = None
 
-        self.node.create_subscription(Float64MultiArray, spec.name, on_message,
-                                      _qos(None if keep_all else READER_DEPTH))
+        self._subscriptions[spec.name] = self.node.create_subscription(
+            Float64MultiArray, spec.name, on_message, _qos(None if keep_all else READER_DEPTH))
+
+    def writers(self, spec: contract.TopicSpec) -> list[Writer]:
+        """The publishers the ROS graph shows on the (remapped) topic, with their nodes."""
+        topic = self._subscriptions[spec.name].topic_name
+        return [Writer(bytes(info.endpoint_gid).hex(), f"{info.node_namespace.rstrip('/')}/{info.node_name}")
+                for info in self.node.get_publishers_info_by_topic(topic)]
 
     def timer(self, period: float, callback) -> None:
         self.node.create_timer(period, callback)

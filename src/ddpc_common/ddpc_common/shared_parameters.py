@@ -26,6 +26,9 @@ INPUTS = ParameterSpec("inputs", 2, "m, inputs on the flows topic (the paper: 2 
 OUTPUT_LAGS = ParameterSpec("output_lags", 5, "n_y, past outputs in the regressor (eq. 5)", 1, 100)
 INPUT_LAGS = ParameterSpec("input_lags", 5, "n_u, past inputs in the regressor (eq. 5)", 1, 100)
 NETWORK = [OUTPUTS, INPUTS, OUTPUT_LAGS, INPUT_LAGS]  # estimator and controller must agree on these
+CLOCK_TOLERANCE = ParameterSpec(
+    "clock_tolerance", 0.0, "Causality: a message of sample k written more than this before the levels of k were "
+    "written is refused (raise it for hosts whose clocks differ)", 0.0, 3600.0, unit="s")
 
 SIGNALS = [
     ParameterSpec("output_label", contract.LEVELS.labels[0], "layout.dim[0].label of the levels messages"),

@@ -15,7 +15,16 @@ from ddpc_common.errors import ParameterError
 from ddpc_common.node_base import DdpcNode, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
-from ddpc_common.shared_parameters import MAX_AHEAD, NETWORK, SAMPLE_TIME, SAMPLES, SIGNALS, signal_topics
+from ddpc_common.shared_parameters import (
+    CLOCK_TOLERANCE,
+    MAX_AHEAD,
+    NETWORK,
+    SAMPLE_TIME,
+    SAMPLES,
+    SIGNALS,
+    signal_topics,
+)
+from ddpc_common.writers import PLANT_NAMES, writers_parameter
 from ddpc_estimator.errors import NetworkShapeError
 from ddpc_estimator.network import NetworkDimensions
 
@@ -83,6 +92,10 @@ PARAMETERS = [
                   1e12, unit="output unit"),
     MAX_AHEAD,
     *SIGNALS,
+    writers_parameter("levels", PLANT_NAMES, "the plant; also plant/diagnostics"),
+    writers_parameter("weights", "estimator_node", "the estimator"),
+    writers_parameter("setpoint", "*", "operators and tools"),
+    CLOCK_TOLERANCE,
 ]
 
 
@@ -195,6 +208,10 @@ class ControllerNode(DdpcNode):
         context.subscription(contract.WEIGHTS, self.on_weights)
         context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
         context.subscription(contract.SETPOINT, self.on_setpoint)
+        self.guard_writers({self.levels_topic: p["levels_writers"], contract.PLANT_DIAGNOSTICS: p["levels_writers"],
+                            contract.WEIGHTS: p["weights_writers"], contract.SETPOINT: p["setpoint_writers"]})
+        self.stamps: dict[tuple[str, int], float | None] = {}  # (topic, sample) -> when it was written, s
+        self.processed: dict[str, contract.ArrayMessage] = {}  # topic -> the message of the last sample acted on
 
     def describe(self) -> str:
         p = self.parameters
@@ -214,6 +231,11 @@ class ControllerNode(DdpcNode):
         if samples and message.sample >= samples:
             return False
         if message.sample < self.next_sample or message.sample in store:
+            first = store.get(message.sample) or self.processed.get(what)
+            if first is not None and first.sample == message.sample and not np.array_equal(first.values,
+                                                                                          message.values):
+                self.conflict(f"{what} for sample {message.sample} differ from the first received (two writers?)")
+                return False
             if what == "weights" and self.stale:
                 return True  # the estimator is back: leave the watchdog state, nothing to compute
             self.reject("duplicate", f"{what} for sample {message.sample} already received")
@@ -224,6 +246,18 @@ class ControllerNode(DdpcNode):
             self.reject("sample", f"{what} for sample {message.sample}, far ahead of {self.next_sample}")
             return False
         store[message.sample] = message
+        self.stamps[(what, message.sample)] = self.source.stamp
+        return True
+
+    def _acausal_weights(self, k: int) -> bool:
+        """True (and counted) if the weights of sample k were written before its levels were."""
+        written, levels_written = self.stamps.get(("weights", k)), self.stamps.get(("levels", k))
+        if written is None or levels_written is None:
+            return False
+        if written >= levels_written - self.parameters["clock_tolerance"]:
+            return False
+        self.reject("causality", f"weights for sample {k} written {levels_written - written:.3f} s before its levels")
+        del self.weights[k]
         return True
 
     def on_levels(self, dims, data_offset, data) -> None:
@@ -269,7 +303,9 @@ class ControllerNode(DdpcNode):
                 k = min(self.levels)
                 if k > self.next_sample:
                     self.consecutive = 0
-            if k in self.weights:
+            if self.safe_mode:
+                self._safe_action(k, "conflict", self.safe_mode)
+            elif k in self.weights and not self._acausal_weights(k):
                 self._step(k, self.levels.pop(k), self.weights.pop(k))
             elif self.stale or max(self.levels) - k >= self.parameters["watchdog_samples"]:
                 self._watchdog(k)
@@ -279,6 +315,7 @@ class ControllerNode(DdpcNode):
                 return
 
     def _step(self, k: int, levels, weights) -> None:
+        self.processed["levels"], self.processed["weights"] = levels, weights
         if self.consecutive < self.warmup_length and not self.controller.settings.training.active(levels.time):
             result = self.controller.hold_step(levels.values, self._hold_flows(), status="warming_up",
                                                reason="history re-filling after a gap")
@@ -295,15 +332,19 @@ class ControllerNode(DdpcNode):
             self.stale = True
             self.context.logger.warning(f"sample {k}: no weights for {self.parameters['watchdog_samples']} samples: "
                                         "watchdog engaged (hold, or pumps off near H_max)")
+        self._safe_action(k, "watchdog", "weights stale")
+
+    def _safe_action(self, k: int, status: str, reason: str) -> None:
+        """Sample k without the law: hold the last flows, or every input to flow_min near H_max."""
         levels = self.levels.pop(k)
+        self.processed["levels"] = levels
         high = bool(np.any(levels.values >= self.parameters["pumps_off_level"]))
         if high:
             result = self.controller.hold_step(levels.values, self.controller.settings.lower, law="pumps_off",
-                                               status="watchdog",
-                                               reason="weights stale and a level near H_max")
+                                               status=status, reason=f"{reason} and a level near H_max")
         else:
-            result = self.controller.hold_step(levels.values, self.controller.last_flows, status="watchdog",
-                                               reason="weights stale")
+            result = self.controller.hold_step(levels.values, self.controller.last_flows, status=status,
+                                               reason=reason)
         self.weights.pop(k, None)
         self.consecutive += 1
         self._emit(k, levels.time, result)
@@ -313,6 +354,7 @@ class ControllerNode(DdpcNode):
         self._publish(k, time_s, result)
         self.next_sample = k + 1
         self.weights = {s: w for s, w in self.weights.items() if s > k}
+        self.stamps = {key: t for key, t in self.stamps.items() if key[1] > k}
 
     def _finished(self) -> bool:
         samples = self.parameters["samples"]

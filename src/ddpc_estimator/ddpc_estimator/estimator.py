@@ -109,11 +109,15 @@ class NetworkEstimator:
         self.resets = int(state["resets"][0])
         self._healthy_weights = self.filter.weights
 
-    def make_step(self, levels, previous_flows=None) -> EstimatorStep:
-        """Update with y_k = ``levels`` and u_{k-1} = ``previous_flows`` (None at the first sample)."""
+    def make_step(self, levels, previous_flows=None, adapt: bool = True) -> EstimatorStep:
+        """Update with y_k = ``levels`` and u_{k-1} = ``previous_flows`` (None at the first sample).
+
+        ``adapt=False`` keeps the weights (the history still moves): the safe action
+        when the inputs can no longer be trusted.
+        """
         levels = np.asarray(levels, dtype=float)
         innovation = np.zeros(self.dims.outputs)
-        updated = previous_flows is not None and self.samples > 0 and self.warmup == 0
+        updated = adapt and previous_flows is not None and self.samples > 0 and self.warmup == 0
         reason = ""
         if previous_flows is not None and self.samples > 0:
             if updated:

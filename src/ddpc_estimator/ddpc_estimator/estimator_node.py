@@ -20,7 +20,16 @@ from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
-from ddpc_common.shared_parameters import MAX_AHEAD, MODE, NETWORK, SAMPLES, SIGNALS, signal_topics
+from ddpc_common.shared_parameters import (
+    CLOCK_TOLERANCE,
+    MAX_AHEAD,
+    MODE,
+    NETWORK,
+    SAMPLES,
+    SIGNALS,
+    signal_topics,
+)
+from ddpc_common.writers import PLANT_NAMES, writers_parameter
 
 from .errors import EstimatorParameterError, NetworkShapeError
 from .estimator import EstimatorStep, NetworkEstimator
@@ -39,6 +48,9 @@ PARAMETERS = [
     ParameterSpec("checkpoint", "", "File to save the filter state to and resume from ('' : none)"),
     ParameterSpec("checkpoint_every", 1, "Save the checkpoint every this many samples", 1, 10**9),
     *SIGNALS,
+    writers_parameter("levels", PLANT_NAMES, "the plant"),
+    writers_parameter("flows", "controller_node", "the controller"),
+    CLOCK_TOLERANCE,
 ]
 
 class EstimatorNode(DdpcNode):
@@ -52,8 +64,11 @@ class EstimatorNode(DdpcNode):
         self.next_sample = 0
         self.resync_needed = False
         self.levels: dict[int, contract.ArrayMessage] = {}
-        self.flows: dict[int, np.ndarray] = {}
+        self.flows: dict[int, list] = {}  # sample -> [(values, source time or None)], first first
+        self.levels_stamps: dict[int, float | None] = {}  # sample -> when its levels were written, s
         self.last_flows: np.ndarray | None = None
+        self.last_levels = None  # the levels message of the last sample processed
+        self.used_flows = None  # (sample, values) of the flows last put into the regressor
         self.last_output = None  # (sample, time, EstimatorStep) last published
         self.publish_weights = context.publisher(contract.WEIGHTS)
         self.publish_diagnostics = context.publisher(contract.ESTIMATOR_DIAGNOSTICS)
@@ -63,6 +78,7 @@ class EstimatorNode(DdpcNode):
         self.levels_topic, self.flows_topic = signal_topics(p)
         context.subscription(self.levels_topic, self.on_levels)
         context.subscription(self.flows_topic, self.on_flows)
+        self.guard_writers({self.levels_topic: p["levels_writers"], self.flows_topic: p["flows_writers"]})
 
     def describe(self) -> str:
         p = self.parameters
@@ -102,6 +118,12 @@ class EstimatorNode(DdpcNode):
         if message is None or self._done(message.sample):
             return
         if message.sample < self.next_sample or message.sample in self.levels:
+            first = self.levels.get(message.sample) or self.last_levels
+            if first is not None and first.sample == message.sample and not np.array_equal(first.values,
+                                                                                          message.values):
+                self.conflict(f"levels for sample {message.sample}: {message.values.tolist()} after "
+                              f"{first.values.tolist()} (two plants?)")
+                return
             self.reject("duplicate", f"levels for sample {message.sample} already received")
             if message.sample == self.next_sample - 1 and self.last_output is not None:
                 self._publish(*self.last_output)  # lockstep re-send: a reader may have missed our answer
@@ -110,11 +132,19 @@ class EstimatorNode(DdpcNode):
             self.reject("sample", f"levels for sample {message.sample}, far ahead of {self.next_sample}")
             return
         self.levels[message.sample] = message
+        self.levels_stamps[message.sample] = self.source.stamp
         self._process()
 
     def on_flows(self, dims, data_offset, data) -> None:
         message = self.receive(self.flows_topic, dims, data_offset, data, (self.dims.inputs,))
         if message is None:
+            return
+        if self.used_flows is not None and message.sample == self.used_flows[0]:
+            if not np.array_equal(message.values, self.used_flows[1]):
+                self.conflict(f"flows for sample {message.sample}: {message.values.tolist()} after "
+                              f"{self.used_flows[1].tolist()} were used (two writers?)")
+            else:
+                self.reject("duplicate", f"flows for sample {message.sample} already used")
             return
         if message.sample < self.next_sample - 1:
             self.reject("stale", f"flows for sample {message.sample}, already at {self.next_sample}")
@@ -122,9 +152,36 @@ class EstimatorNode(DdpcNode):
         if message.sample > self.next_sample + self.parameters["max_ahead"]:
             self.reject("sample", f"flows for sample {message.sample}, far ahead of {self.next_sample}")
             return
-        self.flows[message.sample] = message.values
-        self.last_flows = message.values
+        candidates = self.flows.setdefault(message.sample, [])
+        if any(np.array_equal(values, message.values) for values, _ in candidates):
+            self.reject("duplicate", f"flows for sample {message.sample} already received")
+            return
+        candidates.append((message.values, self.source.stamp))
         self._process()
+
+    def _flows_for(self, sample: int):
+        """The flows of ``sample`` that may be used: written after its levels, and only one value.
+
+        Returns the values, or None if none is in yet; flows written before the
+        levels of their sample are refused (causality); two different causal
+        values are a conflict (the first is kept, adaptation stops).
+        """
+        levels_time = self.levels_stamps.get(sample)
+        tolerance = self.parameters["clock_tolerance"]
+        causal = []
+        for values, stamp in self.flows.pop(sample, []):
+            if stamp is not None and levels_time is not None and stamp < levels_time - tolerance:
+                self.reject("causality", f"flows for sample {sample} written {levels_time - stamp:.3f} s before "
+                                         "its levels")
+            else:
+                causal.append(values)
+        if any(not np.array_equal(values, causal[0]) for values in causal[1:]):
+            self.conflict(f"flows for sample {sample}: {len(causal)} different values (two writers?)")
+        if causal:
+            self.last_flows = causal[0]
+            self.used_flows = (sample, causal[0])
+            return causal[0]
+        return None
 
     def _process(self) -> None:
         realtime = self.parameters["mode"] == "realtime"
@@ -138,13 +195,14 @@ class EstimatorNode(DdpcNode):
                 return
             previous = None
             if k > 0:
-                previous = self.flows.pop(k - 1, None)
+                previous = self._flows_for(k - 1) if k - 1 in self.flows else None
                 if previous is None:
                     if not realtime:
                         return  # wait for flows_k-1
                     previous = self.last_flows if self.last_flows is not None else np.zeros(self.dims.inputs)
             message = self.levels.pop(k)
-            step = self.estimator.make_step(message.values, previous)
+            self.last_levels = message
+            step = self.estimator.make_step(message.values, previous, adapt=not self.safe_mode)
             if step.reset_reason:
                 self.warn_limited("reset", f"sample {k}: filter reset ({step.reset_reason}); "
                                            f"{self.estimator.resets} reset(s) so far")
@@ -156,7 +214,7 @@ class EstimatorNode(DdpcNode):
         message = self.levels.pop(sample)
         for old in [s for s in self.levels if s < sample]:
             del self.levels[old]
-        previous = self.flows.get(sample - 1, self.last_flows)
+        previous = self._flows_for(sample - 1) if sample - 1 in self.flows else self.last_flows
         if self.next_sample > 0 or self.resync_needed:
             self.context.logger.warning(f"samples {self.next_sample}..{sample - 1} missed: re-synchronizing, "
                                         f"updates resume after {max(self.dims.output_lags, self.dims.input_lags)} samples")
@@ -174,6 +232,7 @@ class EstimatorNode(DdpcNode):
         self._publish(sample, time_s, step)
         self.next_sample = sample + 1
         self.flows = {s: f for s, f in self.flows.items() if s >= sample}
+        self.levels_stamps = {s: t for s, t in self.levels_stamps.items() if s >= sample}
         path = self.parameters["checkpoint"]
         if path and self.next_sample % self.parameters["checkpoint_every"] == 0:
             self._save(path)

@@ -18,7 +18,8 @@ from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
-from ddpc_common.shared_parameters import MODE, SAMPLE_TIME, SAMPLES, SIGNALS, signal_topics
+from ddpc_common.shared_parameters import CLOCK_TOLERANCE, MODE, SAMPLE_TIME, SAMPLES, SIGNALS, signal_topics
+from ddpc_common.writers import writers_parameter
 
 from .errors import PlantParameterError
 from .three_tank import ThreeTankParameters, ThreeTankPlant
@@ -33,6 +34,10 @@ TIMING_PARAMETERS = [  # every simulated plant node
     ParameterSpec("resend_timeout", 1.0, "Lockstep: re-send levels if no flows arrive within this", 0.01, 60.0,
                   unit="s"),
     *SIGNALS,
+    writers_parameter("flows", "controller_node", "the controller"),
+    CLOCK_TOLERANCE,
+    ParameterSpec("pumps_off_level", -1.0, "Safe action (conflict on flows): inputs off when a level is at or above "
+                  "this, else hold the flows applied before (-1: 90 % of max_level)", -1.0, 1e3, unit="m"),
 ]
 PARAMETERS = TIMING_PARAMETERS + [  # the three tanks
     ParameterSpec("initial_levels", [0.0, 0.0, 0.0], "Initial levels h1, h2, h3", 0.0, 10.0, unit="m"),
@@ -79,6 +84,9 @@ class SimulatedPlantNode(DdpcNode):
         self.started = False
         self.flows = np.zeros(self.inputs)  # zero-order hold
         self.flows_sample = -1  # sample index of the flows held (realtime)
+        self.received = None  # (sample, values) of the last flows message acted on (lockstep)
+        self.applied = np.zeros(self.inputs)  # what the pumps did last
+        self.sent_at: dict[int, float] = {}  # sample -> wall-clock time its levels were first written, s
         self.last_sent = 0.0
         self._matched_at: float | None = None
         self.levels_topic, self.flows_topic = signal_topics(p)
@@ -89,6 +97,7 @@ class SimulatedPlantNode(DdpcNode):
             context.timer(0.02, self.on_lockstep_timer)
         else:
             context.timer(p["sample_time"] / p["rate"], self.on_realtime_timer)
+        self.guard_writers({self.flows_topic: p["flows_writers"]})
 
     def describe(self) -> str:
         p = self.parameters
@@ -112,11 +121,33 @@ class SimulatedPlantNode(DdpcNode):
         return time.monotonic() - self._matched_at >= self.parameters["start_delay"]
 
     def _send(self) -> None:
+        if self.sample not in self.sent_at:
+            self.sent_at = {self.sample: time.time()}  # before the write: the message's source time is later
         self.publish_levels(self.sample, self.time, self.plant.levels)
         self.last_sent = time.monotonic()
 
+    def _acausal(self, sample: int) -> bool:
+        """True (and counted) if flows for ``sample`` were written before its levels were."""
+        stamp, sent = self.source.stamp, self.sent_at.get(sample)
+        if stamp is None or sent is None or stamp >= sent - self.parameters["clock_tolerance"]:
+            return False
+        self.reject("causality", f"flows for sample {sample} written {sent - stamp:.3f} s before its levels")
+        return True
+
+    def _safe_flows(self) -> np.ndarray:
+        """Conflict on flows: hold what the pumps did before, or stop them when a tank is near its top."""
+        threshold = self.parameters["pumps_off_level"]
+        if threshold < 0:
+            threshold = 0.9 * self.plant.parameters.max_level
+        if np.any(self.plant.levels >= threshold):
+            return np.zeros(self.inputs)
+        return self.applied
+
     def _step(self, flows) -> None:
+        if self.safe_mode:
+            flows = self._safe_flows()
         step = self.plant.make_step(flows)
+        self.applied = np.asarray(step.applied_flows, dtype=float)
         overflow = [1.0 if i in step.overflow else 0.0 for i in range(self.outputs)]
         empty = [1.0 if i in step.empty else 0.0 for i in range(self.outputs)]
         if step.overflow:
@@ -136,20 +167,40 @@ class SimulatedPlantNode(DdpcNode):
         message = self.receive(self.flows_topic, dims, data_offset, data, (self.inputs,))
         if message is None:
             return
+        k = message.sample
         if self.parameters["mode"] == "lockstep":
-            if not self.started or message.sample != self.sample:
-                kind = "duplicate" if message.sample < self.sample else "sample"
-                self.reject(kind, f"flows for sample {message.sample}, waiting for {self.sample}")
+            if self.received is not None and k == self.received[0]:
+                self._again(k, message.values, self.received[1])
                 return
+            if not self.started or k != self.sample:
+                kind = "duplicate" if k < self.sample else "sample"
+                self.reject(kind, f"flows for sample {k}, waiting for {self.sample}")
+                return
+            if self._acausal(k):
+                return
+            self.received = (k, message.values)
             self._step(message.values)
         else:
-            if message.sample > self.sample:
-                self.reject("sample", f"flows for future sample {message.sample} (now {self.sample})")
+            if k > self.sample:
+                self.reject("sample", f"flows for future sample {k} (now {self.sample})")
                 return
-            if message.sample < self.flows_sample:
-                self.reject("stale", f"flows for sample {message.sample}, already holding those of {self.flows_sample}")
+            if k < self.flows_sample:
+                self.reject("stale", f"flows for sample {k}, already holding those of {self.flows_sample}")
                 return
-            self.flows, self.flows_sample = message.values, message.sample
+            if k == self.flows_sample:
+                self._again(k, message.values, self.flows)
+                return
+            if self._acausal(k):
+                return
+            self.flows, self.flows_sample = message.values, k
+
+    def _again(self, sample: int, values, first) -> None:
+        """A second flows message for a sample already acted on: a re-send, or a conflict."""
+        if np.array_equal(values, first):
+            self.reject("duplicate", f"flows for sample {sample} again")
+        else:
+            self.conflict(f"flows for sample {sample}: {np.asarray(values).tolist()} after "
+                          f"{np.asarray(first).tolist()} (two writers?)")
 
     def on_lockstep_timer(self) -> None:
         if not self.started:

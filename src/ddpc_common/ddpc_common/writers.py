@@ -1,0 +1,97 @@
+"""Who may publish what a node subscribes to, and who sent the message in hand.
+
+A well-formed message from the wrong writer (a second controller, an operator's
+``ros2 topic pub``, an attacker) passes every check of the contract. So each
+node names, per subscribed topic, the ROS nodes it expects to write it
+(parameters ``levels_writers``, ``flows_writers``, ``weights_writers``: node
+names relative to the node's namespace or absolute, fnmatch patterns, comma
+separated, ``*`` for anyone), and the runtime says who wrote each message:
+
+* Cyclone runtime: the DDS writer's GUID from the sample's publication handle,
+  and the ROS node that owns it from ``ros_discovery_info`` (what rmw
+  publishes and what our own runtime publishes). A writer that belongs to no
+  ROS node (a bare DDS program) is unexpected.
+* rclpy: ``MessageInfo`` carries the source timestamp but not the writer, so
+  messages cannot be attributed one by one; the node still sees, from the ROS
+  graph, every writer on its topics and reports the unexpected ones, and
+  SROS2 access control (docs/security.md) is what refuses them.
+
+Nothing here imports middleware.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+from dataclasses import dataclass
+
+from .errors import ParameterError
+from .parameters import ParameterSpec
+
+
+@dataclass(frozen=True)
+class Writer:
+    """A DDS writer: its GUID (hex) and the fully qualified name of its ROS node (None: not a ROS node)."""
+
+    gid: str
+    node: str | None = None
+
+    def __str__(self) -> str:
+        return f"{self.node or 'a writer of no ROS node'} (gid {self.gid})"
+
+
+@dataclass(frozen=True)
+class MessageSource:
+    """What the runtime knows of the message being delivered: its writer and its source timestamp."""
+
+    writer: Writer | None = None  # None: the runtime cannot tell (rclpy)
+    stamp: float | None = None  # s since the epoch, when the writer wrote it; None: unknown
+
+
+UNKNOWN = MessageSource()
+
+PLANT_NAMES = "plant_node,quadruple_tank_node"  # the simulated plants the project ships
+
+
+def writers_parameter(topic: str, default: str, role: str) -> ParameterSpec:
+    return ParameterSpec(f"{topic}_writers", default,
+                         f"ROS nodes that may publish {topic} ({role}): names relative to this node's namespace or "
+                         "absolute, fnmatch patterns, comma-separated; '*' for anyone")
+
+
+def _patterns(text: str, namespace: str) -> tuple[str, ...]:
+    """The absolute node-name patterns of a ``*_writers`` parameter; () means anyone."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise ParameterError(f"writers parameter {text!r} is empty: valid is node names, patterns, or '*'")
+    if "*" in names:
+        return ()
+    prefix = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return tuple(name if name.startswith("/") else f"{prefix}/{name}" for name in names)
+
+
+class WriterPolicy:
+    """Which writers a node accepts on each of its topics, and which unexpected ones it has already reported."""
+
+    def __init__(self, namespace: str, allowed: dict[str, str]):
+        self.allowed = {topic: _patterns(text, namespace) for topic, text in allowed.items()}
+        self.reported: dict[str, Writer] = {}  # gid -> unexpected writer seen on any topic
+
+    def expected(self, topic: str) -> str:
+        patterns = self.allowed.get(topic, ())
+        return ", ".join(patterns) if patterns else "anyone"
+
+    def permits(self, topic: str, writer: Writer | None) -> bool:
+        """True unless ``writer`` is known and not among the topic's expected writers."""
+        patterns = self.allowed.get(topic, ())
+        if writer is None or not patterns:
+            return True
+        return writer.node is not None and any(fnmatch.fnmatchcase(writer.node, p) for p in patterns)
+
+    def new_unexpected(self, topic: str, writers) -> list[Writer]:
+        """The writers in ``writers`` (discovered on ``topic``) that are unexpected and not reported yet."""
+        fresh = []
+        for writer in writers:
+            if not self.permits(topic, writer) and writer.gid not in self.reported:
+                self.reported[writer.gid] = writer
+                fresh.append(writer)
+        return fresh

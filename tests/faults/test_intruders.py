@@ -1,0 +1,143 @@
+"""Well-formed messages from the wrong writer, early, or in conflict: refused, or the safe action (issue 14).
+
+Node logic with the test context: each message carries its writer and source time,
+as the Cyclone runtime gives them.
+"""
+
+import numpy as np
+
+from ddpc_common import contract
+from ddpc_common.writers import MessageSource, Writer, WriterPolicy
+from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
+from ddpc_controller.controller_node import ControllerNode
+from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_estimator.estimator_node import EstimatorNode
+from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
+from ddpc_plant.plant_node import PlantNode
+from tests.nodes.fake_context import FakeContext
+
+CONTROLLER = Writer("c0", "/controller_node")
+ESTIMATOR = Writer("e0", "/estimator_node")
+PLANT = Writer("p0", "/plant_node")
+INTRUDER = Writer("ff", "/intruder")
+BARE = Writer("fe")  # a DDS writer of no ROS node
+LEVELS = np.array([0.1, 0.2, 0.15])
+
+
+def _lockstep_plant():
+    ctx = FakeContext(PLANT_PARAMETERS, wait_for_subscribers=0, start_delay=0.0)
+    node = PlantNode(ctx)
+    tick = ctx.timers[0][1]
+    tick()  # levels_0
+    return ctx, node
+
+
+def _sent_at(node, sample):
+    return node.sent_at[sample]
+
+
+def test_the_policy_names_nodes_relative_to_the_namespace_and_reads_patterns():
+    policy = WriterPolicy("/tank1", {"flows": "controller_node", "levels": "plant_node,/lab/*", "setpoint": "*"})
+    assert policy.permits("flows", Writer("1", "/tank1/controller_node"))
+    assert not policy.permits("flows", Writer("2", "/tank2/controller_node"))
+    assert not policy.permits("flows", Writer("3"))  # no ROS node
+    assert policy.permits("levels", Writer("4", "/lab/driver")) and policy.permits("setpoint", Writer("5"))
+    assert policy.permits("flows", None)  # the runtime cannot tell: SROS2's job
+    assert policy.new_unexpected("flows", [Writer("1", "/tank1/controller_node"), Writer("3")]) == [Writer("3")]
+    assert policy.new_unexpected("flows", [Writer("3")]) == []  # reported once
+
+
+def test_the_plant_refuses_flows_from_another_writer_and_reports_it_at_discovery():
+    ctx, node = _lockstep_plant()
+    ctx.discovered["flows"] = [CONTROLLER, INTRUDER]
+    ctx.run_timers()  # the writer check: the intruder is reported before it sends anything
+    assert node.rejected_counts()[-1] == 1.0 and node.rejected_total == 0
+    ctx.deliver(contract.FLOWS, 0, 0.0, [1e-4, 1e-4], MessageSource(INTRUDER, _sent_at(node, 0) + 1e-3))
+    ctx.deliver(contract.FLOWS, 0, 0.0, [1e-4, 1e-4], MessageSource(BARE, _sent_at(node, 0) + 1e-3))
+    assert node.sample == 0 and node.rejected["intruder"] == 2
+    ctx.deliver(contract.FLOWS, 0, 0.0, [2e-5, 3e-5], MessageSource(CONTROLLER, _sent_at(node, 0) + 2e-3))
+    assert node.sample == 1 and not node.safe_mode
+    np.testing.assert_array_equal(node.applied, [2e-5, 3e-5])
+
+
+def test_the_plant_refuses_flows_written_before_the_levels_of_their_sample():
+    """Flows for k+1 sent ahead and queued behind the controller's flows k: they come after levels k+1 was
+    published, but were written before it."""
+    ctx, node = _lockstep_plant()
+    ctx.deliver(contract.FLOWS, 0, 0.0, [2e-5, 3e-5], MessageSource(CONTROLLER, _sent_at(node, 0) + 1e-5))
+    early = _sent_at(node, 1) - 1e-3  # written before levels 1
+    ctx.deliver(contract.FLOWS, 1, 5.0, [1e-4, 1e-4], MessageSource(CONTROLLER, early))
+    assert node.sample == 1 and node.rejected["causality"] == 1
+    ctx.deliver(contract.FLOWS, 1, 5.0, [1e-4, 1e-4], MessageSource(CONTROLLER, _sent_at(node, 1) + 1e-3))
+    assert node.sample == 2  # the causal one is taken
+
+
+def test_two_different_flows_for_one_sample_are_a_conflict_and_the_plant_holds():
+    ctx, node = _lockstep_plant()
+    after = _sent_at(node, 0) + 1e-3
+    ctx.deliver(contract.FLOWS, 0, 0.0, [2e-5, 3e-5], MessageSource(CONTROLLER, after))
+    ctx.deliver(contract.FLOWS, 0, 0.0, [2e-5, 3e-5], MessageSource(CONTROLLER, after))  # a re-send: duplicate
+    assert node.rejected["duplicate"] == 1 and not node.safe_mode
+    ctx.deliver(contract.FLOWS, 0, 0.0, [1e-4, 1e-4], MessageSource(CONTROLLER, after))  # an impersonator
+    assert node.rejected["conflict"] == 1 and "flows for sample 0" in node.safe_mode
+    ctx.deliver(contract.FLOWS, 1, 5.0, [1e-4, 1e-4], MessageSource(CONTROLLER, _sent_at(node, 1) + 1e-3))
+    np.testing.assert_array_equal(node.applied, [2e-5, 3e-5])  # held: not what came second, nor the new value
+
+
+def test_the_estimator_uses_only_causal_flows_and_stops_adapting_on_a_conflict():
+    ctx = FakeContext(ESTIMATOR_PARAMETERS)
+    node = EstimatorNode(ctx)
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(PLANT, 100.0))
+    ctx.deliver(contract.FLOWS, 0, 0.0, [1e-4, 1e-4], MessageSource(CONTROLLER, 99.0))  # before levels 0
+    ctx.deliver(contract.LEVELS, 1, 5.0, LEVELS, MessageSource(PLANT, 101.0))
+    assert len(ctx.sent["weights"]) == 1 and node.rejected["causality"] == 1  # waits for causal flows 0
+    ctx.deliver(contract.FLOWS, 0, 0.0, [2e-5, 3e-5], MessageSource(CONTROLLER, 100.5))
+    assert len(ctx.sent["weights"]) == 2
+    ctx.deliver(contract.FLOWS, 0, 0.0, [9e-5, 9e-5], MessageSource(CONTROLLER, 100.6))  # differs from the used
+    assert node.rejected["conflict"] == 1 and node.safe_mode
+    weights = ctx.last("weights").values
+    for k in range(2, 12):
+        ctx.deliver(contract.FLOWS, k - 1, 5.0 * (k - 1), [5e-5, 5e-5], MessageSource(CONTROLLER, 100.0 + k))
+        ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS * (1 + 0.1 * k), MessageSource(PLANT, 100.0 + k + 0.5))
+    np.testing.assert_array_equal(ctx.last("weights").values, weights)  # frozen: no update after the conflict
+
+
+def test_the_estimator_refuses_levels_of_a_second_plant():
+    ctx = FakeContext(ESTIMATOR_PARAMETERS)
+    node = EstimatorNode(ctx)
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(Writer("p1", "/other_plant"), 1.0))
+    assert node.rejected["intruder"] == 1 and "weights" not in [t for t, v in ctx.sent.items() if v]
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(PLANT, 1.0))
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS + 0.01, MessageSource(Writer("p2", "/quadruple_tank_node"), 1.0))
+    assert node.rejected["conflict"] == 1  # an allowed name, a different value: two plants in one namespace
+
+
+def test_the_controller_refuses_a_second_estimator_and_holds_on_a_conflict():
+    ctx = FakeContext(CONTROLLER_PARAMETERS)
+    node = ControllerNode(ctx)
+    weights = np.zeros((3, 26))
+    ctx.deliver(contract.WEIGHTS, 0, 0.0, weights + 1.0, MessageSource(Writer("e9", "/estimator_2"), 1.0))
+    assert node.rejected["intruder"] == 1
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(PLANT, 1.0))
+    ctx.deliver(contract.WEIGHTS, 0, 0.0, weights, MessageSource(ESTIMATOR, 0.5))  # before levels 0: refused
+    assert node.rejected["causality"] == 1 and ctx.sent["flows"] == []
+    ctx.deliver(contract.WEIGHTS, 0, 0.0, weights, MessageSource(ESTIMATOR, 1.1))
+    np.testing.assert_allclose(ctx.last("flows").values, [1e-4, 1e-4])  # training (41) at t = 0
+    ctx.deliver(contract.WEIGHTS, 0, 0.0, weights + 2.0, MessageSource(ESTIMATOR, 1.2))  # impersonated
+    assert node.rejected["conflict"] == 1 and node.safe_mode
+    ctx.deliver(contract.LEVELS, 1, 5.0, LEVELS, MessageSource(PLANT, 6.0))
+    diagnostics = dict(zip(contract.CONTROLLER_FIELDS, ctx.last("controller/diagnostics").values))
+    assert diagnostics["status"] == contract.STATUS_CODES["conflict"] and diagnostics["rejected_conflict"] == 1
+    np.testing.assert_allclose(ctx.last("flows").values, [1e-4, 1e-4])  # held, without waiting for weights
+
+
+def test_on_a_runtime_that_cannot_attribute_messages_an_unexpected_writer_means_the_safe_action():
+    ctx = FakeContext(CONTROLLER_PARAMETERS)
+    ctx.attributes_writers = False  # as on rclpy
+    node = ControllerNode(ctx)
+    ctx.discovered["weights"] = [ESTIMATOR]
+    ctx.run_timers()
+    assert not node.safe_mode
+    ctx.discovered["weights"] = [ESTIMATOR, Writer("aa", "/_ros2cli_1234")]  # `ros2 topic pub /weights ...`
+    ctx.run_timers()
+    assert "unexpected writer" in node.safe_mode and node.rejected_counts()[-1] == 1.0
