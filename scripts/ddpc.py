@@ -15,6 +15,9 @@
     ddpc.py bench [--quick] [--out FILE]                  benchmarks: estimator, control cycle, stack, memory, DDS
     ddpc.py setpoint V [V ...] [--from-sample K]         new references on the setpoint topic (no ROS 2 needed)
     ddpc.py docs                                          regenerate docs/interfaces.md's topic table, docs/parameters.md
+
+Exit status: 0 done, 1 failed (message on stderr), 2 bad arguments or scenario,
+3 (run, demo) the run completed but an intruder or a conflict was seen, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ import argparse
 import json
 import os
 import sys
+
+EXIT_INTRUDER = 3  # the run completed, but someone else wrote to its topics or two writers conflicted
 
 
 def cmd_table2(args) -> int:
@@ -166,6 +171,12 @@ def cmd_run(args) -> int:
     _print_metrics(describe(scenario), result.metrics)
     late = f", {result.late_samples} late samples held by the plant" if args.mode == "realtime" else ""
     print(f"bag: {result.bag} ({result.wall_time:.1f} s wall{late})")
+    for line in result.incidents:
+        print(f"  {line}")
+    if result.failed:
+        print("ddpc.py run failed: someone other than the run's nodes wrote to its topics, or two writers "
+              f"conflicted (see above and the node logs in {result.bag})", file=sys.stderr)
+        return EXIT_INTRUDER
     return 0
 
 
@@ -191,10 +202,13 @@ BAG_ERRORS = (OSError, ValueError, KeyError)  # missing or unreadable bag or con
 
 
 def cmd_report(args) -> int:
+    from ddpc_experiment.bags.incidents import guard_report
     from ddpc_experiment.bags.report import describe
 
     for bag, run in zip(args.bags, _load_runs(args)):
         _print_metrics(f"{bag} [{describe(run.scenario)}]", run.metrics)
+        for line in guard_report(run.store, run.scenario.dims.outputs, run.scenario.dims.inputs)[0]:
+            print(f"  {line}")
     return 0
 
 
@@ -255,6 +269,9 @@ def cmd_demo(args) -> int:
         loaded.append(load_run(bags / name))
         replay = loaded[-1].metrics
         _print_metrics(describe(scenario), result.metrics)
+        if result.failed:
+            print(f"demo: {name}: intruder or conflict seen: " + "; ".join(result.incidents), file=sys.stderr)
+            return EXIT_INTRUDER
         lines.append(f"| {describe(scenario)} | {result.metrics.u2:.6e} | {result.metrics.e2:.6e} | "
                      f"{result.metrics.h3_max:.4f} | {replay.u2:.6e} | {replay.e2:.6e} | {result.wall_time:.1f} |")
     figures = _plot(loaded, out)

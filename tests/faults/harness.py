@@ -28,9 +28,14 @@ RESULTS: dict[str, object] = {"bad_tried": 0, "bad_rejected": 0, "crashes": 0, "
 
 
 class Stack:
-    def __init__(self, tmp_path, checkpoint: bool = True):
+    def __init__(self, tmp_path, checkpoint: bool = True, any_writer: bool = False):
+        """``any_writer``: the nodes accept messages from any writer, so the contract alone judges them."""
         self.namespace = fresh_namespace()
         self.params = node_parameters(SCENARIO, "realtime", RATE)
+        if any_writer:
+            for name, topics in (("plant", ("flows",)), ("estimator", ("levels", "flows")),
+                                 ("controller", ("levels", "weights"))):
+                self.params[name].update({f"{topic}_writers": "*" for topic in topics})
         self.params["plant"]["wait_for_subscribers"] = 3
         if checkpoint:
             self.params["estimator"]["checkpoint"] = str(tmp_path / "estimator.npz")

@@ -57,7 +57,7 @@ def test_sigkill_and_restart_mid_run(tmp_path, baseline, victim):
 
 def test_bad_input_into_a_running_stack_is_rejected_and_counted(tmp_path, baseline):
     RESULTS["faults"] += 1
-    stack = Stack(tmp_path)
+    stack = Stack(tmp_path, any_writer=True)  # the rogue writers are no ROS nodes: let the contract judge them
     send, writers = publish_garbage(stack.recorder.context)
     for name in ("estimator", "controller", "plant"):
         stack.start(name)
@@ -80,6 +80,7 @@ def test_bad_input_into_a_running_stack_is_rejected_and_counted(tmp_path, baseli
                           ("controller/diagnostics", contract.CONTROLLER_FIELDS)):
         diag = stack.last_diagnostics(topic, fields)
         rejected += int(sum(diag[f"rejected_{kind}"] for kind in REJECT))
+        assert diag["rejected_intruder"] == 0  # the contract rejected them, not the writer policy
     RESULTS["bad_tried"] += tried  # what the run observed, whatever the verdict below
     RESULTS["bad_rejected"] += rejected
     RESULTS["expected_rejections"] = RESULTS.get("expected_rejections", 0) + expected

@@ -12,6 +12,8 @@ import collections
 import contextlib
 import time
 
+import numpy as np
+
 from . import contract
 from .errors import ParameterError
 from .writers import UNKNOWN, WriterPolicy
@@ -28,6 +30,25 @@ def configuration(*error_types: type[Exception]):
         yield
     except error_types as error:
         raise ParameterError(str(error)) from error
+
+
+class RecentValues:
+    """What a node acted on for each of its last ``size`` samples of one topic: a later message for one
+    of those samples is a re-send if it carries the same values, a conflict (two writers) if not."""
+
+    def __init__(self, size: int = 64):
+        self.size = size
+        self.values: dict[int, np.ndarray] = {}
+
+    def add(self, sample: int, values) -> None:
+        self.values[sample] = np.array(values, dtype=float)
+        if len(self.values) > self.size:
+            del self.values[min(self.values)]
+
+    def differs(self, sample: int, values) -> bool | None:
+        """None if ``sample`` is not among the recent ones, else whether ``values`` differ from what was used."""
+        kept = self.values.get(sample)
+        return None if kept is None else not np.array_equal(kept, values)
 
 
 class DdpcNode:

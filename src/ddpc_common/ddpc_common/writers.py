@@ -51,6 +51,11 @@ UNKNOWN = MessageSource()
 
 PLANT_NAMES = "plant_node,quadruple_tank_node"  # the simulated plants the project ships
 
+# who writes each ddpc topic in a namespace: the nodes' *_writers defaults, and what a recorder trusts for its metrics
+ROLE_WRITERS = {"levels": PLANT_NAMES, "plant/diagnostics": PLANT_NAMES, "flows": "controller_node",
+                "reference": "controller_node", "controller/diagnostics": "controller_node",
+                "weights": "estimator_node", "estimator/diagnostics": "estimator_node", "setpoint": "*"}
+
 
 def writers_parameter(topic: str, default: str, role: str) -> ParameterSpec:
     return ParameterSpec(f"{topic}_writers", default,

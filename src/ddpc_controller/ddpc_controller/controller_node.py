@@ -12,7 +12,7 @@ import numpy as np
 
 from ddpc_common import contract
 from ddpc_common.errors import ParameterError
-from ddpc_common.node_base import DdpcNode, configuration
+from ddpc_common.node_base import DdpcNode, RecentValues, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
 from ddpc_common.shared_parameters import (
@@ -24,7 +24,7 @@ from ddpc_common.shared_parameters import (
     SIGNALS,
     signal_topics,
 )
-from ddpc_common.writers import PLANT_NAMES, writers_parameter
+from ddpc_common.writers import ROLE_WRITERS, writers_parameter
 from ddpc_estimator.errors import NetworkShapeError
 from ddpc_estimator.network import NetworkDimensions
 
@@ -92,9 +92,9 @@ PARAMETERS = [
                   1e12, unit="output unit"),
     MAX_AHEAD,
     *SIGNALS,
-    writers_parameter("levels", PLANT_NAMES, "the plant; also plant/diagnostics"),
-    writers_parameter("weights", "estimator_node", "the estimator"),
-    writers_parameter("setpoint", "*", "operators and tools"),
+    writers_parameter("levels", ROLE_WRITERS["levels"], "the plant; also plant/diagnostics"),
+    writers_parameter("weights", ROLE_WRITERS["weights"], "the estimator"),
+    writers_parameter("setpoint", ROLE_WRITERS["setpoint"], "operators and tools"),
     CLOCK_TOLERANCE,
 ]
 
@@ -211,7 +211,7 @@ class ControllerNode(DdpcNode):
         self.guard_writers({self.levels_topic: p["levels_writers"], contract.PLANT_DIAGNOSTICS: p["levels_writers"],
                             contract.WEIGHTS: p["weights_writers"], contract.SETPOINT: p["setpoint_writers"]})
         self.stamps: dict[tuple[str, int], float | None] = {}  # (topic, sample) -> when it was written, s
-        self.processed: dict[str, contract.ArrayMessage] = {}  # topic -> the message of the last sample acted on
+        self.processed = {"levels": RecentValues(), "weights": RecentValues()}  # what was acted on, by sample
 
     def describe(self) -> str:
         p = self.parameters
@@ -231,9 +231,10 @@ class ControllerNode(DdpcNode):
         if samples and message.sample >= samples:
             return False
         if message.sample < self.next_sample or message.sample in store:
-            first = store.get(message.sample) or self.processed.get(what)
-            if first is not None and first.sample == message.sample and not np.array_equal(first.values,
-                                                                                          message.values):
+            first = store.get(message.sample)
+            differs = (not np.array_equal(first.values, message.values) if first is not None
+                       else self.processed[what].differs(message.sample, message.values))
+            if differs:
                 self.conflict(f"{what} for sample {message.sample} differ from the first received (two writers?)")
                 return False
             if what == "weights" and self.stale:
@@ -315,7 +316,8 @@ class ControllerNode(DdpcNode):
                 return
 
     def _step(self, k: int, levels, weights) -> None:
-        self.processed["levels"], self.processed["weights"] = levels, weights
+        self.processed["levels"].add(k, levels.values)
+        self.processed["weights"].add(k, weights.values)
         if self.consecutive < self.warmup_length and not self.controller.settings.training.active(levels.time):
             result = self.controller.hold_step(levels.values, self._hold_flows(), status="warming_up",
                                                reason="history re-filling after a gap")
@@ -337,7 +339,7 @@ class ControllerNode(DdpcNode):
     def _safe_action(self, k: int, status: str, reason: str) -> None:
         """Sample k without the law: hold the last flows, or every input to flow_min near H_max."""
         levels = self.levels.pop(k)
-        self.processed["levels"] = levels
+        self.processed["levels"].add(k, levels.values)
         high = bool(np.any(levels.values >= self.parameters["pumps_off_level"]))
         if high:
             result = self.controller.hold_step(levels.values, self.controller.settings.lower, law="pumps_off",

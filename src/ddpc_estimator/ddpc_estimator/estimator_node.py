@@ -17,7 +17,7 @@ import zipfile
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.node_base import DdpcNode, configuration
+from ddpc_common.node_base import DdpcNode, RecentValues, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
 from ddpc_common.shared_parameters import (
@@ -29,7 +29,7 @@ from ddpc_common.shared_parameters import (
     SIGNALS,
     signal_topics,
 )
-from ddpc_common.writers import PLANT_NAMES, writers_parameter
+from ddpc_common.writers import ROLE_WRITERS, writers_parameter
 
 from .errors import EstimatorParameterError, NetworkShapeError
 from .estimator import EstimatorStep, NetworkEstimator
@@ -47,9 +47,11 @@ PARAMETERS = [
     MODE, SAMPLES, MAX_AHEAD,
     ParameterSpec("checkpoint", "", "File to save the filter state to and resume from ('' : none)"),
     ParameterSpec("checkpoint_every", 1, "Save the checkpoint every this many samples", 1, 10**9),
+    ParameterSpec("resync_after", 10, "Lockstep: when the levels are this many samples ahead of a sample still "
+                  "missing its levels or flows (lost while the loop went on without us), re-synchronize", 1, 10**6),
     *SIGNALS,
-    writers_parameter("levels", PLANT_NAMES, "the plant"),
-    writers_parameter("flows", "controller_node", "the controller"),
+    writers_parameter("levels", ROLE_WRITERS["levels"], "the plant"),
+    writers_parameter("flows", ROLE_WRITERS["flows"], "the controller"),
     CLOCK_TOLERANCE,
 ]
 
@@ -67,8 +69,8 @@ class EstimatorNode(DdpcNode):
         self.flows: dict[int, list] = {}  # sample -> [(values, source time or None)], first first
         self.levels_stamps: dict[int, float | None] = {}  # sample -> when its levels were written, s
         self.last_flows: np.ndarray | None = None
-        self.last_levels = None  # the levels message of the last sample processed
-        self.used_flows = None  # (sample, values) of the flows last put into the regressor
+        self.used_flows = RecentValues()  # the flows put into the regressor, by sample
+        self.used_levels = RecentValues()  # the levels processed, by sample
         self.last_output = None  # (sample, time, EstimatorStep) last published
         self.publish_weights = context.publisher(contract.WEIGHTS)
         self.publish_diagnostics = context.publisher(contract.ESTIMATOR_DIAGNOSTICS)
@@ -87,7 +89,14 @@ class EstimatorNode(DdpcNode):
                 f"alpha = {p['alpha']:g}, beta = {p['beta']:g}, {p['mode']}")
 
     def summary(self) -> str:
-        return f"{self.next_sample} samples, {self.estimator.resets} filter reset(s); {super().summary()}"
+        k = self.next_sample
+        waiting = ""
+        if not self._done(k):
+            missing = [f"levels {k}"] if k not in self.levels else []
+            missing += [f"flows {k - 1}"] if k > 0 and k - 1 not in self.flows else []
+            waiting = f", waiting for {' and '.join(missing) or 'nothing'} (held: levels {sorted(self.levels)[:3]}" \
+                      f", flows {sorted(self.flows)[:3]})"
+        return f"{k} samples{waiting}, {self.estimator.resets} filter reset(s); {super().summary()}"
 
     def _restore(self, path: str) -> None:
         try:
@@ -118,11 +127,12 @@ class EstimatorNode(DdpcNode):
         if message is None or self._done(message.sample):
             return
         if message.sample < self.next_sample or message.sample in self.levels:
-            first = self.levels.get(message.sample) or self.last_levels
-            if first is not None and first.sample == message.sample and not np.array_equal(first.values,
-                                                                                          message.values):
-                self.conflict(f"levels for sample {message.sample}: {message.values.tolist()} after "
-                              f"{first.values.tolist()} (two plants?)")
+            first = self.levels.get(message.sample)
+            differs = (not np.array_equal(first.values, message.values) if first is not None
+                       else self.used_levels.differs(message.sample, message.values))
+            if differs:
+                self.conflict(f"levels for sample {message.sample}: {message.values.tolist()} differ from the "
+                              "first received (two plants?)")
                 return
             self.reject("duplicate", f"levels for sample {message.sample} already received")
             if message.sample == self.next_sample - 1 and self.last_output is not None:
@@ -139,10 +149,11 @@ class EstimatorNode(DdpcNode):
         message = self.receive(self.flows_topic, dims, data_offset, data, (self.dims.inputs,))
         if message is None:
             return
-        if self.used_flows is not None and message.sample == self.used_flows[0]:
-            if not np.array_equal(message.values, self.used_flows[1]):
+        differs = self.used_flows.differs(message.sample, message.values)
+        if differs is not None:
+            if differs:
                 self.conflict(f"flows for sample {message.sample}: {message.values.tolist()} after "
-                              f"{self.used_flows[1].tolist()} were used (two writers?)")
+                              f"{self.used_flows.values[message.sample].tolist()} were used (two writers?)")
             else:
                 self.reject("duplicate", f"flows for sample {message.sample} already used")
             return
@@ -179,7 +190,7 @@ class EstimatorNode(DdpcNode):
             self.conflict(f"flows for sample {sample}: {len(causal)} different values (two writers?)")
         if causal:
             self.last_flows = causal[0]
-            self.used_flows = (sample, causal[0])
+            self.used_flows.add(sample, causal[0])
             return causal[0]
         return None
 
@@ -191,6 +202,14 @@ class EstimatorNode(DdpcNode):
                 self._resync(newest)
                 continue
             k = self.next_sample
+            if newest - k >= self.parameters["resync_after"] and (
+                    k not in self.levels or (k > 0 and k - 1 not in self.flows)):
+                # lockstep, but the loop went on without us (the controller's watchdog) and what we wait for
+                # was lost: waiting would be forever
+                self.warn_limited("behind", f"sample {k}: still waiting for {'levels' if k not in self.levels else 'flows'}"
+                                            f" while the levels are at {newest}: re-synchronizing")
+                self._resync(newest)
+                continue
             if k not in self.levels:
                 return
             previous = None
@@ -201,7 +220,7 @@ class EstimatorNode(DdpcNode):
                         return  # wait for flows_k-1
                     previous = self.last_flows if self.last_flows is not None else np.zeros(self.dims.inputs)
             message = self.levels.pop(k)
-            self.last_levels = message
+            self.used_levels.add(k, message.values)
             step = self.estimator.make_step(message.values, previous, adapt=not self.safe_mode)
             if step.reset_reason:
                 self.warn_limited("reset", f"sample {k}: filter reset ({step.reset_reason}); "

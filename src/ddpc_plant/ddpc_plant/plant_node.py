@@ -15,11 +15,11 @@ import time
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.node_base import DdpcNode, configuration
+from ddpc_common.node_base import DdpcNode, RecentValues, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.parameters import ParameterSpec
 from ddpc_common.shared_parameters import CLOCK_TOLERANCE, MODE, SAMPLE_TIME, SAMPLES, SIGNALS, signal_topics
-from ddpc_common.writers import writers_parameter
+from ddpc_common.writers import ROLE_WRITERS, writers_parameter
 
 from .errors import PlantParameterError
 from .three_tank import ThreeTankParameters, ThreeTankPlant
@@ -34,7 +34,7 @@ TIMING_PARAMETERS = [  # every simulated plant node
     ParameterSpec("resend_timeout", 1.0, "Lockstep: re-send levels if no flows arrive within this", 0.01, 60.0,
                   unit="s"),
     *SIGNALS,
-    writers_parameter("flows", "controller_node", "the controller"),
+    writers_parameter("flows", ROLE_WRITERS["flows"], "the controller"),
     CLOCK_TOLERANCE,
     ParameterSpec("pumps_off_level", -1.0, "Safe action (conflict on flows): inputs off when a level is at or above "
                   "this, else hold the flows applied before (-1: 90 % of max_level)", -1.0, 1e3, unit="m"),
@@ -84,7 +84,7 @@ class SimulatedPlantNode(DdpcNode):
         self.started = False
         self.flows = np.zeros(self.inputs)  # zero-order hold
         self.flows_sample = -1  # sample index of the flows held (realtime)
-        self.received = None  # (sample, values) of the last flows message acted on (lockstep)
+        self.received = RecentValues()  # the flows acted on, by sample
         self.applied = np.zeros(self.inputs)  # what the pumps did last
         self.sent_at: dict[int, float] = {}  # sample -> wall-clock time its levels were first written, s
         self.last_sent = 0.0
@@ -169,8 +169,7 @@ class SimulatedPlantNode(DdpcNode):
             return
         k = message.sample
         if self.parameters["mode"] == "lockstep":
-            if self.received is not None and k == self.received[0]:
-                self._again(k, message.values, self.received[1])
+            if self._again(k, message.values):
                 return
             if not self.started or k != self.sample:
                 kind = "duplicate" if k < self.sample else "sample"
@@ -178,29 +177,34 @@ class SimulatedPlantNode(DdpcNode):
                 return
             if self._acausal(k):
                 return
-            self.received = (k, message.values)
+            self.received.add(k, message.values)
             self._step(message.values)
         else:
             if k > self.sample:
                 self.reject("sample", f"flows for future sample {k} (now {self.sample})")
                 return
+            if self._again(k, message.values):
+                return
             if k < self.flows_sample:
                 self.reject("stale", f"flows for sample {k}, already holding those of {self.flows_sample}")
-                return
-            if k == self.flows_sample:
-                self._again(k, message.values, self.flows)
                 return
             if self._acausal(k):
                 return
             self.flows, self.flows_sample = message.values, k
+            self.received.add(k, message.values)
 
-    def _again(self, sample: int, values, first) -> None:
-        """A second flows message for a sample already acted on: a re-send, or a conflict."""
-        if np.array_equal(values, first):
-            self.reject("duplicate", f"flows for sample {sample} again")
-        else:
+    def _again(self, sample: int, values) -> bool:
+        """True (and counted) for a second flows message of a sample already acted on: a re-send, or a
+        conflict."""
+        differs = self.received.differs(sample, values)
+        if differs is None:
+            return False
+        if differs:
             self.conflict(f"flows for sample {sample}: {np.asarray(values).tolist()} after "
-                          f"{np.asarray(first).tolist()} (two writers?)")
+                          f"{self.received.values[sample].tolist()} (two writers?)")
+        else:
+            self.reject("duplicate", f"flows for sample {sample} again")
+        return True
 
     def on_lockstep_timer(self) -> None:
         if not self.started:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode
+from ddpc_common.writers import ROLE_WRITERS, WriterPolicy
 from ddpc_experiment.bags.samples import SampleStore
 
 
@@ -16,6 +17,9 @@ class CollectorNode(DdpcNode):
     ``hold_plant``: subscribe to ``levels`` only once every other topic has a publisher. A plant that
     waits for this collector among its levels readers then cannot start before the collector has
     found every node of the run (discovery between two of the nodes can be slower than the run).
+    Writers: every valid message goes to ``on_raw`` (a recorder keeps them all), but only those of the
+    topic's ddpc node in this namespace (``ROLE_WRITERS``) go into the store that the metrics are made of;
+    the others are counted in ``foreign`` (per topic).
     """
 
     def __init__(self, context, samples: int, hold_plant: bool = False, shapes: dict | None = None):
@@ -23,6 +27,8 @@ class CollectorNode(DdpcNode):
         self.store = SampleStore(samples)
         self.shapes = dict(shapes or {})  # topic -> payload shape of the run (others are rejected); {}: any
         self.received = 0  # every message taken from the readers, valid or not
+        self.roles = WriterPolicy(context.namespace, ROLE_WRITERS)
+        self.foreign: dict[str, int] = {}  # topic -> valid messages from writers other than the topic's node
         self.levels_subscribed = False
         for spec in contract.ALL_TOPICS:
             if spec is not contract.LEVELS:
@@ -49,9 +55,15 @@ class CollectorNode(DdpcNode):
     def on_message(self, spec, dims, data_offset, data) -> None:
         self.received += 1
         message = self.receive(spec, dims, data_offset, data, self.shapes.get(spec.name))
-        if message is not None:
+        if message is None:
+            return
+        writer = self.source.writer
+        if self.roles.permits(spec.name, writer):
             self.store.add(spec.name, message)
-            self.on_raw(spec.name, dims, data_offset, data, message)
+        else:
+            self.foreign[spec.name] = self.foreign.get(spec.name, 0) + 1
+            self.roles.new_unexpected(spec.name, [writer])
+        self.on_raw(spec.name, dims, data_offset, data, message)
 
     def on_raw(self, topic, dims, data_offset, data, message) -> None:
         """Hook for subclasses (the recorder)."""

@@ -29,6 +29,7 @@ class SampleStore:
         self.laws = np.zeros(samples)
         self.present = {name: np.zeros(samples + 1, dtype=bool) for name in TOPICS}
         self.last: dict[str, contract.ArrayMessage] = {}
+        self.conflicts: dict[str, set[int]] = {}  # topic -> samples that came again with other values
 
     def add(self, topic: str, message: contract.ArrayMessage) -> None:
         k = message.sample
@@ -40,6 +41,10 @@ class SampleStore:
             if self.present[topic].any():
                 return  # a message of another size than the run's (the nodes reject it too)
             setattr(self, array, np.zeros((len(getattr(self, array)), message.values.size)))
+        if self.present[topic][k]:
+            if not np.array_equal(self._stored(topic, k, message), message.values):
+                self.conflicts.setdefault(topic, set()).add(k)  # two writers: the first one is kept
+            return
         self.present[topic][k] = True
         self.last[topic] = message
         if topic == "levels":
@@ -50,6 +55,11 @@ class SampleStore:
             self.references[k] = message.values
         elif topic == "controller/diagnostics":
             self.laws[k] = message.values[LAW_FIELD]
+
+    def _stored(self, topic: str, k: int, message):
+        """What is kept of ``topic`` at sample k (for a topic the store keeps no array: the new values)."""
+        array = {"levels": self.levels, "flows": self.flows, "reference": self.references}.get(topic)
+        return message.values if array is None else array[k]
 
     def count(self, topic: str) -> int:
         return int(self.present[topic].sum())

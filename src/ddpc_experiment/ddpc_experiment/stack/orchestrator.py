@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 from ddpc_common import runtime
 from ddpc_experiment.bags.bag import BagWriter
+from ddpc_experiment.bags.incidents import guard_report
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.errors import RunError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
@@ -39,6 +40,8 @@ class RunResult:
     wall_time: float
     exit_codes: dict[str, int] = field(default_factory=dict)
     late_samples: int = 0  # realtime: samples the controller missed (the plant held the flows)
+    incidents: list[str] = field(default_factory=list)  # intruders and conflicts the nodes reported
+    failed: bool = False  # an intruder or a conflict was seen: the run's command exits non-zero
 
 
 def node_command(package: str, executable: str, arguments: list[str], runtime_name: str) -> list[str]:
@@ -132,6 +135,10 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
                 if code is not None and code != 0:
                     raise RunError(f"{name} exited with status {code} at sample {recorder.store.measured}; "
                                    f"its log: {logs[name].name}")
+            if all(proc.poll() is not None for proc in procs.values()):
+                recorder.drain(executor)
+                if not finished():
+                    _recorder_fell_behind(recorder, scenario)
             if time.monotonic() - start > timeout:
                 if not recorder.levels_subscribed:
                     raise RunError(f"the recorder found no publisher of {recorder.without_publisher()} within "
@@ -140,6 +147,7 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
                 raise RunError(f"scenario not finished after {timeout:.0f} s; missing {recorder.store.missing()}")
         progress.update(scenario.samples)
         codes = _wait(procs, 30.0, "the last sample was recorded")
+        recorder.drain(executor)  # what is still in the readers (late re-sends, other writers) goes into the bag
         failed = {name: code for name, code in codes.items() if code != 0}
         if failed:
             raise RunError(f"node(s) exited with errors: {failed}")
@@ -151,8 +159,17 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
         bag.close()
         executor.shutdown()  # the recorder's store keeps what it received
     wall = time.monotonic() - start
+    incidents, failed = guard_report(recorder.store, scenario.dims.outputs, scenario.dims.inputs, recorder.foreign)
     return RunResult(compute_metrics(recorder.trajectory(), scenario), bag_dir, wall, codes,
-                     recorder.store.late_samples())
+                     recorder.store.late_samples(), incidents, failed)
+
+
+def _recorder_fell_behind(recorder, scenario) -> None:
+    """Every node finished but the recorder misses samples: say so now, with what the nodes reported."""
+    incidents, _ = guard_report(recorder.store, scenario.dims.outputs, scenario.dims.inputs, recorder.foreign)
+    reported = f"; the nodes reported: {'; '.join(incidents)}" if incidents else ""
+    raise RunError(f"every node finished, but the recorder is missing {recorder.store.missing()} (it fell behind "
+                   f"and the writers' history dropped them){reported}")
 
 
 def _start_nodes(scenario, params: dict, namespace: str, runtime_name: str, log_dir: str, procs: dict,

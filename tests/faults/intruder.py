@@ -1,0 +1,112 @@
+"""A second process that writes well-formed messages into a running loop (issue 14's intruder).
+
+    python -m tests.faults.intruder MODE NAMESPACE [--name NODE] [--start K] [--after-reported] [--until N]
+
+It watches ``levels`` and, for every levels sample k it sees from ``--start`` until ``--until``:
+
+* ``ahead``: flows for k+1, k+2, k+3 at Q_max (right layout, sizes, range and sample index);
+* ``race``: flows for k at Q_max, racing the controller;
+* ``weights``: weights for k (every weight 0.5), as a second estimator;
+* ``bare``: like ``race``, from a DDS writer that belongs to no ROS node.
+
+Its writers are created at sample ``--start`` (a writer that appears mid-run); with
+``--after-reported`` it writes nothing until the plant's diagnostics count it as an
+unexpected writer (so the test can check the nodes report a writer when it is
+discovered, before it sends anything). ``--name controller_node`` impersonates
+the controller. At exit it prints how many messages it wrote.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from ddpc_common import contract
+from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.node_base import ContextNode
+
+Q_MAX = 1e-4  # m^3/s
+
+
+class Intruder:
+    def __init__(self, context: CycloneNodeContext, mode: str, start: int, until: int, after_reported: bool):
+        self.context, self.mode, self.start, self.until = context, mode, start, until
+        self.send = None
+        self.reported = not after_reported
+        self.written = 0
+        self.armed_at = None
+        context.subscription(contract.LEVELS, self.on_levels)
+        context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
+
+    def on_plant_diagnostics(self, dims, offset, data) -> None:
+        fields = contract.plant_fields(3, 2)
+        if self.send is not None and data[offset + fields.index("unexpected_writers")] >= 1:
+            self.reported = True
+
+    def _writer(self):
+        """(send, matched readers) of the intruder's writer."""
+        if self.mode == "bare":
+            from cyclonedds.pub import DataWriter
+
+            from ddpc_common.cyclone_participant import endpoint_qos, to_dds
+
+            writer = DataWriter(self.context._participant, self.context._topic("flows"), qos=endpoint_qos())
+            return (lambda k, t, values: writer.write(to_dds(*contract.encode(contract.FLOWS, k, t, values))),
+                    lambda: writer.get_publication_matched_status().current_count)
+        spec = contract.WEIGHTS if self.mode == "weights" else contract.FLOWS
+        return self.context.publisher(spec), lambda: self.context.subscriber_count(spec)
+
+    def on_levels(self, dims, offset, data) -> None:
+        k, t = int(data[0]), float(data[1])
+        if k < self.start or k >= self.until:
+            return
+        if self.send is None:
+            self.send, self.matched = self._writer()
+        # every reader of the run matched (plant, estimator, recorder; for weights controller, recorder):
+        # what is written before a reader matched never reaches it, in DDS, so it could not be in the bag
+        if not self.reported or self.matched() < (2 if self.mode == "weights" else 3):
+            return
+        if self.armed_at is None:  # the writer has seen the readers; give the readers time to see the writer
+            self.armed_at = time.monotonic() + 0.2
+        if time.monotonic() < self.armed_at:
+            return
+        if self.mode == "ahead":
+            for j in (1, 2, 3):
+                self.send(k + j, t + 5.0 * j, [Q_MAX, Q_MAX])
+                self.written += 1
+        elif self.mode == "weights":
+            self.send(k, t, np.full((3, 26), 0.5))
+            self.written += 1
+        else:
+            self.send(k, t, [Q_MAX, Q_MAX])
+            self.written += 1
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("mode", choices=("ahead", "race", "weights", "bare"))
+    parser.add_argument("namespace")
+    parser.add_argument("--name", default="intruder")
+    parser.add_argument("--start", type=int, default=0)
+    parser.add_argument("--after-reported", action="store_true")
+    parser.add_argument("--until", type=int, default=2**31, help="ignore levels from this sample on (the run's end)")
+    parser.add_argument("--seconds", type=float, default=120.0)
+    args = parser.parse_args()
+    context = CycloneNodeContext(args.name, args.namespace, {})
+    intruder = Intruder(context, args.mode, args.start, args.until, args.after_reported)
+    executor = CycloneExecutor(ContextNode(context))
+    print("intruder ready", flush=True)
+    deadline = time.monotonic() + args.seconds
+    try:
+        while time.monotonic() < deadline:
+            executor.spin_once(0.02)
+    except KeyboardInterrupt:
+        pass
+    print(f"intruder wrote {intruder.written} messages", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
