@@ -90,3 +90,22 @@ def test_every_context_provides_what_a_node_needs():
                 for node in ast.walk(f) if isinstance(node, ast.Assign) for t in node.targets
                 if isinstance(t, ast.Attribute)}
     assert methods <= defined and attributes <= assigned, (methods - defined, attributes - assigned)
+
+
+def test_the_cyclone_runtime_refuses_enforced_ros_security_it_cannot_give():
+    """PyPI cyclonedds has no DDS Security: Enforce must not silently run unsecured (docs/security.md)."""
+    import os
+    from pathlib import Path
+
+    from ddpc_common.cyclone_runtime import check_security
+    from ddpc_common.parameters import parse_ros_arguments
+
+    assert check_security({}) is None
+    assert "running unsecured" in check_security({"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Permissive"})
+    env = dict(os.environ, ROS_SECURITY_ENABLE="true", ROS_SECURITY_STRATEGY="Enforce", DDPC_RUNTIME="cyclonedds")
+    run = subprocess.run([str(Path(sys.executable).parent / "plant_node"), "--ros-args", "--enclave", "/ddpc/plant_node"],
+                         env=env,
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and "cannot authenticate, encrypt or enforce permissions" in run.stderr
+    assert "Traceback" not in run.stderr
+    assert parse_ros_arguments(["--ros-args", "--enclave", "/ddpc/plant_node"]).enclave == "/ddpc/plant_node"

@@ -9,6 +9,7 @@ appears in the ROS 2 graph (``ros_discovery_info``).
 from __future__ import annotations
 
 import logging
+import os
 import time
 
 from cyclonedds.core import (
@@ -32,6 +33,7 @@ from .cyclone_participant import (
     ros_graph,
     to_dds,
 )
+from .errors import RuntimeChoiceError
 from .node_base import NodeExecutor
 from .parameters import RosArguments, parse_ros_arguments, resolve_parameters
 from .qos import READER_DEPTH
@@ -202,12 +204,36 @@ def executor(*nodes) -> CycloneExecutor:
     return CycloneExecutor(*nodes)
 
 
+def check_security(environ=None) -> str | None:
+    """Refuse ROS 2 security that this runtime cannot give; a warning to log when it runs without it.
+
+    The PyPI cyclonedds build has no DDS Security plugins, so ``ROS_SECURITY_ENABLE=true`` with
+    ``ROS_SECURITY_STRATEGY=Enforce`` (ROS 2's "never run unsecured") cannot be honoured: the node
+    refuses to start. With the Permissive strategy ROS 2 itself runs a node unsecured when it lacks
+    security files, and so does this runtime, saying so.
+    """
+    environ = os.environ if environ is None else environ
+    if environ.get("ROS_SECURITY_ENABLE", "").lower() != "true":
+        return None
+    if environ.get("ROS_SECURITY_STRATEGY", "").lower() == "enforce":
+        raise RuntimeChoiceError(
+            "ROS_SECURITY_ENABLE=true with ROS_SECURITY_STRATEGY=Enforce, but the Cyclone DDS runtime (PyPI "
+            "cyclonedds, no DDS Security plugins) cannot authenticate, encrypt or enforce permissions: run the "
+            "nodes on rclpy with a ROS 2 that has SROS2 (docs/security.md), or unset ROS_SECURITY_ENABLE")
+    return ("ROS_SECURITY_ENABLE=true (Permissive): the Cyclone DDS runtime has no DDS Security; running "
+            "unsecured, as ROS 2 does in Permissive mode without security files (docs/security.md)")
+
+
 def build_node(node_class, default_name: str, specs, argv: list[str]):
     """Parse the ROS command line, validate parameters and build ``node_class`` on Cyclone DDS."""
+    warning = check_security()
     args = parse_ros_arguments(argv)
     name = args.node_name or default_name
     values = resolve_parameters(list(specs), args, f"{args.namespace.rstrip('/')}/{name}")
-    return node_class(CycloneNodeContext(name, args.namespace, values, args.remaps))
+    node = node_class(CycloneNodeContext(name, args.namespace, values, args.remaps))
+    if warning:
+        node.context.logger.warning(warning)
+    return node
 
 
 def configure_logging() -> None:

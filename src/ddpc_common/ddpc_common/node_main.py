@@ -44,6 +44,9 @@ def run_node(node_class, default_name: str, specs, argv=None) -> int:
     runtime.configure_logging()
     try:
         node = runtime.build_node(node_class, default_name, specs, argv)
+    except RuntimeChoiceError as error:  # the runtime cannot give what the environment asks (security)
+        print(f"[{default_name}] {error}", file=sys.stderr)
+        return EXIT_BAD_PARAMETER
     except _parameter_errors(runtime.NAME) as error:
         print(f"[{default_name}] invalid parameter: {error}", file=sys.stderr)
         return EXIT_BAD_PARAMETER

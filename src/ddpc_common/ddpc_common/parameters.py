@@ -111,6 +111,7 @@ class RosArguments:
     node_name: str | None = None
     params_files: list[str] = field(default_factory=list)
     remaps: dict = field(default_factory=dict)  # topic name -> new name (-r levels:=/my_plant/measurements)
+    enclave: str | None = None  # --enclave (SROS2): honoured by rclpy; the Cyclone runtime has no DDS Security
 
 
 def _yaml_value(text: str):
@@ -143,12 +144,14 @@ def parse_ros_arguments(argv: list[str]) -> RosArguments:
             in_ros = True
         elif token == "--" and in_ros:
             in_ros = False
-        elif in_ros and token in ("-p", "--param", "-r", "--remap", "--params-file"):
+        elif in_ros and token in ("-p", "--param", "-r", "--remap", "--params-file", "-e", "--enclave"):
             if i + 1 >= len(argv):
                 raise ParameterError(f"{token} needs a value")
             value = argv[i + 1]
             i += 1
-            if token == "--params-file":
+            if token in ("-e", "--enclave"):
+                args.enclave = value
+            elif token == "--params-file":
                 args.params_files.append(value)
             elif ":=" not in value:
                 raise ParameterError(f"{token} {value!r}: expected name:=value")

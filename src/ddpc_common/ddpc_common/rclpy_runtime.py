@@ -14,6 +14,7 @@ the same :meth:`ParameterSpec.coerce`.
 from __future__ import annotations
 
 import atexit
+import os
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -57,8 +58,13 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
 
 
 def ensure_init(args=None) -> None:
-    """rclpy.init() once per process (tools and tests create several contexts)."""
+    """rclpy.init() once per process (tools and tests create several contexts).
+
+    A tool's process (recorder, echo, setpoint) takes its SROS2 enclave from ``DDPC_ENCLAVE``.
+    """
     if not rclpy.ok():
+        if args is None and os.environ.get("DDPC_ENCLAVE"):
+            args = ["ddpc", "--ros-args", "--enclave", os.environ["DDPC_ENCLAVE"]]
         rclpy.init(args=args)
         atexit.register(rclpy.try_shutdown)
 

@@ -51,6 +51,16 @@ def node_command(package: str, executable: str, arguments: list[str], runtime_na
     return [sys.executable, "-m", f"{package}.{executable}", *arguments]
 
 
+def security_enabled(environ=None) -> bool:
+    return (os.environ if environ is None else environ).get("ROS_SECURITY_ENABLE", "").lower() == "true"
+
+
+def enclave(executable: str, environ=None) -> str:
+    """The SROS2 enclave of a run's node: ``$DDPC_ENCLAVE_ROOT/<executable>`` (``/ddpc/...``, security/ddpc.policy.xml)."""
+    root = (os.environ if environ is None else environ).get("DDPC_ENCLAVE_ROOT", "/ddpc").rstrip("/")
+    return f"{root}/{executable}"
+
+
 def node_environment(runtime_name: str, environ=None) -> dict[str, str]:
     """The nodes' environment: this runtime, and discovery on this host unless the user chose otherwise."""
     env = dict(os.environ if environ is None else environ)
@@ -107,6 +117,8 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     bag = BagWriter(bag_dir, namespace, scenario_to_yaml(scenario))
     params["estimator"]["checkpoint"] = os.path.join(bag_dir, "estimator_checkpoint.npz")  # a restart resumes
     runtime_name = runtime.runtime_name()
+    if security_enabled():
+        os.environ.setdefault("DDPC_ENCLAVE", enclave("recorder"))  # this process's enclave (rclpy)
     executor = runtime.executor()
     # the plant waits for the recorder's levels reader, which waits until every node's writers were found
     recorder = RecorderNode(runtime.node_context("ddpc_recorder", namespace), scenario.samples, bag, hold_plant=True,
@@ -180,6 +192,8 @@ def _start_nodes(scenario, params: dict, namespace: str, runtime_name: str, log_
         args = ros_arguments(params[key])
         if namespace:
             args += ["-r", f"__ns:={namespace}"]
+        if security_enabled(env):
+            args += ["--enclave", enclave(executable, env)]
         logs[executable] = open(os.path.join(log_dir, f"{executable}.log"), "w", encoding="utf-8")
         # own session: a terminal's Ctrl-C reaches only this process, which then stops the nodes in order
         procs[executable] = subprocess.Popen(node_command(package, executable, args, runtime_name),
