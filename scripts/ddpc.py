@@ -302,7 +302,8 @@ def cmd_record(args) -> int:
         print(f"ddpc.py record: {error}", file=sys.stderr)
         return 1
     executor = runtime.executor()
-    recorder = RecorderNode(runtime.node_context("ddpc_recorder", args.namespace), args.samples, bag)
+    plant = {"levels": args.levels_writers, "plant/diagnostics": args.levels_writers} if args.levels_writers else None
+    recorder = RecorderNode(runtime.node_context("ddpc_recorder", args.namespace), args.samples, bag, writers=plant)
     executor.add_node(recorder)
     print(f"recording into {args.bag}", flush=True)
     try:
@@ -440,6 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
     record.add_argument("--namespace", default="")
     record.add_argument("--samples", type=int, default=0, help="stop once this many samples are in (0: never)")
     record.add_argument("--config", help="scenario YAML to store in the bag (for report)")
+    record.add_argument("--levels-writers", help="the node(s) publishing levels, if not the project's plants "
+                        "(counts --samples; every message is recorded whoever wrote it)")
     record.set_defaults(func=cmd_record)
     recover = sub.add_parser("recover", help="rebuild a complete bag from a killed recorder's file")
     recover.add_argument("bag")

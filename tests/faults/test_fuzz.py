@@ -63,5 +63,7 @@ def test_valid_but_unexpected_samples_are_rejected_or_buffered(sample, values):
         assert len(ctx.sent["weights"]) == 1
     elif sample > 1000:
         assert node.rejected["sample"] == 1 and ctx.sent["weights"] == []
+    elif sample >= node.parameters["resync_after"]:  # the loop went on without it: re-synchronize there
+        assert ctx.last("weights").sample == sample and node.rejected_total == 0
     else:
         assert ctx.sent["weights"] == [] and node.rejected_total == 0  # waits for the samples before it

@@ -81,7 +81,8 @@ def test_a_users_plant_closes_the_loop_and_follows_a_setpoint_topic():
                        "training_offset:=0.4", "training_period:=20.0", "training_phases:=[0.0,1.5708]", f"reference_initial:={FIRST}",
                        "setpoint_min:=0.0", "setpoint_max:=1.0")
     plant = LinearPlant(CycloneNodeContext("linear_plant", namespace, {}, own), readers=3)
-    collector = CollectorNode(CycloneNodeContext("collector", namespace, {}, own), SAMPLES)
+    collector = CollectorNode(CycloneNodeContext("collector", namespace, {}, own), SAMPLES,
+                              writers={"levels": "linear_plant"})
     operator = CycloneNodeContext("operator", namespace, {})
     send_setpoint = operator.publisher(contract.SETPOINT)
     executor = CycloneExecutor(plant, collector, ContextNode(operator))

@@ -22,12 +22,14 @@ class CollectorNode(DdpcNode):
     the others are counted in ``foreign`` (per topic).
     """
 
-    def __init__(self, context, samples: int, hold_plant: bool = False, shapes: dict | None = None):
+    def __init__(self, context, samples: int, hold_plant: bool = False, shapes: dict | None = None,
+                 writers: dict | None = None):
+        """``writers``: topic -> the nodes trusted for it, over ``ROLE_WRITERS`` (a user's plant: its name)."""
         super().__init__(context)
         self.store = SampleStore(samples)
         self.shapes = dict(shapes or {})  # topic -> payload shape of the run (others are rejected); {}: any
         self.received = 0  # every message taken from the readers, valid or not
-        self.roles = WriterPolicy(context.namespace, ROLE_WRITERS)
+        self.roles = WriterPolicy(context.namespace, {**ROLE_WRITERS, **(writers or {})})
         self.foreign: dict[str, int] = {}  # topic -> valid messages from writers other than the topic's node
         self.levels_subscribed = False
         for spec in contract.ALL_TOPICS:
