@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from ddpc_experiment.bags.bag import read_bag
+from ddpc_experiment.bags.report import load_run
 from ddpc_experiment.errors import RunError
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.results.table2 import scenario_for
@@ -39,14 +40,18 @@ def _run_with_intruder(tmp_path, mode: str, *options: str):
     intruder = subprocess.Popen([sys.executable, "-m", "tests.faults.intruder", mode, namespace, *options,
                                  "--until", str(SCENARIO.samples)],
                                 cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    RESULTS["intruders"] = RESULTS.get("intruders", 0) + 1
     try:
         assert intruder.stdout.readline().strip() == "intruder ready"
         result = run_scenario(SCENARIO, str(tmp_path / "bag"), namespace=namespace, label=f"intruder {mode}")
+    except RunError as error:  # a failed run counts as detected only if it names what it saw
+        detected = "conflict" in str(error) or "unexpected writer" in str(error)
+        RESULTS["intruders_detected"] = RESULTS.get("intruders_detected", 0) + int(detected)
+        raise
     finally:
         intruder.send_signal(signal.SIGINT)
         out, _ = intruder.communicate(timeout=30)
     written = int(out.rsplit("intruder wrote ", 1)[1].split()[0])
-    RESULTS["intruders"] = RESULTS.get("intruders", 0) + 1
     RESULTS["intruders_detected"] = RESULTS.get("intruders_detected", 0) + int(result.failed)
     return result, written
 
@@ -70,6 +75,9 @@ def test_an_unexpected_writer_is_refused_and_the_run_fails_loudly(tmp_path, nomi
     assert result.failed and any("unexpected writer" in line for line in result.incidents), result.incidents
     assert any("refused" in line for line in result.incidents), result.incidents
     assert _bag_count(result, topic) >= SCENARIO.samples + written  # the bag kept every message, the intruder's too
+    replay = load_run(result.bag)  # the bag cannot say who wrote what: conflicting flows -> the plant's applied ones
+    assert replay.metrics.e2 == pytest.approx(nominal.e2, rel=1e-12)
+    assert replay.metrics.u2 == pytest.approx(nominal.u2, rel=1e-12)
     if options:  # the mid-run writer was reported when discovered, before its first message
         log = (tmp_path / "bag" / "plant_node.log").read_text()
         assert log.index("unexpected writer on flows") < log.index("rejected message (intruder")

@@ -30,6 +30,7 @@ class SampleStore:
         self.present = {name: np.zeros(samples + 1, dtype=bool) for name in TOPICS}
         self.last: dict[str, contract.ArrayMessage] = {}
         self.conflicts: dict[str, set[int]] = {}  # topic -> samples that came again with other values
+        self.applied: dict[int, np.ndarray] = {}  # sample -> the flows the plant reports applying
 
     def add(self, topic: str, message: contract.ArrayMessage) -> None:
         k = message.sample
@@ -55,6 +56,8 @@ class SampleStore:
             self.references[k] = message.values
         elif topic == "controller/diagnostics":
             self.laws[k] = message.values[LAW_FIELD]
+        elif topic == "plant/diagnostics" and self.flows.shape[1]:
+            self.applied[k] = message.values[: self.flows.shape[1]].copy()
 
     def _stored(self, topic: str, k: int, message):
         """What is kept of ``topic`` at sample k (for a topic the store keeps no array: the new values)."""
@@ -98,11 +101,17 @@ class SampleStore:
 
     def trajectory(self) -> Trajectory:
         """Row k for sample k. A sample the controller missed (realtime) takes the previous
-        sample's flows, reference and law: what the plant's zero-order hold applied."""
+        sample's flows, reference and law: what the plant's zero-order hold applied. A sample
+        whose flows came twice with different values (two writers, in a bag that cannot say
+        which wrote which) takes the flows the plant reports applying."""
         n = self.samples
         laws = self._held("controller/diagnostics", self.laws)
+        flows = self._held("flows", self.flows)
+        for k in self.conflicts.get("flows", ()):
+            if k in self.applied and k < n:
+                flows[k] = self.applied[k]
         return Trajectory(
-            times=self.times[:n].copy(), levels=self.levels[:n].copy(), flows=self._held("flows", self.flows),
+            times=self.times[:n].copy(), levels=self.levels[:n].copy(), flows=flows,
             references=self._held("reference", self.references),
             training=laws == contract.LAW_CODES["training"], final_levels=self.levels[n].copy(),
         )
