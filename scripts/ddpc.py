@@ -339,13 +339,14 @@ def cmd_docs(args) -> int:
 
     from ddpc_common import contract_table, parameter_table
     from ddpc_experiment.loop.node_parameters import node_parameter_specs
+    from ddpc_experiment.loop.scenario_fields import field_names
 
     docs = Path(__file__).resolve().parents[1] / "docs"
     path = docs / "interfaces.md"
     path.write_text(contract_table.rewrite(path.read_text(encoding="utf-8")), encoding="utf-8")
     print(f"written: {path}")
     path = docs / "parameters.md"
-    path.write_text(parameter_table.markdown(node_parameter_specs()), encoding="utf-8")
+    path.write_text(parameter_table.markdown(node_parameter_specs(), field_names()), encoding="utf-8")
     print(f"written: {path}")
     return 0
 

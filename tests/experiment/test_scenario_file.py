@@ -30,11 +30,16 @@ def test_round_trip_through_yaml():
     ({"controler": {}}, ["controler", "valid fields"]),
     ({"controller": {"horizn": 5}}, ["controller.horizn", "horizon"]),
     ({"controller": {"law": "pid"}}, ["law", "pid", "minls"]),
-    ({"estimator": {"beta": 0}}, ["beta", "> 0"]),
+    ({"estimator": {"beta": 0}}, ["estimator.beta", "[1e-300, 1e+12]", "estimator_node beta"]),
     ({"controller": {"flow_max": [1e-4]}}, ["controller.flow_max", "2 numbers"]),
     ({"initial_levels": [0.7, 0, 0]}, ["initial_levels", "0.6"]),
     ({"network": {"output_lags": 2.5}}, ["network.output_lags", "integer"]),
     ({"controller": {"soft_bounds": [{"output": 2, "uper": 0.3}]}}, ["soft_bounds[0].uper"]),
+    # the nodes' own ranges, from their parameter specs
+    ({"controller": {"horizon": 1}}, ["controller.horizon", "[2, 500]", "controller_node horizon"]),
+    ({"training": {"harmonics": 0}}, ["training.harmonics", "controller_node training_harmonics"]),
+    ({"plant": {"gamma_1": 2.0}}, ["plant.gamma_1", "[0, 1]", "plant_node gamma_1"]),
+    ({"plant": {"model": "quadruple_tank", "operating_point": "p3"}}, ["plant.operating_point", "minimum_phase"]),
 ])
 def test_bad_scenarios_are_rejected_with_the_field_named(data, words):
     with pytest.raises(ScenarioError) as caught:

@@ -116,9 +116,13 @@ def test_the_parameter_document_is_rendered_from_the_node_specs():
 
     from ddpc_common import parameter_table
     from ddpc_experiment.loop.node_parameters import node_parameter_specs
+    from ddpc_experiment.loop.scenario_fields import field_names
 
     document = (Path(__file__).resolve().parents[2] / "docs" / "parameters.md").read_text(encoding="utf-8")
-    assert document == parameter_table.markdown(node_parameter_specs()), \
+    assert document == parameter_table.markdown(node_parameter_specs(), field_names()), \
         "docs/parameters.md is stale: run scripts/ddpc.py docs"
-    assert "| `sample_time` | `5.0` | a number in [0.001, 3600] | s | Ts, the sampling period |" in document
+    assert "| `sample_time` | `5.0` | a number in [0.001, 3600] | s | Ts, the sampling period | " \
+        "`plant.sample_time` |" in document
+    assert "| `horizon` | `20` | an integer in [2, 500] | – | n_p, prediction horizon (samples) | " \
+        "`controller.horizon` |" in document
     assert "| `samples` | `0` | an integer in [0, 2147483648] |" in document

@@ -29,13 +29,17 @@ def _value(value) -> str:
     return repr(value) if isinstance(value, str) else str(value)
 
 
-def markdown(nodes: dict[str, list]) -> str:
-    """One table per node executable: name, default, valid range, unit, meaning."""
+def markdown(nodes: dict[str, list], fields: dict | None = None) -> str:
+    """One table per node executable: name, default, valid range, unit, meaning, and the scenario-file
+    field that sets it (``fields``: (node, parameter) -> field)."""
+    fields = fields or {}
     parts = [HEADER]
     for node, specs in nodes.items():
-        parts.append(f"\n## {node}\n\n| parameter | default | valid | unit | meaning |\n|---|---|---|---|---|")
+        parts.append(f"\n## {node}\n\n| parameter | default | valid | unit | meaning | scenario field |\n"
+                     "|---|---|---|---|---|---|")
         for spec in specs:
             meaning = spec.description.replace("|", "\\|")
+            field = fields.get((node, spec.name))
             parts.append(f"| `{spec.name}` | `{_value(spec.default)}` | {spec.valid_range()} | {spec.unit or '–'} | "
-                         f"{meaning} |")
+                         f"{meaning} | {f'`{field}`' if field else '–'} |")
     return "\n".join(parts) + "\n"

@@ -19,6 +19,7 @@ from ddpc_controller.references import PiecewiseConstant
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.scenario import PLANT_MODELS, Scenario, plant_model
+from ddpc_experiment.loop.scenario_fields import check_fields
 
 PLANT_KEYS = {name: {f.name for f in dataclasses.fields(kind)} | {"model"}
               for name, (kind, _, _) in PLANT_MODELS.items()}
@@ -189,6 +190,12 @@ def scenario_from_dict(data: dict) -> Scenario:
     for section, allowed in SECTIONS.items():
         if allowed is not None and section in data:
             _check_keys(section, data[section], allowed)
+    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs
+
+    plant = data.get("plant") or {}
+    model = plant.get("model", "three_tank") if isinstance(plant, dict) else None
+    if model in PLANT_NODES:
+        check_fields(data, PLANT_NODES[model][1], node_parameter_specs())  # the nodes' own types and ranges
     try:
         scenario = _scenario(data, Scenario())
     except ScenarioError:
