@@ -40,6 +40,7 @@ references:                 # eqs. 42-43: value i holds for ends[i-1] < t <= end
     - {ends: [400.0, 700.0, 1500.0], values: [0.15, 0.3, 0.15]}
     - {ends: [400.0, 700.0, 1000.0, 1500.0], values: [0.2, 0.4, 0.2, 0.05]}
   timing: next              # the laws aim at z_ref(t_k+1) (eq. 23) or z_ref(t_k): current
+  preview: false            # MPC: true uses the schedule at every predicted sample (false: held, eq. 30)
 controller:
   law: mpc                  # minls (eq. 28) or mpc (eq. 32)
   horizon: 20               # n_p

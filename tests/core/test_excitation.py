@@ -82,3 +82,13 @@ def test_a_schedule_table_gives_the_same_references_as_eqs_42_43_at_every_time()
         assert [p(time) for p in merged] == [p(time) for p in paper_references()]
     with pytest.raises(ControllerParameterError, match="one row of l values per end time"):
         schedule((400.0, 700.0), [0.1, 0.2, 0.3])
+
+
+def test_the_previewed_references_are_the_schedule_at_each_predicted_sample():
+    dims = NetworkDimensions(3, 2, 1, 1)
+    controller = AdaptiveController(dims, ControllerSettings(horizon=4, preview=True), 5.0)
+    rows = controller.horizon_reference(395.0)  # y_k .. y_k+3 at 395, 400, 405, 410 s; the step is after 400 s
+    np.testing.assert_array_equal(rows, [[0.15, 0.2], [0.15, 0.2], [0.3, 0.4], [0.3, 0.4]])
+    np.testing.assert_array_equal(rows[1], controller.target_reference(395.0))  # row 1: the held target
+    controller.set_reference(405.0, [0.25, 0.25])  # a setpoint announced ahead is previewed too
+    np.testing.assert_array_equal(controller.horizon_reference(395.0)[2:], [[0.25, 0.25], [0.25, 0.25]])

@@ -46,16 +46,18 @@ def _closed_form_first_move(weights, history, reference, horizon, input_weight):
     """Unconstrained optimum by brute force: errors are affine in the moves, found by rolling (18) forward."""
     moves = horizon - 1
 
+    rows = np.broadcast_to(reference, (horizon, 2))  # held: one row for every predicted output; preview: its own
+
     def errors(u_stack):
         h = RegressorHistory(DIMS)
         h.outputs, h.inputs = history.outputs.copy(), history.inputs.copy()
-        out = [SELECT @ h.outputs[:3] - reference]
+        out = [SELECT @ h.outputs[:3] - rows[0]]
         for j in range(moves):
             u = u_stack[2 * j : 2 * j + 2]
             y = predict(DIMS, weights, h.regressor(u))
             h.push_input(u)
             h.push_output(y)
-            out.append(SELECT @ y - reference)
+            out.append(SELECT @ y - rows[j + 1])
         return np.concatenate(out)
 
     base = errors(np.zeros(2 * moves))
@@ -74,6 +76,22 @@ def test_matches_closed_form_when_no_bound_is_active(horizon):
     expected = _closed_form_first_move(weights, history, reference, horizon, 0.1)
     np.testing.assert_allclose(result.flows, expected, rtol=1e-8, atol=1e-10)
     assert result.law == "mpc"
+
+
+@pytest.mark.parametrize("horizon", [2, 5, 8])
+def test_a_previewed_reference_matches_the_closed_form_with_one_reference_per_predicted_output(horizon):
+    weights, history = _model()
+    preview = np.column_stack([np.linspace(0.05, 0.2, horizon), np.linspace(-0.03, 0.1, horizon)])
+    law = PredictiveController(DIMS, SELECT, lower=-100.0, upper=100.0, horizon=horizon,
+                               input_weight=0.1 * np.eye(2))
+    result = law.make_step(weights, history.outputs, history.inputs, preview)
+    expected = _closed_form_first_move(weights, history, preview, horizon, 0.1)
+    np.testing.assert_allclose(result.flows, expected, rtol=1e-8, atol=1e-10)
+    held = law.make_step(weights, history.outputs, history.inputs, np.tile(preview[1], (horizon, 1)))
+    np.testing.assert_allclose(held.flows, law.make_step(weights, history.outputs, history.inputs,
+                                                         preview[1]).flows, rtol=1e-12)  # equal rows: held
+    with pytest.raises(ControllerParameterError, match="valid is"):
+        law.make_step(weights, history.outputs, history.inputs, np.zeros((horizon + 1, 2)))
 
 
 def _brute_force_constrained_first_move(weights, history, reference, horizon, input_weight, bound, limit):

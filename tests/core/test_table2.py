@@ -64,3 +64,15 @@ def test_table2_cli_json_has_the_documented_keys():
     keys = {"controller", "np", "nc", "constrained", "u2", "e2", "h3_max", "paper_u2", "paper_e2"}
     assert all(keys <= set(row) for row in rows)
     assert rows[0]["controller"] == "minls" and rows[-1]["constrained"] is True
+
+
+@pytest.mark.parametrize("backend", ["osqp", "daqp"])
+def test_reference_preview_tracks_better_than_the_held_reference_of_eq_30(backend):
+    """references.preview: the MPC sees the schedule's steps coming (README, "Reference preview")."""
+    import dataclasses
+
+    held = scenario_for("mpc", 20)
+    held = dataclasses.replace(held, controller=dataclasses.replace(held.controller, qp_backend=backend))
+    previewed = dataclasses.replace(held, controller=dataclasses.replace(held.controller, preview=True))
+    e2_held, e2_preview = simulate(held)[1].e2, simulate(previewed)[1].e2
+    assert e2_preview < 0.7 * e2_held  # 2.45e-3 and 2.39e-3 against 3.75e-3: far beyond the round-off spread

@@ -85,7 +85,8 @@ def test_the_node_parameters_of_a_scenario_build_the_same_controller(name):
     scenario = load_scenario(str(ROOT / "scenarios" / name))
     scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
         scenario.controller, training=dataclasses.replace(scenario.controller.training, signals=("prbs", "multisine")),
-        dither=dataclasses.replace(scenario.controller.dither, amplitudes=(1e-6, 2e-6)), input_weights=(0.5, 0.25)))
+        dither=dataclasses.replace(scenario.controller.dither, amplitudes=(1e-6, 2e-6)), input_weights=(0.5, 0.25),
+        preview=True))
     specs = node_parameter_specs()
     parameters = node_parameters(scenario)
     resolved = {role: resolve_parameters(specs[executable], RosArguments(parameters=parameters[role]), f"/{role}")

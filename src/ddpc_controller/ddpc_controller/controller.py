@@ -45,6 +45,9 @@ class ControllerSettings:
     dither: Dither = field(default_factory=Dither)  # added to the law's inputs during control (none by default)
     # Which reference the law aims at from sample k: "next" uses z_ref(t_{k+1}) as in eq. 23, "current" z_ref(t_k).
     reference_timing: str = "next"
+    # MPC only: False holds the target over the horizon (eq. 30, the paper); True uses the schedule (and the
+    # setpoints already announced) at every predicted sample, z_ref(t_k+i), as time-varying references
+    preview: bool = False
     rank_tolerance: float = 1e-9
     qp_backend: str = "osqp"  # or "daqp" (exact dual active set, see qp.py)
 
@@ -110,6 +113,12 @@ class AdaptiveController:
         ahead = self.sample_time if self.settings.reference_timing == "next" else 0.0
         return self.reference(time + ahead)
 
+    def horizon_reference(self, time: float) -> np.ndarray:
+        """Preview: z_ref for the predicted outputs y_k .. y_k+n_p-1, shape (n_p, l); row 1 is the held target."""
+        ahead = self.sample_time if self.settings.reference_timing == "next" else 0.0
+        return np.array([self.reference(time + ahead + (i - 1) * self.sample_time)
+                         for i in range(self.settings.horizon)])
+
     def make_step(self, time: float, levels, weights) -> ControlResult:
         """Flows for the sample at ``time``: training, the law, or (if the law cannot act) hold.
 
@@ -126,8 +135,9 @@ class AdaptiveController:
         elif not np.all(np.isfinite(weights)):
             result = self._hold("the weights are not finite")
         else:
-            result = self.law.make_step(weights, self.history.outputs, self.history.inputs,
-                                        self.target_reference(time))
+            preview = self.settings.preview and self.settings.law == "mpc"
+            target = self.horizon_reference(time) if preview else self.target_reference(time)
+            result = self.law.make_step(weights, self.history.outputs, self.history.inputs, target)
             if result.rank == 0:
                 result = self._hold(f"{result.fallback_reason + '; ' if result.fallback_reason else ''}"
                                     "min-LS model has rank 0 (no input effect identified)")

@@ -69,6 +69,8 @@ PARAMETERS = [
     ParameterSpec("reference_delay", -1.0, "The schedule's times count from here (-1: training_duration + "
                   "sample_time, the paper's start after training)", -1.0, 1e9, unit="s"),
     ParameterSpec("reference_timing", "next", "Aim at z_ref(t_k+1) (next, eq. 23) or z_ref(t_k)", choices=("next", "current")),
+    ParameterSpec("reference_preview", False, "MPC: use the schedule (and setpoints announced ahead) at every "
+                  "predicted sample instead of holding the target over the horizon (eq. 30)"),
     ParameterSpec("reference_ends", [400.0, 700.0, 1000.0, 1500.0],
                   "Schedule: row i of reference_values holds for ends[i-1] < t <= ends[i] (eqs. 42-43)", 0.0, 1e9,
                   unit="s"),
@@ -171,6 +173,7 @@ def settings_from_parameters(p: dict) -> ControllerSettings:
         output_weights=_weights(p, "output_weights", len(selection), "controlled output"),
         input_weights=_weights(p, "input_weights", p["inputs"], "input"),
         reference_timing=p["reference_timing"], rank_tolerance=p["rank_tolerance"], qp_backend=p["qp_backend"],
+        preview=p["reference_preview"],
     )
 
 

@@ -191,7 +191,11 @@ class PredictiveController:
                                                self.horizon)  # y_k .. y_k+n_p-1
         horizon = self.horizon
         free_outputs = (y_free @ xbar).reshape(horizon, r)
-        errors0 = (free_outputs @ self.selection.T - np.asarray(reference, dtype=float)).reshape(-1)  # (30), (31)
+        reference = np.asarray(reference, dtype=float)
+        if reference.shape not in ((l,), (horizon, l)):
+            raise ControllerParameterError(f"reference of shape {reference.shape}: valid is ({l},) held or "
+                                           f"({horizon}, {l}) previewed")
+        errors0 = (free_outputs @ self.selection.T - reference).reshape(-1)  # (30), (31); preview: row i - z_ref_k+i
         forced = np.einsum("lr,irj->ilj", self.selection, y_forced.reshape(horizon, r, -1)).reshape(horizon * l, -1)
         forced_blocked = forced @ self._blocked_scaled
         residual0 = errors0 + forced @ self._offset_moves
@@ -244,14 +248,17 @@ class PredictiveController:
         return QpSolution(point, "unconstrained", 0, 0.0)
 
     def make_step(self, weights, outputs_history, inputs_history, reference) -> ControlResult:
-        """u_k from X_hat_k, ybar_k, ubar_{k-1} and the reference z_ref (l,)."""
+        """u_k from X_hat_k, ybar_k, ubar_{k-1} and the reference: z_ref (l,) held over the horizon (eq. 30),
+        or one row per predicted output y_k .. y_k+n_p-1, (n_p, l) (preview)."""
         m = self.dims.inputs
         qp = self.build_qp(weights, outputs_history, inputs_history, reference)
         self.last_qp = qp  # (P, q, A, l, u) of this step, for inspection (conditioning, residuals)
         try:
             solution = self.unconstrained_solution(*qp) or self.backend.solve(*qp)
         except QpError as error:
-            result = self._fallback.make_step(weights, outputs_history, inputs_history, reference)
+            held = np.asarray(reference, dtype=float)
+            held = held[1] if held.ndim == 2 else held  # min-LS aims at y_k+1 only
+            result = self._fallback.make_step(weights, outputs_history, inputs_history, held)
             result.fallback_reason = str(error)
             result.status = "fallback"
             return result

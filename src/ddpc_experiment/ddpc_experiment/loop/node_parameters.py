@@ -70,6 +70,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "dither_amplitude": list(ctl.dither.amplitudes), "dither_hold": ctl.dither.hold,
             "dither_seed": ctl.dither.seed,
             "reference_delay": scenario.time_offset, "reference_timing": ctl.reference_timing,
+            "reference_preview": ctl.preview,
             "reference_ends": list(ends), "reference_values": [value for row in rows for value in row],
             "soft_bound_output": soft.output if soft else -1,
             "soft_bound_upper": soft.upper if soft and soft.upper is not None else math.inf,

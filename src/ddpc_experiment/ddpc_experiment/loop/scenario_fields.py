@@ -28,6 +28,7 @@ FIELDS: dict[str, tuple[str, str]] = {
     "controller.dither.hold": ("controller_node", "dither_hold"),
     "controller.dither.seed": ("controller_node", "dither_seed"),
     "references.timing": ("controller_node", "reference_timing"),
+    "references.preview": ("controller_node", "reference_preview"),
 }
 PLANT_FIELDS = {executable: {f"plant.{name}": (executable, name) for name in names}
                 for executable, names in _PLANTS.items()}
