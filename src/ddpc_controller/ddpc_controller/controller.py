@@ -108,15 +108,17 @@ class AdaptiveController:
             return current[-1].copy()
         return np.array([profile(time) for profile in self.settings.references])
 
+    def _aim(self) -> float:
+        """How far ahead of t_k the held target is taken, s: Ts for "next" (eq. 23), 0 for "current"."""
+        return self.sample_time if self.settings.reference_timing == "next" else 0.0
+
     def target_reference(self, time: float) -> np.ndarray:
         """The reference the law aims at from sample ``time``."""
-        ahead = self.sample_time if self.settings.reference_timing == "next" else 0.0
-        return self.reference(time + ahead)
+        return self.reference(time + self._aim())
 
     def horizon_reference(self, time: float) -> np.ndarray:
         """Preview: z_ref for the predicted outputs y_k .. y_k+n_p-1, shape (n_p, l); row 1 is the held target."""
-        ahead = self.sample_time if self.settings.reference_timing == "next" else 0.0
-        return np.array([self.reference(time + ahead + (i - 1) * self.sample_time)
+        return np.array([self.reference(time + self._aim() + (i - 1) * self.sample_time)
                          for i in range(self.settings.horizon)])
 
     def make_step(self, time: float, levels, weights) -> ControlResult:
