@@ -41,6 +41,9 @@ from .ros_types import Float64MultiArray
 from .writers import MessageSource, Writer
 
 NAME = "cyclonedds"
+# s: a writer whose ROS node is not yet in ros_discovery_info (its entry can arrive after its first data) is
+# given this long before it counts as unexpected; its samples wait, in order, meanwhile
+GRAPH_GRACE = 0.5
 
 
 class CycloneNodeContext:
@@ -64,6 +67,8 @@ class CycloneNodeContext:
         self.source: MessageSource | None = None  # of the sample being delivered
         self.attributes_writers = True  # each sample's publication handle names its writer
         self._writers: dict[int, Writer] = {}  # publication handle -> writer, once its ROS node is known
+        self._unresolved_since: dict[int, float] = {}  # publication handle -> when first seen without a node
+        self.pending: dict[int, list] = {}  # reader id -> samples waiting for their writer's node
         self._publish_graph()
 
     def _publish_graph(self) -> None:
@@ -120,9 +125,32 @@ class CycloneNodeContext:
             self._writers[handle] = writer
         return writer
 
+    def resolving(self, handle: int, writer: Writer) -> bool:
+        """True while a writer of no known ROS node is within GRAPH_GRACE of its first sighting."""
+        if writer.node is not None:
+            return False
+        first = self._unresolved_since.setdefault(handle & (2**64 - 1), time.monotonic())
+        return time.monotonic() - first < GRAPH_GRACE
+
     def writers(self, spec: contract.TopicSpec) -> list[Writer]:
+        """The writers matched on ``spec``; one whose ROS node may still be announced is left out for now."""
         reader = self._reader_topics[spec.name]
-        return [self.writer_of(reader, handle) for handle in reader.get_matched_publications()]
+        found = [(handle, self.writer_of(reader, handle)) for handle in reader.get_matched_publications()]
+        return [writer for handle, writer in found if not self.resolving(handle, writer)]
+
+    def deliver(self, reader: DataReader, callback, sample) -> bool:
+        """Deliver one sample with its source; False (not delivered) while its writer is still resolving."""
+        info = sample.sample_info
+        writer = self.writer_of(reader, info.publication_handle)
+        if self.resolving(info.publication_handle, writer):
+            return False
+        self.source = MessageSource(writer, info.source_timestamp * 1e-9)
+        try:
+            callback([(d.label, d.size, d.stride) for d in sample.layout.dim], sample.layout.data_offset,
+                     sample.data)
+        finally:
+            self.source = None
+        return True
 
     def close(self) -> None:
         """Delete this node's DDS entities now (cyclonedds-python deletes an entity in ``__del__``
@@ -173,19 +201,21 @@ class CycloneExecutor(NodeExecutor):
                 self._attach(node)
         now = time.monotonic()
         due = [t[1] for n in self.nodes for t in n.context.timers]
-        wait = max(0.0, min([timeout, *(d - now for d in due)]))
+        waiting = any(queue for n in self.nodes for queue in n.context.pending.values())
+        wait = max(0.0, min([timeout, *(d - now for d in due), *([0.01] if waiting else [])]))
         self._waitset.wait(duration(microseconds=int(wait * 1e6)))
         for node in list(self.nodes):
-            for reader, _, callback in node.context.readers:
-                context = node.context
-                for sample in reader.take(N=64):
-                    info = sample.sample_info
-                    if info.valid_data:  # a disposed writer leaves invalid samples
-                        context.source = MessageSource(context.writer_of(reader, info.publication_handle),
-                                                       info.source_timestamp * 1e-9)
-                        callback([(d.label, d.size, d.stride) for d in sample.layout.dim],
-                                 sample.layout.data_offset, sample.data)
-                context.source = None
+            context = node.context
+            for reader, _, callback in context.readers:
+                queue = context.pending.get(id(reader), [])
+                queue += [s for s in reader.take(N=64) if s.sample_info.valid_data]  # disposals are invalid
+                waiting, blocked = [], set()
+                for sample in queue:  # in order per writer: a writer's waiting sample holds back its later ones
+                    handle = sample.sample_info.publication_handle
+                    if handle in blocked or not context.deliver(reader, callback, sample):
+                        blocked.add(handle)
+                        waiting.append(sample)
+                context.pending[id(reader)] = waiting
             now = time.monotonic()
             for entry in node.context.timers:
                 if entry[1] <= now:
