@@ -38,12 +38,9 @@ from .node_base import NodeExecutor
 from .parameters import RosArguments, parse_ros_arguments, resolve_parameters
 from .qos import READER_DEPTH
 from .ros_types import Float64MultiArray
-from .writers import MessageSource, Writer
+from .writers import GRAPH_GRACE, MessageSource, Writer
 
 NAME = "cyclonedds"
-# s: a writer whose ROS node is not yet in ros_discovery_info (its entry can arrive after its first data) is
-# given this long before it counts as unexpected; its samples wait, in order, meanwhile
-GRAPH_GRACE = 0.5
 
 
 class CycloneNodeContext:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import atexit
 import os
+import time
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -29,7 +30,7 @@ from . import contract
 from .node_base import NodeExecutor
 from .parameters import ParameterSpec
 from .qos import QUEUE_DEPTH, READER_DEPTH
-from .writers import MessageSource, Writer
+from .writers import GRAPH_GRACE, UNKNOWN_NODE_NAMES, MessageSource, Writer
 
 NAME = "rclpy"
 
@@ -82,6 +83,7 @@ class RclpyNodeContext:
         self.attributes_writers = False  # MessageInfo has the source timestamp, not the writer (Jazzy)
         self._publishers = {}
         self._subscriptions = {}
+        self._unnamed_since = {}  # writer gid -> when the graph first showed it without a node
         self.parameters = {}
         for spec in specs:
             default = list(spec.default) if spec.kind is list else spec.default
@@ -114,10 +116,19 @@ class RclpyNodeContext:
             Float64MultiArray, spec.name, on_message, _qos(None if keep_all else READER_DEPTH))
 
     def writers(self, spec: contract.TopicSpec) -> list[Writer]:
-        """The publishers the ROS graph shows on the (remapped) topic, with their nodes."""
+        """The publishers the ROS graph shows on the (remapped) topic, with their nodes. One the graph does not
+        name yet (rmw's _NODE_NAME_UNKNOWN_) is left out for GRAPH_GRACE s, then counts as of no node."""
         topic = self._subscriptions[spec.name].topic_name
-        return [Writer(bytes(info.endpoint_gid).hex(), f"{info.node_namespace.rstrip('/')}/{info.node_name}")
-                for info in self.node.get_publishers_info_by_topic(topic)]
+        found = []
+        for info in self.node.get_publishers_info_by_topic(topic):
+            gid = bytes(info.endpoint_gid).hex()
+            if info.node_name in UNKNOWN_NODE_NAMES or info.node_namespace in UNKNOWN_NODE_NAMES:
+                first = self._unnamed_since.setdefault(gid, time.monotonic())
+                if time.monotonic() - first >= GRAPH_GRACE:
+                    found.append(Writer(gid, None))
+            else:
+                found.append(Writer(gid, f"{info.node_namespace.rstrip('/')}/{info.node_name}"))
+        return found
 
     def timer(self, period: float, callback) -> None:
         self.node.create_timer(period, callback)

@@ -49,6 +49,11 @@ class MessageSource:
 
 UNKNOWN = MessageSource()
 
+# s: a writer whose ROS node is not yet known (its ros_discovery_info entry can arrive after its first data;
+# rmw then names it _NODE_NAME_UNKNOWN_) is given this long before it counts as unexpected
+GRAPH_GRACE = 0.5
+UNKNOWN_NODE_NAMES = ("_NODE_NAME_UNKNOWN_", "_NODE_NAMESPACE_UNKNOWN_")  # rmw_dds_common's placeholders
+
 PLANT_NAMES = "plant_node,quadruple_tank_node"  # the simulated plants the project ships
 
 # who writes each ddpc topic in a namespace: the nodes' *_writers defaults, and what a recorder trusts for its metrics
