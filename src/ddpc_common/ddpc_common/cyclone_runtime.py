@@ -263,5 +263,14 @@ def build_node(node_class, default_name: str, specs, argv: list[str]):
     return node
 
 
+def build_contained(node_class, name: str, namespace: str, specs, argv: list[str]):
+    """One node of a container process: its parameters from the params files' section for
+    ``namespace/name`` (``-p`` on the container's command line is not applied: it would reach every node)."""
+    args = parse_ros_arguments(argv)
+    args.parameters, args.namespace, args.node_name = {}, namespace, name
+    values = resolve_parameters(list(specs), args, f"{namespace.rstrip('/')}/{name}")
+    return node_class(CycloneNodeContext(name, namespace, values, args.remaps))
+
+
 def configure_logging() -> None:
     logging.basicConfig(level=logging.INFO, format="[%(levelname)s] [%(name)s]: %(message)s")

@@ -190,5 +190,11 @@ def build_node(node_class, default_name: str, specs, argv: list[str]):
     return node_class(RclpyNodeContext(Node(default_name), specs))
 
 
+def build_contained(node_class, name: str, namespace: str, specs, argv: list[str]):
+    """One node of a container process: rclpy reads its ``namespace/name`` section of the params files."""
+    ensure_init(args=["ddpc", *argv])
+    return node_class(RclpyNodeContext(Node(name, namespace=namespace), specs))
+
+
 def configure_logging() -> None:
     """rclpy logs through rcutils; nothing to set up."""

@@ -1,0 +1,60 @@
+"""``ddpc_container``: many ddpc nodes in one process, on one executor (the ROS 2 composition idea).
+
+    python -m ddpc_experiment.stack.container /loop0001/plant_node /loop0001/estimator_node \\
+        /loop0001/controller_node /loop0002/plant_node ... --ros-args --params-file fleet.yaml
+
+Each positional argument is a fully qualified node name whose last part says what it
+is (plant_node, quadruple_tank_node, estimator_node, controller_node); its parameters
+come from the ``/loop0001/plant_node:`` section of the params files (ROS params-file
+format, ``/**`` for all). The process ends when every node has finished (``samples``),
+or on Ctrl-C. Exit status as the node executables: 0, 2 for a bad parameter, 130.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from ddpc_common.errors import ParameterError
+from ddpc_common.parameters import EXIT_BAD_PARAMETER
+from ddpc_common.runtime import module
+from ddpc_experiment.stack.in_process import NODES, PLANTS
+
+KINDS = {"plant_node": PLANTS["three_tank"], "quadruple_tank_node": PLANTS["quadruple_tank"],
+         "estimator_node": NODES[0][:2], "controller_node": NODES[1][:2]}
+
+
+def split(full_name: str) -> tuple[str, str]:
+    """(namespace, node name) of ``/ns/.../name``; the name must be one of KINDS."""
+    namespace, _, name = full_name.rpartition("/")
+    if not full_name.startswith("/") or name not in KINDS:
+        raise ParameterError(f"node {full_name!r} is invalid: valid is /<namespace>/<kind>, kind one of "
+                             f"{sorted(KINDS)}")
+    return namespace or "/", name
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    names, ros_args = argv[:cut], argv[cut:]
+    runtime = module()
+    runtime.configure_logging()
+    try:
+        if not names:
+            raise ParameterError("no nodes given: valid is one or more /<namespace>/<kind> before --ros-args")
+        nodes = []
+        for full_name in names:
+            namespace, name = split(full_name)
+            node_class, specs = KINDS[name]
+            nodes.append(runtime.build_contained(node_class, name, namespace, specs, ros_args))
+    except ParameterError as error:
+        print(f"[ddpc_container] invalid parameter: {error}", file=sys.stderr)
+        return EXIT_BAD_PARAMETER
+    executor = runtime.executor(*nodes)
+    print(f"[ddpc_container] {len(nodes)} nodes on {runtime.NAME}", flush=True)
+    code = executor.spin_until_interrupted()
+    executor.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

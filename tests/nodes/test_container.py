@@ -1,0 +1,68 @@
+"""ddpc_container: several loops' nodes in one process, each loop in its own namespace, parameters from one
+ROS params file; each loop runs exactly as its in-process reference."""
+
+import dataclasses
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_experiment.bags.collector import CollectorNode
+from ddpc_experiment.loop.closed_loop import simulate
+from ddpc_experiment.loop.metrics import compute_metrics
+from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
+from ddpc_experiment.results.table2 import scenario_for
+
+from .stack import fresh_namespace
+
+BASE = dataclasses.replace(scenario_for("minls"), duration=200.0)  # 61 samples
+
+
+def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path):
+    prefix = fresh_namespace()
+    loops = {f"{prefix}/loop{i}": dataclasses.replace(BASE, initial_levels=(0.02 * i, 0.01 * i, 0.0))
+             for i in range(3)}
+    sections, names = {}, []
+    for namespace, scenario in loops.items():
+        params = node_parameters(scenario)
+        params["plant"]["wait_for_subscribers"] = 3  # estimator, controller, the collector here
+        for role, executable in (("plant", "plant_node"), ("estimator", "estimator_node"),
+                                 ("controller", "controller_node")):
+            sections[f"{namespace}/{executable}"] = {"ros__parameters": params[role]}
+            names.append(f"{namespace}/{executable}")
+    params_file = tmp_path / "fleet.yaml"
+    params_file.write_text(yaml.safe_dump(sections), encoding="utf-8")
+    collectors = {ns: CollectorNode(CycloneNodeContext("collector", ns, {}), s.samples, shapes=topic_shapes(s))
+                  for ns, s in loops.items()}
+    executor = CycloneExecutor(*collectors.values())
+    container = subprocess.Popen([sys.executable, "-m", "ddpc_experiment.stack.container", *names, "--ros-args",
+                                  "--params-file", str(params_file)], stdout=subprocess.PIPE,
+                                 stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 120
+    try:
+        while not all(c.complete() for c in collectors.values()) and time.monotonic() < deadline:
+            executor.spin_once(0.05)
+        code = container.wait(timeout=60)
+    finally:
+        executor.shutdown()
+        if container.poll() is None:
+            container.kill()
+    output = container.stdout.read()
+    assert code == 0, output
+    assert "9 nodes on cyclonedds" in output
+    for namespace, scenario in loops.items():
+        live = compute_metrics(collectors[namespace].trajectory(), scenario)
+        reference = simulate(scenario)[1]
+        assert live.e2 == pytest.approx(reference.e2, rel=1e-12), namespace
+        assert live.u2 == pytest.approx(reference.u2, rel=1e-12), namespace
+    e2s = {round(compute_metrics(c.trajectory(), loops[ns]).e2, 12) for ns, c in collectors.items()}
+    assert len(e2s) == 3  # three different loops, not one run three times
+
+
+def test_a_bad_node_name_is_refused_with_what_is_valid():
+    run = subprocess.run([sys.executable, "-m", "ddpc_experiment.stack.container", "/loop0/pump_node"],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and "kind one of" in run.stderr and "Traceback" not in run.stderr
