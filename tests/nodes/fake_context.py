@@ -41,7 +41,7 @@ class FakeContext:
         return self.readers
 
     def publisher_count(self, spec):
-        return self.writer_count
+        return self.writer_count or len(self.discovered.get(spec.name, []))
 
     def writers(self, spec):
         return list(self.discovered.get(spec.name, []))

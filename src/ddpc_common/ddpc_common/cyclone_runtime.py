@@ -9,6 +9,7 @@ appears in the ROS 2 graph (``ros_discovery_info``).
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 
@@ -100,7 +101,9 @@ class CycloneNodeContext:
         self._publish_graph()
 
     def timer(self, period: float, callback) -> None:
-        self.timers.append([period, time.monotonic() + period, callback])
+        """``callback`` every ``period`` s, on a grid of the monotonic clock: timers of one period fire together,
+        so many nodes in one process wake the executor once per period, not once per node."""
+        self.timers.append([period, (math.floor(time.monotonic() / period) + 1) * period, callback])
 
     def subscriber_count(self, spec: contract.TopicSpec) -> int:
         return self.data_writers[spec.name].get_publication_matched_status().current_count
@@ -203,8 +206,10 @@ class CycloneExecutor(NodeExecutor):
         self._waitset.wait(duration(microseconds=int(wait * 1e6)))
         for node in list(self.nodes):
             context = node.context
-            for reader, _, callback in context.readers:
+            for reader, condition, callback in context.readers:
                 queue = context.pending.get(id(reader), [])
+                if not (queue or condition.triggered):
+                    continue  # nothing there: a take() would cost more than asking (many nodes per process)
                 queue += [s for s in reader.take(N=64) if s.sample_info.valid_data]  # disposals are invalid
                 waiting, blocked = [], set()
                 for sample in queue:  # in order per writer: a writer's waiting sample holds back its later ones

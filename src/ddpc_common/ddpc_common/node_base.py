@@ -69,6 +69,8 @@ class DdpcNode:
         self.safe_mode = ""
         self.policy = WriterPolicy(context.namespace, {})
         self._guarded: list[contract.TopicSpec] = []
+        self._writer_counts: dict[str, int] = {}  # topic -> matched writers at the last check
+        self._unsettled: set[str] = set()  # topics with writers whose ROS node was not known at the last check
 
     def guard_writers(self, topics: dict[contract.TopicSpec, str]) -> None:
         """Accept each topic only from the writers its ``*_writers`` parameter names, and watch discovery."""
@@ -77,9 +79,21 @@ class DdpcNode:
         self.context.timer(WRITER_CHECK_PERIOD, self.check_writers)
 
     def check_writers(self) -> None:
-        """Report every unexpected writer discovered on a guarded topic, once, before it sends anything."""
+        """Report every unexpected writer discovered on a guarded topic, once, before it sends anything.
+
+        The writers are listed only when the topic's count of matched writers changed, or some of them
+        were still waiting for their ROS node last time: listing them costs a DDS call per writer."""
         for spec in self._guarded:
-            for writer in self.policy.new_unexpected(spec.name, self.context.writers(spec)):
+            count = self.context.publisher_count(spec)
+            if count == self._writer_counts.get(spec.name) and spec.name not in self._unsettled:
+                continue
+            self._writer_counts[spec.name] = count
+            writers = self.context.writers(spec)
+            if len(writers) < count:
+                self._unsettled.add(spec.name)  # some still resolving: look again next time
+            else:
+                self._unsettled.discard(spec.name)
+            for writer in self.policy.new_unexpected(spec.name, writers):
                 refused = "its messages are refused" if self.context.attributes_writers else \
                     "this runtime cannot tell its messages apart: safe action from now on"
                 self.context.logger.error(f"unexpected writer on {spec.name}: {writer}; expected "

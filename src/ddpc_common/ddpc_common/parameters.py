@@ -5,7 +5,9 @@ validated the same way on both runtimes.
 
 from __future__ import annotations
 
+import functools
 import math
+import os
 from dataclasses import dataclass, field
 
 import yaml
@@ -176,10 +178,16 @@ def parse_ros_arguments(argv: list[str]) -> RosArguments:
     return args
 
 
+@functools.lru_cache(maxsize=16)
+def _params_yaml(path: str, modified: float):
+    """A params file parsed once per version (a container builds hundreds of nodes from one file)."""
+    with open(path, encoding="utf-8") as handle:
+        return yaml.safe_load(handle) or {}
+
+
 def load_params_file(path: str, full_name: str) -> dict:
     """Parameters for node ``full_name`` (e.g. /tank1/plant_node) from a ROS 2 params YAML."""
-    with open(path, encoding="utf-8") as handle:
-        content = yaml.safe_load(handle) or {}
+    content = _params_yaml(path, os.path.getmtime(path))
     if not isinstance(content, dict):
         raise ParameterError(f"params file {path}: top level must be a mapping of node names")
     merged: dict = {}
