@@ -44,6 +44,11 @@ from .writers import GRAPH_GRACE, MessageSource, Writer
 NAME = "cyclonedds"
 
 
+def _unsigned(handle: int) -> int:
+    """A publication handle as sample infos give it (matched-publication lists give it signed)."""
+    return handle & (2**64 - 1)
+
+
 class CycloneNodeContext:
     """What a ddpc node sees of its runtime: publishers, subscriptions, timers, logger, parameters."""
 
@@ -113,7 +118,7 @@ class CycloneNodeContext:
 
     def writer_of(self, reader: DataReader, handle: int) -> Writer:
         """The writer behind a publication handle, with its ROS node from the graph (cached once known)."""
-        handle &= 2**64 - 1  # matched-publication lists give it signed, sample infos unsigned
+        handle = _unsigned(handle)
         if handle in self._writers:
             return self._writers[handle]
         try:
@@ -129,7 +134,7 @@ class CycloneNodeContext:
         """True while a writer of no known ROS node is within GRAPH_GRACE of its first sighting."""
         if writer.node is not None:
             return False
-        first = self._unresolved_since.setdefault(handle & (2**64 - 1), time.monotonic())
+        first = self._unresolved_since.setdefault(_unsigned(handle), time.monotonic())
         return time.monotonic() - first < GRAPH_GRACE
 
     def writers(self, spec: contract.TopicSpec) -> list[Writer]:

@@ -45,9 +45,11 @@ class RecentValues:
         if len(self.values) > self.size:
             del self.values[min(self.values)]
 
-    def differs(self, sample: int, values) -> bool | None:
-        """None if ``sample`` is not among the recent ones, else whether ``values`` differ from what was used."""
-        kept = self.values.get(sample)
+    def differs(self, sample: int, values, waiting: dict | None = None) -> bool | None:
+        """None if ``sample`` is not among the recent ones (nor in ``waiting``, messages received but not yet
+        acted on, by sample), else whether ``values`` differ from the first received."""
+        first = waiting.get(sample) if waiting else None
+        kept = first.values if first is not None else self.values.get(sample)
         return None if kept is None else not np.array_equal(kept, values)
 
 
@@ -105,6 +107,18 @@ class DdpcNode:
         if not self.safe_mode:
             self.safe_mode = reason
             self.context.logger.error(f"safe action for the rest of the run: {reason}")
+
+    def written_before_levels(self, what: str, sample: int, written: float | None,
+                              levels_written: float | None) -> bool:
+        """True (and counted as causality) if a message of ``sample`` was written before the levels of that
+        sample were, beyond ``clock_tolerance``; False when either time is unknown."""
+        if written is None or levels_written is None:
+            return False
+        if written >= levels_written - self.parameters["clock_tolerance"]:
+            return False
+        self.reject("causality", f"{what} for sample {sample} written {levels_written - written:.3f} s before "
+                                 "its levels")
+        return True
 
     def conflict(self, text: str) -> None:
         """A second, different message for a sample already received: count it and latch the safe mode."""

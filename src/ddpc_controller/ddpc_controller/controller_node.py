@@ -234,10 +234,7 @@ class ControllerNode(DdpcNode):
         if samples and message.sample >= samples:
             return False
         if message.sample < self.next_sample or message.sample in store:
-            first = store.get(message.sample)
-            differs = (not np.array_equal(first.values, message.values) if first is not None
-                       else self.processed[what].differs(message.sample, message.values))
-            if differs:
+            if self.processed[what].differs(message.sample, message.values, store):
                 self.conflict(f"{what} for sample {message.sample} differ from the first received (two writers?)")
                 return False
             if what == "weights" and self.stale:
@@ -255,12 +252,9 @@ class ControllerNode(DdpcNode):
 
     def _acausal_weights(self, k: int) -> bool:
         """True (and counted) if the weights of sample k were written before its levels were."""
-        written, levels_written = self.stamps.get(("weights", k)), self.stamps.get(("levels", k))
-        if written is None or levels_written is None:
+        if not self.written_before_levels("weights", k, self.stamps.get(("weights", k)),
+                                          self.stamps.get(("levels", k))):
             return False
-        if written >= levels_written - self.parameters["clock_tolerance"]:
-            return False
-        self.reject("causality", f"weights for sample {k} written {levels_written - written:.3f} s before its levels")
         del self.weights[k]
         return True
 

@@ -127,10 +127,7 @@ class EstimatorNode(DdpcNode):
         if message is None or self._done(message.sample):
             return
         if message.sample < self.next_sample or message.sample in self.levels:
-            first = self.levels.get(message.sample)
-            differs = (not np.array_equal(first.values, message.values) if first is not None
-                       else self.used_levels.differs(message.sample, message.values))
-            if differs:
+            if self.used_levels.differs(message.sample, message.values, self.levels):
                 self.conflict(f"levels for sample {message.sample}: {message.values.tolist()} differ from the "
                               "first received (two plants?)")
                 return
@@ -178,14 +175,8 @@ class EstimatorNode(DdpcNode):
         values are a conflict (the first is kept, adaptation stops).
         """
         levels_time = self.levels_stamps.get(sample)
-        tolerance = self.parameters["clock_tolerance"]
-        causal = []
-        for values, stamp in self.flows.pop(sample, []):
-            if stamp is not None and levels_time is not None and stamp < levels_time - tolerance:
-                self.reject("causality", f"flows for sample {sample} written {levels_time - stamp:.3f} s before "
-                                         "its levels")
-            else:
-                causal.append(values)
+        causal = [values for values, stamp in self.flows.pop(sample, [])
+                  if not self.written_before_levels("flows", sample, stamp, levels_time)]
         if any(not np.array_equal(values, causal[0]) for values in causal[1:]):
             self.conflict(f"flows for sample {sample}: {len(causal)} different values (two writers?)")
         if causal:

@@ -128,11 +128,7 @@ class SimulatedPlantNode(DdpcNode):
 
     def _acausal(self, sample: int) -> bool:
         """True (and counted) if flows for ``sample`` were written before its levels were."""
-        stamp, sent = self.source.stamp, self.sent_at.get(sample)
-        if stamp is None or sent is None or stamp >= sent - self.parameters["clock_tolerance"]:
-            return False
-        self.reject("causality", f"flows for sample {sample} written {sent - stamp:.3f} s before its levels")
-        return True
+        return self.written_before_levels("flows", sample, self.source.stamp, self.sent_at.get(sample))
 
     def _safe_flows(self) -> np.ndarray:
         """Conflict on flows: hold what the pumps did before, or stop them when a tank is near its top."""
