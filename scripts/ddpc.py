@@ -117,9 +117,9 @@ def cmd_setpoint(args) -> int:
 def _scenario_from_args(args):
     import dataclasses
 
-    from ddpc_controller.predictive import SoftOutputBound
     from ddpc_experiment.loop.scenario import Scenario
     from ddpc_experiment.loop.scenario_file import load_scenario
+    from ddpc_experiment.results.table2 import paper_h3_bound
 
     scenario = load_scenario(args.config) if args.config else Scenario()
     ctl = scenario.controller
@@ -134,7 +134,7 @@ def _scenario_from_args(args):
     if args.qp_backend:
         changes["qp_backend"] = args.qp_backend
     if args.h3_max is not None:
-        changes["soft_bounds"] = (SoftOutputBound(output=2, upper=args.h3_max),)
+        changes["soft_bounds"] = (paper_h3_bound(args.h3_max),)
     if args.no_h3_constraint:
         changes["soft_bounds"] = tuple(b for b in ctl.soft_bounds if b.output != 2)
     return dataclasses.replace(scenario, controller=dataclasses.replace(ctl, **changes))

@@ -88,6 +88,14 @@ PARAMETERS = [
     ParameterSpec("soft_bound_lower", -math.inf, "Soft lower bound (-inf: none)", -math.inf, 1e12, unit="output unit"),
     ParameterSpec("soft_bound_weights", [1e4, 1e2], "Slack penalty [w2 per output unit^2, w1 per output unit]",
                   0.0, 1e12),
+    ParameterSpec("soft_bound_slack", "per_sample", "One slack per predicted sample (per_sample) or one for the "
+                  "horizon (shared)", choices=("per_sample", "shared")),
+    ParameterSpec("soft_bound_relative_degree", 1, "The bound applies from y_k+d on: d = samples before the inputs "
+                  "reach the output (three tanks, h3: 2)", 1, 10**6),
+    ParameterSpec("soft_bound_margin", 0.0, "Back-off: the QP keeps the prediction this far inside the bound", 0.0,
+                  1e12, unit="output unit"),
+    ParameterSpec("soft_bound_scale", 0.1, "Slack unit of the scaled QP (eps = scale s)", 1e-12, 1e12,
+                  unit="output unit"),
     SAMPLES,
     ParameterSpec("watchdog_samples", 3, "Safe action when the weights are this many samples behind the levels", 1, 10**6),
     ParameterSpec("pumps_off_level", 0.55, "Watchdog: inputs to flow_min when an output is at or above this", -1e12,
@@ -157,7 +165,9 @@ def settings_from_parameters(p: dict) -> ControllerSettings:
         lower = p["soft_bound_lower"] if math.isfinite(p["soft_bound_lower"]) else None
         if len(p["soft_bound_weights"]) != 2:
             raise ParameterError("parameter 'soft_bound_weights' is invalid: valid is [w2, w1]")
-        soft = (SoftOutputBound(p["soft_bound_output"], upper, lower, *p["soft_bound_weights"]),)
+        soft = (SoftOutputBound(p["soft_bound_output"], upper, lower, *p["soft_bound_weights"],
+                                slack=p["soft_bound_slack"], scale=p["soft_bound_scale"],
+                                relative_degree=p["soft_bound_relative_degree"], margin=p["soft_bound_margin"]),)
     for name in ("flow_min", "flow_max"):
         if len(p[name]) != p["inputs"]:
             raise ParameterError(f"parameter '{name}' = {p[name]} is invalid: valid is m = {p['inputs']} values, "

@@ -42,12 +42,16 @@ class OsqpBackend:
 
     name = "osqp"
 
-    def __init__(self, hessian_mask: np.ndarray, constraint_mask: np.ndarray, eps: float = 1e-10, max_iter: int = 20000,
-                 residual_tolerance: float = 1e-6):
+    def __init__(self, hessian_mask: np.ndarray, constraint_mask: np.ndarray, eps: float = 1e-10,
+                 max_iter: int = 100000, residual_tolerance: float = 1e-6):
         self._p_pattern, self._p_rows, self._p_cols = _fixed_pattern(np.triu(hessian_mask))
         self._a_pattern, self._a_rows, self._a_cols = _fixed_pattern(constraint_mask)
+        # eps_prim_inf: the QPs here are always feasible (0 <= v <= 1 is never empty and the slacks are
+        # unbounded), so a primal infeasibility certificate is a false alarm of the ill-conditioned early
+        # samples (seen at the 3rd and 4th control sample of the paper run); 1e-15 switches that test off.
         self.settings = dict(
-            eps_abs=eps, eps_rel=eps, max_iter=max_iter, polishing=False, warm_starting=True, verbose=False,
+            eps_abs=eps, eps_rel=eps, eps_prim_inf=1e-15, max_iter=max_iter, polishing=False, warm_starting=True,
+            verbose=False,
         )
         self.residual_tolerance = residual_tolerance
         self._solver = None
@@ -83,8 +87,9 @@ class DaqpBackend:
     """DAQP, a dual active-set solver for small dense QPs (exact up to round-off).
 
     It needs the first ``n`` rows of A to be the identity (simple bounds), as
-    :class:`~ddpc_controller.predictive.PredictiveController` builds them.
-    DAQP has no set-up phase to reuse, so every sample is a fresh dense solve.
+    :class:`~ddpc_controller.tracking_qp.TrackingQp` builds them. Like
+    :class:`OsqpBackend` it sets its workspace up once (``daqp.Model``) and then
+    updates the numbers, starting each solve from the previous active set.
     """
 
     name = "daqp"
@@ -96,22 +101,31 @@ class DaqpBackend:
         self._daqp = daqp
         self.residual_tolerance = residual_tolerance
         self._n = hessian_mask.shape[0]
+        self._model = None
 
     def solve(self, hessian, linear, constraints, lower, upper) -> QpSolution:
-        from ctypes import c_int
-
         n = self._n
         if not np.array_equal(constraints[:n], np.eye(n)):
             raise QpError("DAQP backend needs the first n constraint rows to be simple bounds (identity)")
-        upper_c = np.minimum(upper, self._INFINITY)
-        lower_c = np.maximum(lower, -self._INFINITY)
+        data = dict(H=0.5 * (hessian + hessian.T), f=linear, bupper=np.minimum(upper, self._INFINITY),
+                    blower=np.maximum(lower, -self._INFINITY))
+        if constraints.shape[0] > n:  # daqp.Model.update fails on an A with no rows (simple bounds only)
+            data["A"] = np.ascontiguousarray(constraints[n:])
+        elif self._model is None:
+            data["A"] = np.zeros((0, n))
         start = time.perf_counter()
-        x, _, flag, info = self._daqp.solve(
-            0.5 * (hessian + hessian.T), linear, np.ascontiguousarray(constraints[n:]),
-            upper_c, lower_c, np.zeros(len(upper_c), dtype=c_int),
-        )
+        if self._model is None:
+            self._model = self._daqp.Model()
+            flag, _ = self._model.setup(**data)
+        else:
+            flag = self._model.update(**data)
+        if flag < 0:
+            self._model = None
+            raise QpError(f"DAQP set-up failed with exit flag {flag}")
+        x, _, flag, info = self._model.solve()
         elapsed = time.perf_counter() - start
         if flag < 1 or x is None or not np.all(np.isfinite(x)):
+            self._model = None  # a failed active set is not a warm start: set up afresh next sample
             raise QpError(f"DAQP exit flag {flag}")
         ax = constraints @ x
         residual = float(max(np.max(lower - ax, initial=0.0), np.max(ax - upper, initial=0.0)))

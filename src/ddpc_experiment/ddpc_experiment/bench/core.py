@@ -76,6 +76,41 @@ def control_states(horizon: int = 20):
     return states
 
 
+def constrained_cycle(backends=("osqp", "daqp"), preview: bool = False) -> list[dict]:
+    """PC n_p = 20 on the constrained paper run (h3 <= 0.3 m), per backend, each in its own closed loop.
+
+    ``total`` is the whole law per control sample (realization, QP update,
+    solve, residual check); ``solve`` the backend's own timing of the samples
+    that needed the solver (the others took the exact unconstrained optimum).
+    """
+    import dataclasses
+
+    rows = []
+    for backend in backends:
+        scenario = scenario_for("mpc", 20, constrained=True, qp_backend=backend)
+        scenario = dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, preview=preview))
+        totals, solves, statuses = [], [], {}
+        original = predictive.PredictiveController.make_step
+
+        def timed(self, *args):
+            start = time.perf_counter()
+            result = original(self, *args)
+            totals.append(time.perf_counter() - start)
+            statuses[result.status] = statuses.get(result.status, 0) + 1
+            if result.status not in ("unconstrained", "fallback"):
+                solves.append(result.solve_time)
+            return result
+
+        predictive.PredictiveController.make_step = timed
+        try:
+            _, metrics = simulate(scenario)
+        finally:
+            predictive.PredictiveController.make_step = original
+        rows.append({"backend": backend, "preview": preview, "total": stats(totals), "solve": stats(solves),
+                     "statuses": statuses, "e2": metrics.e2, "h3_max": metrics.h3_max})
+    return rows
+
+
 def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
     """Time from a sample to the flows, split into realization, QP build and solve.
 
@@ -124,7 +159,7 @@ def _mpc_cycle(dims, states, horizon: int, rounds: int) -> dict:
             times["solve"].append(time.perf_counter() - t2)
             times["total"].append(time.perf_counter() - t1)
             times["osqp_update"].append(timed("osqp_update", always.backend.solve, *qp)[1])  # set up once, updated
-            times["osqp_from_scratch"].append(timed("osqp_from_scratch", OsqpBackend(*law.qp_masks).solve, *qp)[1])
+            times["osqp_from_scratch"].append(timed("osqp_from_scratch", OsqpBackend(*law.problem.masks).solve, *qp)[1])
             other, dt = timed("daqp", exact.backend.solve, *qp)
             times["daqp"].append(dt)
             if solution is not None and other is not None:

@@ -76,6 +76,10 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "soft_bound_upper": soft.upper if soft and soft.upper is not None else math.inf,
             "soft_bound_lower": soft.lower if soft and soft.lower is not None else -math.inf,
             "soft_bound_weights": [soft.quadratic_weight, soft.linear_weight] if soft else [1e4, 1e2],
+            "soft_bound_slack": soft.slack if soft else "per_sample",
+            "soft_bound_relative_degree": soft.relative_degree if soft else 1,
+            "soft_bound_margin": soft.margin if soft else 0.0,
+            "soft_bound_scale": soft.scale if soft else 0.1,
             "samples": samples,
         },
     }

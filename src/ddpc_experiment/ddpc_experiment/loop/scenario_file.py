@@ -36,7 +36,8 @@ SECTIONS = {
                    "soft_bounds", "selection", "output_weights", "input_weights", "dither"},
     "metrics": {"samples", "error_alignment"},
 }
-SOFT_BOUND_KEYS = {"output", "upper", "lower", "quadratic_weight", "linear_weight"}
+SOFT_BOUND_KEYS = {"output", "upper", "lower", "quadratic_weight", "linear_weight", "slack", "scale",
+                   "relative_degree", "margin"}
 REFERENCE_KEYS = {"ends", "values"}
 DITHER_KEYS = {"amplitude", "hold", "seed"}
 
