@@ -45,7 +45,7 @@ controller:
   law: mpc                  # minls (eq. 28) or mpc (eq. 32)
   horizon: 20               # n_p
   control_horizon: null     # n_c, null: n_p - 1
-  qp_backend: osqp          # osqp or daqp
+  qp_backend: daqp          # daqp (exact active set) or osqp
   rank_tolerance: 1.0e-9    # min-LS: relative singular value cut-off
   flow_min: [0.0, 0.0]      # eq. 40, m^3/s
   flow_max: [1.0e-4, 1.0e-4]

@@ -4,6 +4,7 @@
     ddpc.py table2 [--json] [--qp-backend osqp|daqp]   Table 2 beside the paper's values
     ddpc.py conventions                                  how each open convention moves Table 2
     ddpc.py sensitivity                                  how much of Table 2 is round-off
+    ddpc.py golden [--write]                             the golden figures (tests/golden/figures.json)
     ddpc.py excitation [--np N]                          the paper's MPC under each training excitation
     ddpc.py echo TOPIC [--namespace NS] [--count N]      print a ddpc topic (no ROS 2 needed)
     ddpc.py run [--controller minls|mpc] [--np N] ...    the experiment through the node stack, into a bag
@@ -26,7 +27,9 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
 EXIT_INTRUDER = 3  # the run completed, but someone else wrote to its topics or two writers conflicted
 
 
@@ -40,6 +43,21 @@ def cmd_table2(args) -> int:
         print(f"Table 2 (QP backend: {args.qp_backend}); last row: MPC n_p = 20 with h3 <= 0.3 m (eq. 44)\n")
         print(format_table(rows))
     return 0
+
+
+def cmd_golden(args) -> int:
+    from ddpc_experiment.results import golden
+
+    path = Path(args.file)
+    if args.write:
+        golden.write_golden(path)
+        print(f"written: {path}")
+        return 0
+    moved = golden.differences(golden.golden_figures(), json.loads(path.read_text(encoding="utf-8")))
+    for line in moved:
+        print(line)
+    print(f"{len(moved)} figures differ from {path}" if moved else f"every figure equals {path}")
+    return 1 if moved else 0
 
 
 def cmd_excitation(args) -> int:
@@ -372,6 +390,8 @@ def cmd_bench(args) -> int:
     result["estimator"] = bench_core.estimator_update(300 if quick else 5000)
     print("control cycle ...", file=sys.stderr, flush=True)
     result["control_cycle"] = bench_core.control_cycle((5, 20) if quick else (5, 10, 15, 20, 25), 1 if quick else 3)
+    result["constrained_cycle"] = [row for preview in (False, True) for row in bench_core.constrained_cycle(
+        preview=preview)]
     print("whole stack ...", file=sys.stderr, flush=True)
     result["stack"] = bench_stack.whole_stack(1 if quick else 3)
     print("messaging ...", file=sys.stderr, flush=True)
@@ -407,10 +427,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     table2 = sub.add_parser("table2", help="reproduce Table 2 and the constrained case")
     table2.add_argument("--json", action="store_true", help="print the rows as a JSON list")
-    table2.add_argument("--qp-backend", choices=("osqp", "daqp"), default="osqp")
+    table2.add_argument("--qp-backend", choices=("daqp", "osqp"), default="daqp")
     table2.set_defaults(func=cmd_table2)
     conventions = sub.add_parser("conventions", help="sensitivity of Table 2 to the paper's open conventions")
     conventions.set_defaults(func=cmd_conventions)
+    golden = sub.add_parser("golden", help="compare Table 2, the conventions and the constrained runs with the "
+                                           "golden figures (--write: regenerate them)")
+    golden.add_argument("--file", default=str(ROOT / "tests" / "golden" / "figures.json"))
+    golden.add_argument("--write", action="store_true", help="regenerate the file (when a change is intended)")
+    golden.set_defaults(func=cmd_golden)
     sensitivity = sub.add_parser("sensitivity", help="how much of Table 2 is round-off (picometre perturbations)")
     sensitivity.set_defaults(func=cmd_sensitivity)
     excitation = sub.add_parser("excitation", help="the paper's MPC under each training excitation (README table)")

@@ -1,4 +1,9 @@
-"""The paper scenario end to end in process: Table 2 and the h3 constraint (eq. 44)."""
+"""The paper scenario end to end in process: Table 2 and the h3 constraint (eq. 44).
+
+No test ranks MPC against min-LS: their Σe²/N differ by less than the round-off spread of
+this adaptive loop (README, "How much of this table is round-off"). The exact figures are
+held by tests/core/test_golden.py.
+"""
 
 import json
 import subprocess
@@ -31,16 +36,10 @@ def test_tracking_error_within_factor_2_of_table2(rows):
             assert 0.5 < row.e2 / row.paper_e2 < 2.0, row
 
 
-def test_pc20_tracks_better_than_min_ls(rows):
-    minls = next(r for r in rows if r.controller == "minls")
-    pc20 = next(r for r in rows if r.controller == "mpc" and r.np == 20 and not r.constrained)
-    assert pc20.e2 < minls.e2
-
-
 def test_h3_constraint_holds_only_when_imposed(rows):
     constrained = next(r for r in rows if r.constrained)
     free = next(r for r in rows if r.controller == "mpc" and r.np == 20 and not r.constrained)
-    assert constrained.h3_max <= 0.305
+    assert constrained.h3_max <= 0.302  # both backends: tests/core/test_tracking_qp.py
     assert free.h3_max > 0.33
 
 

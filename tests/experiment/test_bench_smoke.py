@@ -41,6 +41,11 @@ def test_bench_quick_writes_every_figure(tmp_path):
             assert all(stat in row[key] for stat in STATS), (row["np"], key)
         assert set(row["first_move_gap_vs_daqp"]) == {"median", "max"}
         assert set(row["solver_failures"]) == {"product", "osqp_update", "osqp_from_scratch", "daqp"}
+    assert [(row["backend"], row["preview"]) for row in result["constrained_cycle"]] == [
+        ("osqp", False), ("daqp", False), ("osqp", True), ("daqp", True)]
+    for row in result["constrained_cycle"]:
+        assert all(stat in row[key] for key in ("total", "solve") for stat in STATS)
+        assert row["h3_max"] <= 0.302 and sum(row["statuses"].values()) == 300
     stack = result["stack"]
     assert stack["samples"] == 321
     for key in ("plain_loop", "one_process", "three_processes"):
@@ -49,5 +54,6 @@ def test_bench_quick_writes_every_figure(tmp_path):
     assert all(key in result["messaging"][path] for path in ("dds", "udp") for key in STATS)
     soak = result["memory_soak"]
     assert soak["samples"] == 300 and set(soak["nodes"]) >= {"plant_node", "estimator_node", "controller_node"}
-    for heading in ("1. Estimator update", "2. Control cycle", "3. Whole stack", "4. Memory", "5. Messaging"):
+    for heading in ("1. Estimator update", "2. Control cycle", "2b. MPC n_p = 20 with h3", "3. Whole stack", "4. Memory",
+                    "5. Messaging"):
         assert heading in run.stdout

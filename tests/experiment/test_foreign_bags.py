@@ -55,7 +55,7 @@ def test_a_bag_recorded_by_another_tool_gives_the_same_metrics(paper_bag, tmp_pa
     _rewrite(paper_bag, tmp_path / "recorded")
     ours, theirs = _report(paper_bag), _report(tmp_path / "recorded")
     assert ours.returncode == 0 and theirs.returncode == 0, theirs.stderr
-    assert _e2(theirs.stdout) == _e2(ours.stdout) == "3.747115e-03"
+    assert _e2(theirs.stdout) == _e2(ours.stdout) == "3.796414e-03"
     assert "no ddpc scenario in the bag: scenario paper (default), references from its reference topic" in theirs.stderr
     assert "no ddpc scenario" not in ours.stderr
 
@@ -65,7 +65,7 @@ def test_the_namespace_is_found_and_a_config_is_used(paper_bag, tmp_path):
     config = ROOT / "scenarios" / "paper.yaml"
     run = _report(tmp_path / "recorded", "--config", config)
     assert run.returncode == 0, run.stderr
-    assert _e2(run.stdout) == "3.747115e-03"
+    assert _e2(run.stdout) == "3.796414e-03"
     assert f"scenario {config}" in run.stderr
 
 

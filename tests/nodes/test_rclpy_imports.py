@@ -66,4 +66,4 @@ def test_report_runs_on_a_bag_without_cyclonedds(paper_bag):
     run = subprocess.run([sys.executable, str(ROOT / "scripts" / "ddpc.py"), "report", str(paper_bag)], env=_env(),
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
-    assert "Σe²/N = 3.747115e-03" in run.stdout
+    assert "Σe²/N = 3.796414e-03" in run.stdout

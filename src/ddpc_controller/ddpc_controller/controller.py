@@ -49,7 +49,7 @@ class ControllerSettings:
     # setpoints already announced) at every predicted sample, z_ref(t_k+i), as time-varying references
     preview: bool = False
     rank_tolerance: float = 1e-9
-    qp_backend: str = "osqp"  # or "daqp" (exact dual active set, see qp.py)
+    qp_backend: str = "daqp"  # exact dual active set (qp.py), or "osqp"; README, "QP cost"
 
     def __post_init__(self) -> None:
         for name, choices in (("law", LAWS), ("reference_timing", REFERENCE_TIMING), ("qp_backend", BACKENDS)):

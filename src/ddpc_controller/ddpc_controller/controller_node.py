@@ -38,7 +38,7 @@ PARAMETERS = [
     ParameterSpec("law", "mpc", "Control law after training: minls (eq. 28) or mpc (eq. 32)", choices=("minls", "mpc")),
     ParameterSpec("horizon", 20, "n_p, prediction horizon (samples)", 2, 500),
     ParameterSpec("control_horizon", 0, "n_c, free moves (0: n_p - 1)", 0, 499),
-    ParameterSpec("qp_backend", "osqp", "QP solver: osqp or daqp", choices=("osqp", "daqp")),
+    ParameterSpec("qp_backend", "daqp", "QP solver: daqp (exact, the default) or osqp", choices=("daqp", "osqp")),
     ParameterSpec("rank_tolerance", 1e-9, "min-LS: singular values below this times sigma_max count as 0", 0.0, 0.999),
     *NETWORK,
     ParameterSpec("selection", [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],

@@ -30,7 +30,7 @@ from ddpc_estimator.realization import realize, state_vector
 from .errors import ControllerParameterError, QpError
 from .law import ControlResult
 from .minls import MinNormLeastSquaresController, check_bounds, check_selection
-from .qp import OsqpBackend, QpSolution
+from .qp import DaqpBackend, QpSolution
 from .tracking_qp import QpData, SoftOutputBound, TrackingQp, blocking_matrix, prediction_matrices
 
 __all__ = ["PredictiveController", "SoftOutputBound", "blocking_matrix", "prediction_matrices"]
@@ -50,7 +50,7 @@ class PredictiveController:
 
     def __init__(self, dims: NetworkDimensions, selection, lower, upper, horizon: int = 20,
                  control_horizon: int | None = None, output_weight=None, input_weight=None,
-                 soft_bounds: tuple[SoftOutputBound, ...] = (), backend_factory=OsqpBackend,
+                 soft_bounds: tuple[SoftOutputBound, ...] = (), backend_factory=DaqpBackend,
                  rank_tolerance: float = 1e-9):
         self.dims = dims
         self.selection = check_selection(selection, dims.outputs)

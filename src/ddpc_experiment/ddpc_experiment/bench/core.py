@@ -116,9 +116,9 @@ def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
 
     The states come from the paper run (300 samples each), replayed ``rounds`` times.
     ``solve`` is the product path (the exact unconstrained optimum when it is
-    feasible, else OSQP set up once and updated). Side by side on the same QPs:
+    feasible, else the default backend, DAQP). Side by side on the same QPs:
     OSQP updated every sample, OSQP set up from scratch every sample, and DAQP;
-    the first moves are compared with DAQP's (in units of Q_max).
+    OSQP's first moves are compared with DAQP's (in units of Q_max).
     """
     dims = NetworkDimensions(3, 2, 5, 5)
     states = control_states(20)
@@ -130,9 +130,9 @@ def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
 
 def _mpc_cycle(dims, states, horizon: int, rounds: int) -> dict:
     """One row of :func:`control_cycle` for MPC with ``horizon``."""
-    law = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
+    law = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)  # the default, DAQP
     exact = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon, backend_factory=DaqpBackend)
-    always = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
+    always = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon, backend_factory=OsqpBackend)
     times = {key: [] for key in ("realization", "build", "solve", "total", "osqp_update", "osqp_from_scratch", "daqp")}
     move_gaps, failures = [], {"product": 0, "osqp_update": 0, "osqp_from_scratch": 0, "daqp": 0}
 
@@ -153,17 +153,20 @@ def _mpc_cycle(dims, states, horizon: int, rounds: int) -> dict:
             qp = law.build_qp(weights, ybar, ubar, ref)
             t2 = time.perf_counter()
             shortcut = law.unconstrained_solution(*qp)
-            solution = shortcut if shortcut else timed("product", law.backend.solve, *qp)[0]
+            if not shortcut:
+                timed("product", law.backend.solve, *qp)
             times["realization"].append(t1 - t0)
             times["build"].append(t2 - t1)
             times["solve"].append(time.perf_counter() - t2)
             times["total"].append(time.perf_counter() - t1)
-            times["osqp_update"].append(timed("osqp_update", always.backend.solve, *qp)[1])  # set up once, updated
+            updated, dt = timed("osqp_update", always.backend.solve, *qp)  # set up once, updated
+            times["osqp_update"].append(dt)
             times["osqp_from_scratch"].append(timed("osqp_from_scratch", OsqpBackend(*law.problem.masks).solve, *qp)[1])
             other, dt = timed("daqp", exact.backend.solve, *qp)
             times["daqp"].append(dt)
-            if solution is not None and other is not None:
-                move_gaps.append(float(np.max(np.abs(solution.x[:2] - other.x[:2]))))  # scaled: fraction of Q_max
+            osqp_answer = shortcut or updated  # what the controller would apply with qp_backend=osqp
+            if osqp_answer is not None and other is not None:
+                move_gaps.append(float(np.max(np.abs(osqp_answer.x[:2] - other.x[:2]))))  # scaled: × Q_max
     return {"law": "mpc", "np": horizon, "nc": horizon - 1, **{key: stats(values) for key, values in times.items()},
             "first_move_gap_vs_daqp": {"median": float(np.median(move_gaps)), "max": float(np.max(move_gaps))},
             "solver_failures": failures}

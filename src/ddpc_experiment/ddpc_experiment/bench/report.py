@@ -50,6 +50,25 @@ def _control_cycle(result: dict) -> list[str]:
                       f"({_check(pc20['total']['median_us'] <= 300)}); p99 ≤ 1 ms → {pc20['total']['p99_us']:.0f} µs "
                       f"({_check(pc20['total']['p99_us'] <= 1000)}); OSQP set up once vs from scratch: "
                       f"{pc20['osqp_from_scratch']['median_us'] / pc20['osqp_update']['median_us']:.1f}× faster"]
+    return lines + _constrained_cycle(result)
+
+
+def _constrained_cycle(result: dict) -> list[str]:
+    rows = result.get("constrained_cycle") or []
+    if not rows:
+        return []
+    lines = ["", "2b. MPC n_p = 20 with h3 <= 0.3 m (soft), each backend in its own closed loop (median / p99 µs)", "",
+             "| backend | reference | whole law per sample | solver, when needed | samples solved / exact shortcut / "
+             "fallback | Σe²/N | max h3 (m) |", "|---|---|---|---|---|---|---|"]
+    for row in rows:
+        s = row["statuses"]
+        lines.append(f"| {row['backend']} | {'preview' if row['preview'] else 'held'} | {_ms(row['total'])} | "
+                     f"{_ms(row['solve'])} | {s.get('solved', 0) + s.get('solved inaccurate', 0)} / "
+                     f"{s.get('unconstrained', 0)} / {s.get('fallback', 0)} | {row['e2']:.4e} | {row['h3_max']:.4f} |")
+    default = [r for r in rows if r["backend"] == "daqp"]
+    if default:
+        worst = max(r["total"]["p99_us"] for r in default)
+        lines += ["", f"target (default backend, DAQP): p99 ≤ 1 ms → {worst:.0f} µs ({_check(worst <= 1000)})"]
     return lines
 
 

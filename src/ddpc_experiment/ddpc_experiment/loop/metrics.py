@@ -15,6 +15,9 @@ class Metrics:
     h3_max: float  # m, over the counted samples: the output with a soft upper bound (h3 in the paper, eq. 44)
     h3_violation: float  # max(0, max h3 - bound), m; 0 without a bound
     samples: int  # N
+    # the control phase's share of e2: Sigma over the counted samples after training of ||e_i||^2, / N (so
+    # e2 - e2_control is what the training contributes; with the training counted it is the same for every law)
+    e2_control: float = 0.0
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -42,6 +45,7 @@ def compute_metrics(trajectory, scenario, h3_bound: float | None = None) -> Metr
     counted = np.ones(len(levels), dtype=bool)
     if scenario.metric_samples == "control":
         counted = ~np.asarray(trajectory.training)
+    control = ~np.asarray(trajectory.training)[counted]
     flows = np.asarray(trajectory.flows)[counted]
     errors = errors[counted]
     upper_bounds = [b for b in scenario.controller.soft_bounds if b.upper is not None]
@@ -59,4 +63,5 @@ def compute_metrics(trajectory, scenario, h3_bound: float | None = None) -> Metr
         h3_max=h3_max,
         h3_violation=violation,
         samples=n,
+        e2_control=float(np.sum(errors[control] ** 2) / n),
     )

@@ -32,6 +32,7 @@ class Table2Row:
     h3_max: float
     paper_u2: float | None
     paper_e2: float | None
+    e2_control: float = 0.0  # the control phase's share of e2 (Metrics.e2_control)
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -48,7 +49,7 @@ def paper_h3_bound(upper: float = H3_BOUND) -> SoftOutputBound:
 
 
 def scenario_for(law: str, horizon: int | None = None, constrained: bool = False, base: Scenario | None = None,
-                 qp_backend: str = "osqp") -> Scenario:
+                 qp_backend: str = "daqp") -> Scenario:
     """The paper scenario with the given controller; h3 <= 0.3 m as a soft bound when ``constrained``."""
     base = base or Scenario()
     soft = (paper_h3_bound(H3_BOUND),) if constrained else ()
@@ -57,7 +58,7 @@ def scenario_for(law: str, horizon: int | None = None, constrained: bool = False
     return dataclasses.replace(base, controller=settings)
 
 
-def table2_rows(base: Scenario | None = None, horizons=(5, 10, 15, 20, 25), qp_backend: str = "osqp",
+def table2_rows(base: Scenario | None = None, horizons=(5, 10, 15, 20, 25), qp_backend: str = "daqp",
                 include_constrained: bool = True):
     """min-LS, MPC for each horizon (n_c = n_p - 1), and MPC n_p = 20 with h3 <= 0.3 m."""
     cases = [("minls", None, False)] + [("mpc", h, False) for h in horizons]
@@ -70,7 +71,7 @@ def table2_rows(base: Scenario | None = None, horizons=(5, 10, 15, 20, 25), qp_b
         rows.append(Table2Row(
             controller=law, np=horizon, nc=None if horizon is None else horizon - 1, constrained=constrained,
             u2=metrics.u2, e2=metrics.e2, h3_max=metrics.h3_max,
-            paper_u2=paper[0] if paper else None, paper_e2=paper[1] if paper else None,
+            paper_u2=paper[0] if paper else None, paper_e2=paper[1] if paper else None, e2_control=metrics.e2_control,
         ))
     return rows
 
