@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PACKAGES := src/ddpc_common src/ddpc_plant src/ddpc_quadruple_tank src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
 STAMP := $(VENV)/.ddpc-installed
 
-.PHONY: venv test test-fast test-ros2 demo table2 bench clean
+.PHONY: venv test test-fast test-ros2 demo table2 bench compare clean
 
 venv: $(STAMP)
 
@@ -33,6 +33,12 @@ demo: $(STAMP)
 	$(PY) scripts/ddpc.py demo --out out
 
 table2: demo
+
+compare: $(STAMP)
+	$(PY) scripts/ddpc.py compare
+	$(PY) scripts/ddpc.py compare --h3-max 0.3
+	$(PY) scripts/ddpc.py compare --config scenarios/quadruple_tank_mp.yaml
+	$(PY) scripts/ddpc.py compare --config scenarios/quadruple_tank_nmp.yaml
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis

@@ -52,8 +52,14 @@ controller:
   output_weights: []        # diagonal of Q^PC (eq. 32), one per controlled output ([]: all 1)
   input_weights: []         # diagonal of R^PC (eq. 32), one per input ([]: all 1)
   dither: {amplitude: [], hold: 10.0, seed: 0}   # PRBS +- amplitude added during control ([]: none)
-  soft_bounds: []           # e.g. [{output: 2, upper: 0.3}] for h3 <= 0.3 m (eq. 44);
-                            # also lower, quadratic_weight (1e4 per m^2), linear_weight (1e2 per m)
+  soft_bounds: []           # e.g. [{output: 2, upper: 0.3, relative_degree: 2, margin: 0.001}] for h3 <= 0.3 m
+                            # (eq. 44, as --h3-max sets it); also lower, quadratic_weight (1e4 per m^2),
+                            # linear_weight (1e2 per m), slack (per_sample or shared), scale (0.1 m per slack unit)
 metrics:                    # Table 2
   samples: all              # all samples or only control (after training)
   error_alignment: next     # e_i = z_i+1 - z_ref(t_i+1) (next) or z_i - z_ref(t_i) (same)
+events: []                  # what the plant goes through (README, "Scenario events"), e.g.
+                            # [{kind: parameter, at: 800, name: gamma_1, factor: 0.7},
+                            #  {kind: noise, at: 105, sigma: [0.001, 0.001, 0.001], seed: 0},
+                            #  {kind: leak, at: 600, tank: 0, area: 5.0e-6}, {kind: bias, at: 600, offset: [0, 0.005, 0]},
+                            #  {kind: stuck, at: 900, until: 1100, input: 0}]

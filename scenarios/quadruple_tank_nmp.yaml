@@ -37,7 +37,7 @@ controller:
   selection: [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]   # z = [h1, h2]
   flow_min: [0.0, 0.0]
   flow_max: [3.0e-5, 3.0e-5]
-  qp_backend: osqp
+  qp_backend: daqp
   rank_tolerance: 1.0e-9
   soft_bounds: []
 metrics:

@@ -5,6 +5,8 @@
     ddpc.py conventions                                  how each open convention moves Table 2
     ddpc.py sensitivity                                  how much of Table 2 is round-off
     ddpc.py golden [--write]                             the golden figures (tests/golden/figures.json)
+    ddpc.py robustness                                   scenario events against the nominal run
+    ddpc.py compare [--config FILE] [--h3-max M]         the paper's laws beside CFDL-MFAC and DeePC, one figure
     ddpc.py excitation [--np N]                          the paper's MPC under each training excitation
     ddpc.py echo TOPIC [--namespace NS] [--count N]      print a ddpc topic (no ROS 2 needed)
     ddpc.py run [--controller minls|mpc] [--np N] ...    the experiment through the node stack, into a bag
@@ -58,6 +60,52 @@ def cmd_golden(args) -> int:
         print(line)
     print(f"{len(moved)} figures differ from {path}" if moved else f"every figure equals {path}")
     return 1 if moved else 0
+
+
+def cmd_compare(args) -> int:
+    import dataclasses
+
+    from ddpc_experiment.errors import ScenarioError
+    from ddpc_experiment.results import compare
+
+    try:
+        scenario = _scenario_from_args(args)
+    except ScenarioError as error:
+        print(f"ddpc.py compare: {error}", file=sys.stderr)
+        return 2
+    scenario = dataclasses.replace(scenario, training_inside=not args.training_first)
+    if args.search_mfac:
+        best, ranked = compare.mfac_search(scenario)
+        print("CFDL-MFAC grid search (Σe²/N, best ten):")
+        for e2, tuning in ranked[:10]:
+            print(f"  {e2:.4e}  rho={tuning.rho:g} lam={tuning.lam:g} eta={tuning.eta:g} mu={tuning.mu:g}")
+        mfac = best
+    else:
+        mfac = None
+    rows, notes = compare.compare_rows(scenario, tuple(args.deepc_samples), args.deepc_seed, mfac)
+    bound = next((b for b in scenario.controller.soft_bounds if b.upper is not None), None)
+    bounded = f"h{bound.output + 1} (bound {bound.upper:g})" if bound else "h3" if scenario.dims.outputs == 3 else \
+        f"h{min(2, scenario.dims.outputs - 1) + 1}"
+    name = Path(args.config).stem if args.config else "paper"
+    convention = "training first, as Table 2" if args.training_first else "training inside the run, every sample"
+    print(f"{name}{' with ' + bounded if bound else ''}: {convention}; QP backend {scenario.controller.qp_backend}\n")
+    print(compare.format_rows(rows, bounded))
+    for note in notes:
+        print(f"\nnote: {note}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figure = out / f"compare-{name}{'-bound' if bound else ''}.png"
+    compare.plot_rows(rows, figure, [f"h{i + 1} (m)" for i in range(scenario.dims.outputs)])
+    print(f"\nfigure: {figure}")
+    return 0
+
+
+def cmd_robustness(args) -> int:
+    from ddpc_experiment.results.robustness import robustness_table
+
+    print("Each scenario event against the nominal run (paper scenario, Σe²/N of the plant's own levels):\n")
+    print(robustness_table())
+    return 0
 
 
 def cmd_excitation(args) -> int:
@@ -159,8 +207,9 @@ def _scenario_from_args(args):
 
 
 def _print_metrics(title, metrics, stream=None):
-    print(f"{title}: Σu²/N = {metrics.u2:.6e} m⁶/s², Σe²/N = {metrics.e2:.6e} m², max h3 = {metrics.h3_max:.4f} m, "
-          f"h3 violation = {metrics.h3_violation:.4f} m, N = {metrics.samples}", file=stream or sys.stdout)
+    print(f"{title}: Σu²/N = {metrics.u2:.6e} m⁶/s², Σe²/N = {metrics.e2:.6e} m² (control phase "
+          f"{metrics.e2_control:.6e}), max h3 = {metrics.h3_max:.4f} m, h3 violation = {metrics.h3_violation:.4f} m, "
+          f"N = {metrics.samples}", file=stream or sys.stdout)
 
 
 def cmd_run(args) -> int:
@@ -436,6 +485,22 @@ def build_parser() -> argparse.ArgumentParser:
     golden.add_argument("--file", default=str(ROOT / "tests" / "golden" / "figures.json"))
     golden.add_argument("--write", action="store_true", help="regenerate the file (when a change is intended)")
     golden.set_defaults(func=cmd_golden)
+    compare_cmd = sub.add_parser("compare", help="min-LS, PC, PC with preview, CFDL-MFAC and DeePC on one scenario")
+    compare_cmd.add_argument("--config", help="scenario YAML (default: the paper's)")
+    compare_cmd.add_argument("--h3-max", type=float, help="soft bound h3 <= H3_MAX m (eq. 44) for the laws with bounds")
+    compare_cmd.add_argument("--training-first", action="store_true",
+                             help="Table 2's convention (default: training inside the run, as the true-model NMPC)")
+    compare_cmd.add_argument("--deepc-samples", type=int, nargs="+", default=[100, 200, 400, 800],
+                             help="offline data lengths for DeePC (one pair of rows each)")
+    compare_cmd.add_argument("--deepc-seed", type=int, default=0)
+    compare_cmd.add_argument("--search-mfac", action="store_true", help="tune CFDL-MFAC on this scenario first "
+                             "(a 336-point grid) instead of its documented defaults")
+    compare_cmd.add_argument("--out", default="out/compare", help="directory for the figure")
+    compare_cmd.set_defaults(func=cmd_compare, controller=None, np=None, nc=None, qp_backend=None,
+                             no_h3_constraint=False)
+    robustness = sub.add_parser("robustness", help="noise, valve change, leak, sensor bias, stuck pump against the "
+                                                   "nominal run, for min-LS, PC and PC with preview")
+    robustness.set_defaults(func=cmd_robustness)
     sensitivity = sub.add_parser("sensitivity", help="how much of Table 2 is round-off (picometre perturbations)")
     sensitivity.set_defaults(func=cmd_sensitivity)
     excitation = sub.add_parser("excitation", help="the paper's MPC under each training excitation (README table)")

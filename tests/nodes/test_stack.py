@@ -62,3 +62,28 @@ def test_the_quadruple_tank_runs_from_its_scenario_file_and_matches_the_core(con
     assert collector.complete() and collector.store.levels.shape == (scenario.samples + 1, 4)
     _, core = simulate(scenario)
     _assert_same(compute_metrics(collector.trajectory(), scenario), core)
+
+
+def test_scenario_events_are_applied_by_the_plant_node_as_in_process():
+    """Noise, a valve change, a leak, a sensor bias and a sticking pump (README, "Scenario events"): the plant
+    node applies them, and the live run equals the in-process one."""
+    import dataclasses
+
+    from ddpc_experiment.loop.scenario_file import scenario_from_dict, scenario_to_dict
+    from ddpc_plant.events import events_from_dicts
+
+    events = events_from_dicts([
+        {"kind": "noise", "at": 200.0, "sigma": [1e-3, 1e-3, 1e-3], "seed": 7},  # (empty tanks would read < 0)
+        {"kind": "parameter", "at": 800.0, "name": "gamma_1", "factor": 0.7},
+        {"kind": "leak", "at": 1000.0, "tank": 2, "area": 5e-6},
+        {"kind": "bias", "at": 600.0, "offset": [0.0, 0.005, 0.0]},
+        {"kind": "stuck", "at": 1200.0, "until": 1300.0, "input": 0},
+    ])
+    scenario = dataclasses.replace(scenario_for("mpc", 20), events=events)
+    assert scenario_from_dict(scenario_to_dict(scenario)).events == events  # what the bag's scenario record holds
+    collector = run_stack_in_process(scenario, fresh_namespace())
+    assert collector.complete() and collector.rejected_total == 0
+    _, core = simulate(scenario)
+    _assert_same(compute_metrics(collector.trajectory(), scenario), core)
+    _, nominal = simulate(scenario_for("mpc", 20))
+    assert abs(core.e2 - nominal.e2) > 0.01 * nominal.e2  # the events did something (metrics of what was measured)

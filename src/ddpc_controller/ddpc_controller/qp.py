@@ -102,16 +102,19 @@ class DaqpBackend:
         self.residual_tolerance = residual_tolerance
         self._n = hessian_mask.shape[0]
         self._model = None
+        self._hessian = self._constraints = None
 
     def solve(self, hessian, linear, constraints, lower, upper) -> QpSolution:
         n = self._n
         if not np.array_equal(constraints[:n], np.eye(n)):
             raise QpError("DAQP backend needs the first n constraint rows to be simple bounds (identity)")
-        data = dict(H=0.5 * (hessian + hessian.T), f=linear, bupper=np.minimum(upper, self._INFINITY),
-                    blower=np.maximum(lower, -self._INFINITY))
-        if constraints.shape[0] > n:  # daqp.Model.update fails on an A with no rows (simple bounds only)
-            data["A"] = np.ascontiguousarray(constraints[n:])
-        elif self._model is None:
+        data = dict(f=linear, bupper=np.minimum(upper, self._INFINITY), blower=np.maximum(lower, -self._INFINITY))
+        # H and A only when they changed (a constant H, as DeePC's, is then factorized once)
+        if self._model is None or not np.array_equal(hessian, self._hessian):
+            data["H"], self._hessian = 0.5 * (hessian + hessian.T), hessian.copy()
+        if constraints.shape[0] > n and (self._model is None or not np.array_equal(constraints, self._constraints)):
+            data["A"], self._constraints = np.ascontiguousarray(constraints[n:]), constraints.copy()
+        elif self._model is None:  # daqp.Model.update fails on an A with no rows (simple bounds only)
             data["A"] = np.zeros((0, n))
         start = time.perf_counter()
         if self._model is None:

@@ -22,6 +22,7 @@ from ddpc_common.shared_parameters import CLOCK_TOLERANCE, MODE, SAMPLE_TIME, SA
 from ddpc_common.writers import ROLE_WRITERS, writers_parameter
 
 from .errors import PlantParameterError
+from .events import PlantEvents, events_from_json
 from .three_tank import ThreeTankParameters, ThreeTankPlant
 
 TIMING_PARAMETERS = [  # every simulated plant node
@@ -38,6 +39,8 @@ TIMING_PARAMETERS = [  # every simulated plant node
     CLOCK_TOLERANCE,
     ParameterSpec("pumps_off_level", -1.0, "Safe action (conflict on flows): inputs off when a level is at or above "
                   "this, else hold the flows applied before (-1: 90 % of max_level)", -1.0, 1e3, unit="m"),
+    ParameterSpec("events", "", "Scenario events, a JSON list: noise, bias, parameter, leak, stuck (README, "
+                  "'Scenario events'; empty: none)"),
 ]
 PARAMETERS = TIMING_PARAMETERS + [  # the three tanks
     ParameterSpec("initial_levels", [0.0, 0.0, 0.0], "Initial levels h1, h2, h3", 0.0, 10.0, unit="m"),
@@ -77,8 +80,9 @@ class SimulatedPlantNode(DdpcNode):
     def __init__(self, context):
         super().__init__(context)
         p = self.parameters
-        with configuration(*self.errors):
+        with configuration(*self.errors, PlantParameterError):
             self.plant = self.make_plant(p)
+            self.events = PlantEvents(self.plant, events_from_json(p["events"]), self.inputs)
         self.outputs = len(self.plant.levels)
         self.sample = 0
         self.started = False
@@ -88,6 +92,7 @@ class SimulatedPlantNode(DdpcNode):
         self.applied = np.zeros(self.inputs)  # what the pumps did last
         self.sent_at: dict[int, float] = {}  # sample -> wall-clock time its levels were first written, s
         self.last_sent = 0.0
+        self.measured = self.events.measure(0.0)  # what the sensors report for the current sample (once each)
         self._matched_at: float | None = None
         self.levels_topic, self.flows_topic = signal_topics(p)
         self.publish_levels = context.publisher(self.levels_topic)
@@ -123,7 +128,7 @@ class SimulatedPlantNode(DdpcNode):
     def _send(self) -> None:
         if self.sample not in self.sent_at:
             self.sent_at = {self.sample: time.time()}  # before the write: the message's source time is later
-        self.publish_levels(self.sample, self.time, self.plant.levels)
+        self.publish_levels(self.sample, self.time, self.measured)
         self.last_sent = time.monotonic()
 
     def _acausal(self, sample: int) -> bool:
@@ -135,14 +140,14 @@ class SimulatedPlantNode(DdpcNode):
         threshold = self.parameters["pumps_off_level"]
         if threshold < 0:
             threshold = 0.9 * self.plant.parameters.max_level
-        if np.any(self.plant.levels >= threshold):
+        if np.any(self.measured >= threshold):
             return np.zeros(self.inputs)
         return self.applied
 
     def _step(self, flows) -> None:
         if self.safe_mode:
             flows = self._safe_flows()
-        step = self.plant.make_step(flows)
+        step = self.events.make_step(self.time, flows)
         self.applied = np.asarray(step.applied_flows, dtype=float)
         overflow = [1.0 if i in step.overflow else 0.0 for i in range(self.outputs)]
         empty = [1.0 if i in step.empty else 0.0 for i in range(self.outputs)]
@@ -154,6 +159,7 @@ class SimulatedPlantNode(DdpcNode):
         self.publish_diagnostics(self.sample, self.time, [*step.applied_flows, float(step.flows_saturated), *overflow,
                                                           *empty, *self.rejected_counts()])
         self.sample += 1
+        self.measured = self.events.measure(self.time)
         samples = self.parameters["samples"]
         self._send()  # the measurement of the new sample (the last one closes the run)
         if samples and self.sample >= samples:

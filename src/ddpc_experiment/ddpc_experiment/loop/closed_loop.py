@@ -23,6 +23,7 @@ from ddpc_estimator.estimator import NetworkEstimator
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.trajectory import Trajectory
+from ddpc_plant.events import PlantEvents
 from ddpc_plant.three_tank import ThreeTankPlant
 
 
@@ -37,9 +38,10 @@ def controller_settings_for(scenario: Scenario):
 
 
 def build_blocks(scenario: Scenario):
-    """(plant, estimator, controller) for ``scenario``."""
+    """(plant, estimator, controller) for ``scenario``; the plant goes through the scenario's events
+    (``plant.make_step(time, flows)``, ``plant.measure(time)``), as the plant node does."""
     plant_class = {"three_tank": ThreeTankPlant, "quadruple_tank": QuadrupleTankPlant}[plant_model(scenario.plant)]
-    plant = plant_class(scenario.plant, scenario.initial_levels)
+    plant = PlantEvents(plant_class(scenario.plant, scenario.initial_levels), scenario.events, scenario.dims.inputs)
     estimator = NetworkEstimator(scenario.dims, scenario.estimator, scenario.filter_implementation)
     controller = AdaptiveController(scenario.dims, controller_settings_for(scenario), scenario.sample_time)
     return plant, estimator, controller
@@ -54,16 +56,20 @@ def simulate(scenario: Scenario, observe=None) -> tuple[Trajectory, Metrics]:
     flows = np.zeros((count, scenario.dims.inputs))
     references = np.zeros((count, len(scenario.controller.selection)))
     training = np.zeros(count, dtype=bool)
+    true_levels = np.zeros((count + 1, levels.shape[1]))
     previous = None
     for k, time in enumerate(times):
-        measured = plant.levels.copy()
+        measured = plant.measure(time)
+        true_levels[k] = plant.plant.levels
         weights = estimator.make_step(measured, previous).weights
         result = controller.make_step(time, measured, weights)
         if observe is not None:
             observe(k, controller, result)
-        plant.make_step(result.flows)
+        plant.make_step(time, result.flows)
         previous = result.flows
         levels[k], flows[k], references[k] = measured, result.flows, controller.reference(time)
         training[k] = result.law == "training"
-    trajectory = Trajectory(times, levels, flows, references, training, plant.levels.copy())
+    true_levels[-1] = plant.plant.levels
+    trajectory = Trajectory(times, levels, flows, references, training, plant.measure(times[-1] + scenario.sample_time),
+                            true_levels if scenario.events else None)
     return trajectory, compute_metrics(trajectory, scenario)

@@ -3,11 +3,13 @@ exactly what the in-process loop (closed_loop.py) runs."""
 
 from __future__ import annotations
 
+import json
 import math
 
 from ddpc_common import contract
 from ddpc_controller.references import schedule_table
 from ddpc_experiment.loop.scenario import Scenario, plant_model
+from ddpc_plant.events import event_to_dict
 
 # plant model -> (package, executable) of its node
 PLANT_NODES = {"three_tank": ("ddpc_plant", "plant_node"), "quadruple_tank": ("ddpc_quadruple_tank",
@@ -35,7 +37,8 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
     soft = ctl.soft_bounds[0] if ctl.soft_bounds else None
     ends, rows = schedule_table(ctl.references)
     timing = {"sample_time": plant.sample_time, "mode": mode, "rate": rate, "samples": samples,
-              "initial_levels": list(scenario.initial_levels)}
+              "initial_levels": list(scenario.initial_levels),
+              "events": json.dumps([event_to_dict(event) for event in scenario.events]) if scenario.events else ""}
     if plant_model(plant) == "three_tank":
         model = {"integrator": plant.integrator, "substeps": plant.substeps, "tank_area": plant.tank_area,
                  "pipe_area": plant.pipe_area, "max_level": plant.max_level, "max_flow": plant.max_flow,

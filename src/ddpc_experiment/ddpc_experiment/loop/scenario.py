@@ -24,6 +24,7 @@ from ddpc_controller.controller import ControllerSettings
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_estimator.network import NetworkDimensions
 from ddpc_experiment.errors import ScenarioError
+from ddpc_plant.events import PlantEvent
 from ddpc_plant.three_tank import ThreeTankParameters
 
 METRIC_SAMPLES = ("all", "control")
@@ -52,6 +53,7 @@ class Scenario:
     training_inside: bool = False
     metric_samples: str = "all"
     error_alignment: str = "next"
+    events: tuple[PlantEvent, ...] = ()  # applied by the plant (node or in process): ddpc_plant/events.py
 
     def __post_init__(self) -> None:
         check_choice("metric_samples", self.metric_samples, METRIC_SAMPLES, ScenarioError)

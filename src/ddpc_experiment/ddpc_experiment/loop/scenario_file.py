@@ -20,6 +20,7 @@ from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.scenario import PLANT_MODELS, Scenario, plant_model
 from ddpc_experiment.loop.scenario_fields import check_fields
+from ddpc_plant.events import event_to_dict, events_from_dicts
 
 PLANT_KEYS = {name: {f.name for f in dataclasses.fields(kind)} | {"model"}
               for name, (kind, _, _) in PLANT_MODELS.items()}
@@ -35,6 +36,7 @@ SECTIONS = {
     "controller": {"law", "horizon", "control_horizon", "qp_backend", "rank_tolerance", "flow_min", "flow_max",
                    "soft_bounds", "selection", "output_weights", "input_weights", "dither"},
     "metrics": {"samples", "error_alignment"},
+    "events": None,  # a list of events (ddpc_plant/events.py; README, "Scenario events")
 }
 SOFT_BOUND_KEYS = {"output", "upper", "lower", "quadratic_weight", "linear_weight", "slack", "scale",
                    "relative_degree", "margin"}
@@ -183,6 +185,7 @@ def _scenario(data: dict, base: Scenario) -> Scenario:
         training_inside=bool(train.get("inside_duration", base.training_inside)),
         metric_samples=metrics.get("samples", base.metric_samples),
         error_alignment=metrics.get("error_alignment", base.error_alignment),
+        events=events_from_dicts(data.get("events") or ()),
     )
 
 
@@ -205,6 +208,11 @@ def scenario_from_dict(data: dict) -> Scenario:
     except (ValueError, TypeError) as error:
         raise ScenarioError(f"invalid scenario: {error}") from None
     plant, levels = scenario.plant, scenario.initial_levels
+    for index, event in enumerate(scenario.events):
+        try:
+            event.check(scenario.dims.outputs, scenario.dims.inputs, plant)
+        except ValueError as error:
+            raise ScenarioError(f"scenario field 'events[{index}]' is invalid: {error}") from None
     if scenario.filter_implementation not in ("fast", "full"):
         raise ScenarioError(f"scenario field 'estimator.filter' = {scenario.filter_implementation!r} is invalid: "
                             "valid values are ['fast', 'full']")
@@ -251,6 +259,7 @@ def scenario_to_dict(scenario: Scenario) -> dict:
                                   "seed": ctl.dither.seed},
                        "soft_bounds": [dataclasses.asdict(b) for b in ctl.soft_bounds]},
         "metrics": {"samples": scenario.metric_samples, "error_alignment": scenario.error_alignment},
+        "events": [event_to_dict(event) for event in scenario.events],
     }
 
 

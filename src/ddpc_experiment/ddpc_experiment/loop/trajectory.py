@@ -17,3 +17,13 @@ class Trajectory:
     references: np.ndarray  # (N, l), m: z_ref(t_k)
     training: np.ndarray  # (N,), bool
     final_levels: np.ndarray | None = None  # y_N, m
+    # the plant's own levels, (N + 1, r) with y_N, where they differ from the measured ones (scenario events:
+    # noise, bias); in process only
+    true_levels: np.ndarray | None = None
+
+    def as_true(self) -> "Trajectory":
+        """This run with the plant's own levels in place of the measured ones (itself without events)."""
+        if self.true_levels is None:
+            return self
+        return Trajectory(self.times, self.true_levels[:-1], self.flows, self.references, self.training,
+                          self.true_levels[-1])

@@ -1,0 +1,200 @@
+"""The paper's controllers beside other controllers on one scenario (``ddpc.py compare``).
+
+Every row runs the same plant, excitation (the scenario's training phase),
+references and metrics in the in-process loop (closed_loop.py); only the law
+that acts after the training differs. Figures: Σe²/N and its control-phase
+part (Metrics.e2_control), Σu²/N, max of the bounded output and its violation,
+the data each law used, and the time per control step (median and p99 of the
+law's ``make_step``, measured in this process).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ddpc_experiment.loop.closed_loop import build_blocks
+from ddpc_experiment.loop.metrics import compute_metrics
+from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.trajectory import Trajectory
+from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning
+from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
+
+DEEPC_SAMPLES = (100, 200, 400, 800)  # offline data lengths shown; 400 is the row the issue's DeePC used
+NMPC_MISSING = "do-mpc is not installed (pip install '.[peers]'); the true-model NMPC row is not run"
+
+
+@dataclass
+class CompareRow:
+    controller: str
+    e2: float
+    e2_control: float
+    u2: float
+    bounded_max: float
+    violation: float
+    data: str
+    step_median_ms: float
+    step_p99_ms: float
+    trajectory: Trajectory | None = None
+
+
+def offline_data(scenario: Scenario, samples: int, seed: int = 0, hold: float = 20.0, high: float = 0.7):
+    """An open-loop experiment for DeePC: each input an independent random level in [lower, lower + high range],
+    held ``hold`` s, from the scenario's initial levels. Returns (inputs u_i (T, m), outputs y_i+1 (T, r))."""
+    plant, _, _ = build_blocks(dataclasses.replace(scenario, events=()))  # the data come from the nominal plant
+    plant = plant.plant
+    ctl = scenario.controller
+    lower, upper = np.asarray(ctl.lower), np.asarray(ctl.upper)
+    rng = np.random.default_rng(seed)
+    per_level = max(1, int(round(hold / scenario.sample_time)))
+    levels = rng.uniform(0.0, high, size=(samples // per_level + 1, lower.size))
+    inputs = (lower + (upper - lower) * np.repeat(levels, per_level, axis=0))[:samples]
+    outputs = np.empty((samples, plant.levels.size))
+    for i, flows in enumerate(inputs):
+        plant.make_step(flows)
+        outputs[i] = plant.levels
+    return inputs, outputs
+
+
+def run_law(scenario: Scenario, law=None) -> tuple[Trajectory, list[float]]:
+    """The closed loop of ``simulate`` with the controller's law replaced by ``law`` (None: the scenario's)."""
+    plant, estimator, controller = build_blocks(scenario)
+    if law is not None:
+        controller.law = law
+    count = scenario.samples
+    times = np.arange(count) * scenario.sample_time
+    levels = np.zeros((count, scenario.dims.outputs))
+    flows = np.zeros((count, scenario.dims.inputs))
+    references = np.zeros((count, len(scenario.controller.selection)))
+    training = np.zeros(count, dtype=bool)
+    steps, previous = [], None
+    for k, now in enumerate(times):
+        measured = plant.measure(now)
+        weights = estimator.make_step(measured, previous).weights
+        start = time.perf_counter()
+        result = controller.make_step(now, measured, weights)
+        if result.law != "training":
+            steps.append(time.perf_counter() - start)
+        if hasattr(law, "observe"):
+            law.observe(measured, result.flows)
+        plant.make_step(now, result.flows)
+        previous = result.flows
+        levels[k], flows[k], references[k] = measured, result.flows, controller.reference(now)
+        training[k] = result.law == "training"
+    final = plant.measure(times[-1] + scenario.sample_time)
+    return Trajectory(times, levels, flows, references, training, final), steps
+
+
+def _row(name: str, scenario: Scenario, law, data: str) -> CompareRow:
+    trajectory, steps = run_law(scenario, law)
+    metrics = compute_metrics(trajectory, scenario)
+    steps_ms = np.asarray(steps) * 1e3
+    return CompareRow(name, metrics.e2, metrics.e2_control, metrics.u2, metrics.h3_max, metrics.h3_violation, data,
+                      float(np.median(steps_ms)), float(np.percentile(steps_ms, 99)), trajectory)
+
+
+def _with(scenario: Scenario, **controller_changes) -> Scenario:
+    return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, **controller_changes))
+
+
+def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: int = 0,
+                 mfac: MfacTuning | None = None, deepc: DeepcTuning | None = None) -> tuple[list[CompareRow], list[str]]:
+    """One row per controller, and notes on rows that could not run."""
+    training = scenario.controller.training
+    trained = f"{int(round(training.duration / scenario.sample_time))} training samples (online)"
+    if scenario.output_lags < 2 or scenario.input_lags < 3:
+        raise ValueError("compare needs n_y >= 2 and n_u >= 3 (MFAC reads y_k-1 and u_k-2 from the history)")
+    rows = [
+        _row("min-LS (eq. 28)", _with(scenario, law="minls", preview=False), None, trained),
+        _row(f"PC n_p = {scenario.controller.horizon} (eq. 32), held reference", _with(scenario, law="mpc",
+                                                                                     preview=False), None, trained),
+        _row(f"PC n_p = {scenario.controller.horizon}, reference preview", _with(scenario, law="mpc", preview=True),
+             None, trained),
+    ]
+    ctl = scenario.controller
+    rows.append(_row("CFDL-MFAC (Hou & Jin 2011)", _with(scenario, law="minls", preview=False),
+                     MfacLaw(ctl.selection, ctl.lower, ctl.upper, mfac), "the loop's last two samples"))
+    notes = []
+    for samples in deepc_samples:
+        for preview in (False, True):
+            try:
+                inputs, outputs = offline_data(scenario, samples, deepc_seed)
+                law = DeepcLaw(inputs, outputs, ctl.selection, ctl.lower, ctl.upper, ctl.soft_bounds, deepc,
+                               backend=ctl.qp_backend)
+            except ValueError as error:
+                notes.append(f"DeePC, {samples} offline samples: {error}")
+                break
+            t = law.tuning
+            rows.append(_row(f"DeePC T_ini = {t.past}, N = {t.horizon}, T = {samples}, "
+                             f"{'preview' if preview else 'held'}",
+                             _with(scenario, law="mpc", preview=preview), law,
+                             f"{samples} offline samples (random levels, seed {deepc_seed}) + training"))
+    if importlib.util.find_spec("do_mpc") is None:
+        notes.append(NMPC_MISSING)
+    else:
+        notes.append("do-mpc is installed, but the true-model NMPC row is not implemented yet")
+    return rows, notes
+
+
+def format_rows(rows: list[CompareRow], bounded: str) -> str:
+    lines = [f"| controller | Σe²/N (m²) | control phase | Σu²/N | max {bounded} | violation | data used | "
+             "step median / p99 (ms) |", "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        lines.append(f"| {row.controller} | {row.e2:.4e} | {row.e2_control:.4e} | {row.u2:.4e} | "
+                     f"{row.bounded_max:.4f} | {row.violation:.4f} | {row.data} | {row.step_median_ms:.2f} / "
+                     f"{row.step_p99_ms:.2f} |")
+    return "\n".join(lines)
+
+
+def plot_rows(rows: list[CompareRow], path, labels) -> None:
+    """One overlay figure: every level, per controller (DeePC with 400 offline samples), with the reference."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lengths = sorted({int(r.data.split()[0]) for r in rows if r.controller.startswith("DeePC")})
+    shown_length = 400 if 400 in lengths else (lengths[-1] if lengths else None)  # one DeePC data length
+    shown = [r for r in rows if r.trajectory is not None and (not r.controller.startswith("DeePC")
+                                                               or r.data.startswith(f"{shown_length} "))]
+    outputs = shown[0].trajectory.levels.shape[1]
+    figure, axes = plt.subplots(outputs, 1, figsize=(10, 2.6 * outputs), sharex=True)
+    for index, axis in enumerate(np.atleast_1d(axes)):
+        for row in shown:
+            axis.plot(row.trajectory.times, row.trajectory.levels[:, index], lw=1.0, label=row.controller)
+        refs = shown[0].trajectory.references
+        if index < refs.shape[1]:
+            axis.plot(shown[0].trajectory.times, refs[:, index], "k--", lw=0.8, label="reference")
+        axis.set_ylabel(labels[index] if index < len(labels) else f"y{index + 1}")
+        axis.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=7, ncol=2)
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+MFAC_GRID = {"rho": (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0), "lam": (3e-5, 1e-4, 3e-4, 1e-3),
+             "eta": (0.1, 0.5, 1.0), "mu": (1e-2, 1e-1, 1.0, 10.0)}
+
+
+def mfac_search(scenario: Scenario, grid=None) -> tuple[MfacTuning, list[tuple[float, MfacTuning]]]:
+    """The documented search for the CFDL-MFAC tuning: every point of ``grid`` (default MFAC_GRID, 336 runs) on
+    ``scenario``, ranked by Σe²/N. Returns the best tuning and every (Σe²/N, tuning), best first."""
+    import itertools
+
+    grid = grid or MFAC_GRID
+    ctl = scenario.controller
+    base = _with(scenario, law="minls", preview=False)
+    results = []
+    for values in itertools.product(*grid.values()):
+        tuning = MfacTuning(**dict(zip(grid, values)))
+        trajectory, _ = run_law(base, MfacLaw(ctl.selection, ctl.lower, ctl.upper, tuning))
+        e2 = compute_metrics(trajectory, base).e2
+        results.append((e2 if np.isfinite(e2) else np.inf, tuning))
+    results.sort(key=lambda item: item[0])
+    return results[0][1], results

@@ -1,0 +1,52 @@
+"""Each scenario event against the nominal run, for min-LS, PC and PC with preview (``ddpc.py robustness``).
+
+The events are the plant's (ddpc_plant/events.py), on the paper scenario (training first, as Table 2);
+event times are times of the run, s. Σe²/N is computed from the plant's own levels (``Trajectory.as_true``):
+with noise or a biased sensor the measured error is not the error the process sees.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ddpc_experiment.loop.closed_loop import simulate
+from ddpc_experiment.loop.metrics import compute_metrics
+from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.results.table2 import scenario_for
+from ddpc_plant.events import events_from_dicts
+
+EVENTS = {
+    "nominal": [],
+    "noise σ = 1 mm on every level (seed 0)": [{"kind": "noise", "at": 105.0, "sigma": [1e-3, 1e-3, 1e-3]}],
+    "valve: γ1 × 0.7 from 800 s": [{"kind": "parameter", "at": 800.0, "name": "gamma_1", "factor": 0.7}],
+    "leak from tank 1, 5e-6 m² from 600 s": [{"kind": "leak", "at": 600.0, "tank": 0, "area": 5e-6}],
+    "h2 sensor +5 mm from 600 s": [{"kind": "bias", "at": 600.0, "offset": [0.0, 0.005, 0.0]}],
+    "pump 1 stuck 900-1100 s": [{"kind": "stuck", "at": 900.0, "until": 1100.0, "input": 0}],
+}
+LAWS = {"min-LS": ("minls", False), "PC n_p = 20": ("mpc", False), "PC n_p = 20, preview": ("mpc", True)}
+
+
+def robustness_rows(base: Scenario | None = None) -> dict[str, dict[str, tuple[float, float]]]:
+    """{event: {law: (Σe²/N of the true levels, max h3)}}."""
+    out = {}
+    for label, items in EVENTS.items():
+        out[label] = {}
+        for name, (law, preview) in LAWS.items():
+            scenario = scenario_for(law, 20, base=base)
+            scenario = dataclasses.replace(scenario, events=events_from_dicts(items), controller=dataclasses.replace(
+                scenario.controller, preview=preview))
+            trajectory, _ = simulate(scenario)
+            metrics = compute_metrics(trajectory.as_true(), scenario)
+            out[label][name] = (metrics.e2, metrics.h3_max)
+    return out
+
+
+def robustness_table(base: Scenario | None = None) -> str:
+    rows = robustness_rows(base)
+    nominal = rows["nominal"]
+    lines = ["| event | " + " | ".join(f"{name}: Σe²/N (× nominal)" for name in LAWS) + " |",
+             "|---|" + "---|" * len(LAWS)]
+    for label, cells in rows.items():
+        lines.append(f"| {label} | " + " | ".join(
+            f"{cells[name][0]:.4e} ({cells[name][0] / nominal[name][0]:.2f})" for name in LAWS) + " |")
+    return "\n".join(lines)

@@ -1,0 +1,82 @@
+"""The controllers of ``ddpc.py compare``: CFDL-MFAC and DeePC on hand-worked cases, and the table."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning, hankel
+from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
+from ddpc_experiment.results.compare import compare_rows, format_rows
+
+
+def test_mfac_one_step_by_hand():
+    """l = m = 1, inputs in [0, 2]: Delta u = (1.0 - 0.6) / 2 = 0.2 scaled, Delta y = 0.05.
+
+    Phi = 0.03 + 0.5 (0.05 - 0.03 * 0.2) 0.2 / (0.01 + 0.04) = 0.118;
+    u = 0.5 + 0.6 * 0.118 (0.3 - 0.2) / (2e-3 + 0.118^2), scaled, times 2.
+    """
+    tuning = MfacTuning(eta=0.5, mu=0.01, rho=0.6, lam=2e-3, phi_initial=0.03, b2=1e-3, alpha=1000.0)
+    law = MfacLaw([[1.0]], [0.0], [2.0], tuning)
+    result = law.make_step(None, np.array([0.2, 0.15]), np.array([1.0, 0.6]), np.array([0.3]))
+    assert law.phi[0, 0] == pytest.approx(0.118, rel=1e-12)
+    expected = 0.5 + 0.6 * 0.118 * 0.1 / (2e-3 + 0.118**2)
+    assert result.flows[0] == pytest.approx(2.0 * min(expected, 1.0), rel=1e-12)
+
+
+def test_mfac_resets_a_diagonal_that_changed_sign():
+    law = MfacLaw([[1.0]], [0.0], [1.0], MfacTuning(eta=1.0, mu=1e-6, phi_initial=0.03))
+    law.make_step(None, np.array([0.1, 0.2]), np.array([0.5, 0.4]), np.array([0.3]))  # Delta y < 0 for Delta u > 0
+    assert law.phi[0, 0] == 0.03
+
+
+def test_hankel_by_hand():
+    signal = np.arange(10.0).reshape(5, 2)  # rows (0,1), (2,3), ...
+    np.testing.assert_array_equal(hankel(signal, 2), [[0, 2, 4, 6], [1, 3, 5, 7], [2, 4, 6, 8], [3, 5, 7, 9]])
+
+
+def test_deepc_predicts_a_linear_plant_exactly_from_its_data():
+    """y_i+1 = 0.9 y_i + 0.5 u_i: with exact data, the chosen g's Y_f g is that plant's answer to U_f g."""
+    rng = np.random.default_rng(1)
+    inputs, outputs, y = rng.uniform(0, 1, (200, 1)), np.zeros((200, 1)), 0.0
+    for i, u in enumerate(inputs[:, 0]):
+        y = 0.9 * y + 0.5 * u
+        outputs[i] = y
+    tuning = DeepcTuning(past=3, horizon=6, lambda_g=1e-9, lambda_y=1e6, lambda_u=1e6, lambda_one=0.0)
+    law = DeepcLaw(inputs, outputs, [[1.0]], [0.0], [1.0], tuning=tuning)
+    y, history = 0.0, []
+    for u in (0.2, 0.7, 0.4, 0.1):
+        law.observe([y], [u])
+        history.append(y)
+        y = 0.9 * y + 0.5 * u
+    result = law.make_step(None, np.array([y]), np.array([0.1]), np.array([2.0]))
+    moves = law.u_future @ law.last_g
+    predicted = law.y_future @ law.last_g
+    state, expected = y, []
+    for u in moves:
+        state = 0.9 * state + 0.5 * u
+        expected.append(state)
+    np.testing.assert_allclose(predicted, expected, atol=1e-5)
+    assert 0.0 <= result.flows[0] <= 1.0
+
+
+def test_deepc_refuses_too_little_data_with_what_it_needs():
+    with pytest.raises(ValueError, match="at least 89 offline samples"):
+        DeepcLaw(np.zeros((80, 2)), np.zeros((80, 3)), np.eye(3)[:2], [0, 0], [1, 1])
+
+
+def test_compare_fills_every_row():
+    scenario = dataclasses.replace(Scenario(), duration=400.0, training_inside=True)
+    rows, notes = compare_rows(scenario, deepc_samples=(60, 200))
+    names = [row.controller for row in rows]
+    assert names[:4] == ["min-LS (eq. 28)", "PC n_p = 20 (eq. 32), held reference", "PC n_p = 20, reference preview",
+                         "CFDL-MFAC (Hou & Jin 2011)"]
+    assert [n for n in names if n.startswith("DeePC")] == ["DeePC T_ini = 5, N = 20, T = 200, held",
+                                                          "DeePC T_ini = 5, N = 20, T = 200, preview"]  # 60: too few
+    assert any("DeePC, 60 offline samples" in note and "at least 89" in note for note in notes)
+    for row in rows:
+        assert np.isfinite([row.e2, row.e2_control, row.u2, row.step_median_ms, row.step_p99_ms]).all(), row
+        assert 0 < row.e2_control < row.e2
+    table = format_rows(rows, "h3")
+    assert table.count("\n") == len(rows) + 1
