@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 PACKAGES := src/ddpc_common src/ddpc_plant src/ddpc_quadruple_tank src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
 STAMP := $(VENV)/.ddpc-installed
 
-.PHONY: venv test test-fast test-ros2 demo table2 bench compare clean
+.PHONY: venv test test-fast test-ros2 demo table2 bench compare peers clean
 
 venv: $(STAMP)
 
@@ -33,6 +33,10 @@ demo: $(STAMP)
 	$(PY) scripts/ddpc.py demo --out out
 
 table2: demo
+
+# optional: do-mpc and CasADi for the true-model NMPC row of `make compare`
+peers: $(STAMP)
+	$(PY) -m pip install --quiet -r requirements-peers.txt
 
 compare: $(STAMP)
 	$(PY) scripts/ddpc.py compare

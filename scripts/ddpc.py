@@ -95,7 +95,8 @@ def cmd_compare(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     figure = out / f"compare-{name}{'-bound' if bound else ''}.png"
-    compare.plot_rows(rows, figure, [f"h{i + 1} (m)" for i in range(scenario.dims.outputs)])
+    compare.plot_rows(rows, figure, [f"h{i + 1} (m)" for i in range(scenario.dims.outputs)],
+                      scenario.controller.soft_bounds)
     print(f"\nfigure: {figure}")
     return 0
 

@@ -11,6 +11,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
     ],
     install_requires=["setuptools"],
+    extras_require={"peers": ["do-mpc==5.1.2", "casadi==3.8.2"]},  # ddpc.py compare's true-model NMPC
     zip_safe=True,
     maintainer="ddpc developers",
     maintainer_email="dev@ddpc.invalid",

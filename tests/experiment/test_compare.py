@@ -80,3 +80,23 @@ def test_compare_fills_every_row():
         assert 0 < row.e2_control < row.e2
     table = format_rows(rows, "h3")
     assert table.count("\n") == len(rows) + 1
+
+
+@pytest.mark.slow
+def test_the_true_model_nmpc_reproduces_the_issue_figures():
+    """do-mpc + IPOPT on the plant's own equations (optional: make peers): issue 11 measured 3.904e-3 held,
+    2.444e-3 with preview (training inside, every sample)."""
+    from ddpc_experiment.peers import nmpc
+
+    if not nmpc.available():
+        pytest.skip("do-mpc/casadi are not installed (make peers): the optional true-model NMPC is not tested")
+    from ddpc_experiment.results.compare import _row, _with
+
+    scenario = dataclasses.replace(Scenario(), training_inside=True)
+    ctl = scenario.controller
+    held = _row("nmpc", _with(scenario, preview=False), nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower,
+                                                                    ctl.upper), "")
+    assert held.e2 == pytest.approx(3.904e-3, rel=0.01)
+    previewed = _row("nmpc", _with(scenario, preview=True), nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower,
+                                                                        ctl.upper), "")
+    assert previewed.e2 == pytest.approx(2.444e-3, rel=0.02)

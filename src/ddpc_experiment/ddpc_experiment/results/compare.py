@@ -11,7 +11,6 @@ law's ``make_step``, measured in this process).
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import time
 from dataclasses import dataclass
 
@@ -19,13 +18,15 @@ import numpy as np
 
 from ddpc_experiment.loop.closed_loop import build_blocks
 from ddpc_experiment.loop.metrics import compute_metrics
-from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.trajectory import Trajectory
+from ddpc_experiment.peers import nmpc
 from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning
 from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
 
 DEEPC_SAMPLES = (100, 200, 400, 800)  # offline data lengths shown; 400 is the row the issue's DeePC used
-NMPC_MISSING = "do-mpc is not installed (pip install '.[peers]'); the true-model NMPC row is not run"
+NMPC_MISSING = ("do-mpc is not installed (make peers, or pip install 'src/ddpc_experiment[peers]'); the true-model "
+                "NMPC rows are not run")
 
 
 @dataclass
@@ -133,10 +134,15 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
                              f"{'preview' if preview else 'held'}",
                              _with(scenario, law="mpc", preview=preview), law,
                              f"{samples} offline samples (random levels, seed {deepc_seed}) + training"))
-    if importlib.util.find_spec("do_mpc") is None:
+    if not nmpc.available():
         notes.append(NMPC_MISSING)
+    elif plant_model(scenario.plant) != "three_tank":
+        notes.append("the true-model NMPC knows the three-tank model only; no row for this plant")
     else:
-        notes.append("do-mpc is installed, but the true-model NMPC row is not implemented yet")
+        for preview in (False, True):
+            law = nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower, ctl.upper, ctl.horizon, ctl.soft_bounds)
+            rows.append(_row(f"true-model NMPC n_p = {ctl.horizon} (do-mpc/IPOPT), {'preview' if preview else 'held'}",
+                             _with(scenario, law="mpc", preview=preview), law, "the plant's own equations"))
     return rows, notes
 
 
@@ -150,7 +156,7 @@ def format_rows(rows: list[CompareRow], bounded: str) -> str:
     return "\n".join(lines)
 
 
-def plot_rows(rows: list[CompareRow], path, labels) -> None:
+def plot_rows(rows: list[CompareRow], path, labels, bounds=()) -> None:
     """One overlay figure: every level, per controller (DeePC with 400 offline samples), with the reference."""
     import matplotlib
 
@@ -164,8 +170,13 @@ def plot_rows(rows: list[CompareRow], path, labels) -> None:
     outputs = shown[0].trajectory.levels.shape[1]
     figure, axes = plt.subplots(outputs, 1, figsize=(10, 2.6 * outputs), sharex=True)
     for index, axis in enumerate(np.atleast_1d(axes)):
-        for row in shown:
-            axis.plot(row.trajectory.times, row.trajectory.levels[:, index], lw=1.0, label=row.controller)
+        for number, row in enumerate(shown):
+            style = "--" if "NMPC" in row.controller else "-." if row.controller.startswith("DeePC") else "-"
+            axis.plot(row.trajectory.times, row.trajectory.levels[:, index], style, lw=1.0, label=row.controller,
+                      color=f"C{number % 10}")
+        for bound in bounds:
+            if bound.output == index and bound.upper is not None:
+                axis.axhline(bound.upper, color="r", ls=":", lw=0.8, label=f"soft bound {bound.upper:g}")
         refs = shown[0].trajectory.references
         if index < refs.shape[1]:
             axis.plot(shown[0].trajectory.times, refs[:, index], "k--", lw=0.8, label="reference")
