@@ -7,6 +7,7 @@
     ddpc.py golden [--write]                             the golden figures (tests/golden/figures.json)
     ddpc.py robustness                                   scenario events against the nominal run
     ddpc.py compare [--config FILE] [--h3-max M]         the paper's laws beside CFDL-MFAC and DeePC, one figure
+    ddpc.py fleet --loops N [--workers W] [--duration S] many namespaced loops in realtime, a table per loop
     ddpc.py excitation [--np N]                          the paper's MPC under each training excitation
     ddpc.py echo TOPIC [--namespace NS] [--count N]      print a ddpc topic (no ROS 2 needed)
     ddpc.py run [--controller minls|mpc] [--np N] ...    the experiment through the node stack, into a bag
@@ -99,6 +100,34 @@ def cmd_compare(args) -> int:
                       scenario.controller.soft_bounds)
     print(f"\nfigure: {figure}")
     return 0
+
+
+def cmd_fleet(args) -> int:
+    import dataclasses
+
+    from ddpc_experiment.errors import ScenarioError
+    from ddpc_experiment.stack import fleet
+
+    try:
+        scenario = _scenario_from_args(args)
+    except ScenarioError as error:
+        print(f"ddpc.py fleet: {error}", file=sys.stderr)
+        return 2
+    if args.loops < 1 or args.workers < 1 or args.duration <= 0 or args.rate <= 0:
+        print("ddpc.py fleet: --loops and --workers must be >= 1, --duration and --rate > 0", file=sys.stderr)
+        return 2
+    record = range(args.loops) if args.record == "all" else range(min(int(args.record), args.loops))
+    scenario = dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller))
+    print(f"fleet: {args.loops} loops ({scenario.controller.law}"
+          f"{' n_p = ' + str(scenario.controller.horizon) if scenario.controller.law == 'mpc' else ''}), "
+          f"{args.workers} worker(s) per node kind, realtime x{args.rate:g}, {args.duration:g} s, "
+          f"recording {len(record)} loop(s) into {args.out}", flush=True)
+    result = fleet.run_fleet(scenario, args.loops, args.out, args.workers, args.rate, args.duration, record,
+                             report=lambda line: print(line, flush=True))
+    print()
+    print(fleet.format_result(result))
+    failed = [s for s in result.stats if s.failed]
+    return 1 if failed else 0
 
 
 def cmd_robustness(args) -> int:
@@ -499,6 +528,18 @@ def build_parser() -> argparse.ArgumentParser:
     compare_cmd.add_argument("--out", default="out/compare", help="directory for the figure")
     compare_cmd.set_defaults(func=cmd_compare, controller=None, np=None, nc=None, qp_backend=None,
                              no_h3_constraint=False)
+    fleet_cmd = sub.add_parser("fleet", help="N namespaced loops in realtime in a few container processes")
+    fleet_cmd.add_argument("--loops", type=int, required=True)
+    fleet_cmd.add_argument("--config", help="scenario YAML (default: the paper's); each loop starts from other "
+                           "initial levels")
+    fleet_cmd.add_argument("--controller", choices=("minls", "mpc"))
+    fleet_cmd.add_argument("--np", type=int)
+    fleet_cmd.add_argument("--workers", type=int, default=1, help="container processes per node kind")
+    fleet_cmd.add_argument("--rate", type=float, default=1.0, help="realtime speed-up (1: Ts = 5 s of wall time)")
+    fleet_cmd.add_argument("--duration", type=float, default=60.0, help="wall time, s")
+    fleet_cmd.add_argument("--record", default="1", help="how many loops to record into bags (a number or all)")
+    fleet_cmd.add_argument("--out", default="out/fleet", help="directory for bags, logs and the params file")
+    fleet_cmd.set_defaults(func=cmd_fleet, nc=None, qp_backend=None, h3_max=None, no_h3_constraint=False)
     robustness = sub.add_parser("robustness", help="noise, valve change, leak, sensor bias, stuck pump against the "
                                                    "nominal run, for min-LS, PC and PC with preview")
     robustness.set_defaults(func=cmd_robustness)

@@ -54,7 +54,12 @@ def plant_fields(outputs: int, inputs: int) -> tuple[str, ...]:
     """plant/diagnostics of a simulated plant with r = ``outputs`` levels and m = ``inputs`` flows."""
     return (tuple(f"applied_{i + 1}" for i in range(inputs)) + ("flows_saturated",)
             + tuple(f"overflow_{i + 1}" for i in range(outputs)) + tuple(f"empty_{i + 1}" for i in range(outputs))
-            + REJECT_FIELDS)
+            + PLANT_TIMING_FIELDS + REJECT_FIELDS)
+
+
+# flows_age: samples between the flows applied over [t_k, t_k+1) and sample k (0 on time, >= 1 held late flows,
+# -1 none yet); latency: s from writing levels_k to receiving flows_k (-1: not received before the step)
+PLANT_TIMING_FIELDS = ("flows_age", "latency")
 
 
 

@@ -91,6 +91,7 @@ class SimulatedPlantNode(DdpcNode):
         self.received = RecentValues()  # the flows acted on, by sample
         self.applied = np.zeros(self.inputs)  # what the pumps did last
         self.sent_at: dict[int, float] = {}  # sample -> wall-clock time its levels were first written, s
+        self.latency = -1.0  # s from levels_k to flows_k of the current sample (-1: not yet)
         self.last_sent = 0.0
         self.measured = self.events.measure(0.0)  # what the sensors report for the current sample (once each)
         self._matched_at: float | None = None
@@ -145,6 +146,9 @@ class SimulatedPlantNode(DdpcNode):
         return self.applied
 
     def _step(self, flows) -> None:
+        age = float(self.sample - self.flows_sample) if self.flows_sample >= 0 else -1.0
+        timing = [age, self.latency]
+        self.latency = -1.0
         if self.safe_mode:
             flows = self._safe_flows()
         step = self.events.make_step(self.time, flows)
@@ -157,7 +161,7 @@ class SimulatedPlantNode(DdpcNode):
         if step.empty:
             self.warn_limited("empty", f"sample {self.sample}: tank(s) {[i + 1 for i in step.empty]} ran empty")
         self.publish_diagnostics(self.sample, self.time, [*step.applied_flows, float(step.flows_saturated), *overflow,
-                                                          *empty, *self.rejected_counts()])
+                                                          *empty, *timing, *self.rejected_counts()])
         self.sample += 1
         self.measured = self.events.measure(self.time)
         samples = self.parameters["samples"]
@@ -180,6 +184,7 @@ class SimulatedPlantNode(DdpcNode):
             if self._acausal(k):
                 return
             self.received.add(k, message.values)
+            self.flows_sample, self.latency = k, self._latency(k)
             self._step(message.values)
         else:
             if k > self.sample:
@@ -193,7 +198,13 @@ class SimulatedPlantNode(DdpcNode):
             if self._acausal(k):
                 return
             self.flows, self.flows_sample = message.values, k
+            if k == self.sample:
+                self.latency = self._latency(k)
             self.received.add(k, message.values)
+
+    def _latency(self, sample: int) -> float:
+        sent = self.sent_at.get(sample)
+        return time.time() - sent if sent is not None else -1.0
 
     def _again(self, sample: int, values) -> bool:
         """True (and counted) for a second flows message of a sample already acted on: a re-send, or a

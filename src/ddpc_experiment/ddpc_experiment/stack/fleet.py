@@ -1,0 +1,309 @@
+"""``ddpc.py fleet``: many namespaced loops in realtime, in a few container processes (issue 12).
+
+Loop i runs in ``/<fleet>/loop<i>`` with its own plant, estimator and controller node.
+The nodes of one kind are spread over ``workers`` container processes
+(``ddpc_container``, many nodes on one executor), so a fleet is 3 W processes
+whatever N is. Per loop the scenario differs by its initial levels (uniform in
+[0, ``spread``] m per tank, seeded by the loop index). This process hosts a small
+monitor per loop (plant, estimator and controller diagnostics) and a recorder
+for the loops chosen with ``record``.
+
+Late samples are the plant's: ``flows_age`` >= 1 means the plant applied
+flows of an earlier sample over [t_k, t_k+1) (the controller's flows_k
+came too late); ``latency`` is levels_k -> flows_k at the plant.
+A worker that dies is restarted (an estimator resumes from its checkpoint);
+a plant worker is not (a restarted simulated plant would start its tanks
+again), and its loops are reported failed. Other workers are not touched.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ddpc_common import contract, runtime
+from ddpc_common.node_base import DdpcNode
+from ddpc_experiment.bags.bag import BagWriter
+from ddpc_experiment.bags.recorder import RecorderNode
+from ddpc_experiment.loop.metrics import compute_metrics
+from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, topic_shapes
+from ddpc_experiment.loop.scenario import Scenario, plant_model
+from ddpc_experiment.loop.scenario_file import scenario_to_yaml
+from ddpc_experiment.stack.orchestrator import node_environment, stop_processes
+
+KINDS = ("plant", "estimator", "controller")
+
+
+@dataclass
+class LoopStats:
+    """What the monitor saw of one loop."""
+
+    namespace: str
+    samples: int = 0  # plant diagnostics received (one per sample stepped)
+    late: int = 0  # samples stepped with flows of an earlier sample
+    latencies: list = field(default_factory=list)  # s, levels_k -> flows_k at the plant
+    fallbacks: int = 0  # controller samples that fell back (MPC -> min-LS) or held
+    watchdog: int = 0  # controller samples in its watchdog (weights too old)
+    resets: int = 0  # estimator resets (latest count)
+    failed: str = ""
+    e2: float | None = None  # recorded loops only
+
+    @property
+    def p99_latency(self) -> float:
+        return float(np.percentile(self.latencies, 99)) if self.latencies else float("nan")
+
+
+class LoopMonitor(DdpcNode):
+    """The diagnostics of one loop (plant, estimator, controller), counted into :class:`LoopStats`."""
+
+    def __init__(self, context, stats: LoopStats, outputs: int, inputs: int):
+        super().__init__(context)
+        self.stats = stats
+        fields = contract.plant_fields(outputs, inputs)
+        self._age, self._latency = fields.index("flows_age"), fields.index("latency")
+        self._plant_size = len(fields)
+        self._estimator = contract.estimator_fields(outputs)
+        self._resets = self._estimator.index("resets")
+        self._fallback = contract.CONTROLLER_FIELDS.index("fallback")
+        self._watchdog = contract.CONTROLLER_FIELDS.index("watchdog")
+        context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant)
+        context.subscription(contract.ESTIMATOR_DIAGNOSTICS, self.on_estimator)
+        context.subscription(contract.CONTROLLER_DIAGNOSTICS, self.on_controller)
+
+    def on_plant(self, dims, offset, data) -> None:
+        message = self.receive(contract.PLANT_DIAGNOSTICS, dims, offset, data, (self._plant_size,))
+        if message is None:
+            return
+        self.stats.samples += 1
+        age, latency = message.values[self._age], message.values[self._latency]
+        if age >= 1:
+            self.stats.late += 1
+        if latency >= 0:
+            self.stats.latencies.append(float(latency))
+
+    def on_estimator(self, dims, offset, data) -> None:
+        message = self.receive(contract.ESTIMATOR_DIAGNOSTICS, dims, offset, data, (len(self._estimator),))
+        if message is not None:
+            self.stats.resets = int(message.values[self._resets])
+
+    def on_controller(self, dims, offset, data) -> None:
+        message = self.receive(contract.CONTROLLER_DIAGNOSTICS, dims, offset, data, (len(contract.CONTROLLER_FIELDS),))
+        if message is None:
+            return
+        self.stats.fallbacks += int(message.values[self._fallback] > 0)
+        self.stats.watchdog += int(message.values[self._watchdog] > 0)
+
+
+def loop_scenarios(base: Scenario, loops: int, spread: float = 0.05, seed: int = 0) -> list[Scenario]:
+    """The scenario of each loop: ``base`` with initial levels uniform in [0, spread] m, seeded per loop."""
+    out = []
+    for index in range(loops):
+        rng = np.random.default_rng([seed, index])
+        levels = tuple(float(v) for v in rng.uniform(0.0, spread, len(base.initial_levels)))
+        out.append(dataclasses.replace(base, initial_levels=levels))
+    return out
+
+
+def namespaces(fleet: str, loops: int) -> list[str]:
+    return [f"/{fleet}/loop{index:04d}" for index in range(loops)]
+
+
+def params_sections(scenarios, spaces, rate: float, recorded: set[int], checkpoints: Path) -> dict:
+    """The ROS params file of the fleet: one section per node (``/<fleet>/loop0001/plant_node:``)."""
+    sections = {}
+    for index, (scenario, namespace) in enumerate(zip(scenarios, spaces)):
+        params = node_parameters(scenario, "realtime", rate)
+        params["plant"]["wait_for_subscribers"] = 2 + (index in recorded)  # estimator, controller (, recorder)
+        params["plant"]["start_delay"] = 1.0
+        params["estimator"]["checkpoint"] = str(checkpoints / f"loop{index:04d}.npz")
+        plant_executable = PLANT_NODES[plant_model(scenario.plant)][1]
+        for kind, executable in (("plant", plant_executable), ("estimator", "estimator_node"),
+                                 ("controller", "controller_node")):
+            sections[f"{namespace}/{executable}"] = {"ros__parameters": params[kind]}
+    return sections
+
+
+@dataclass
+class Worker:
+    kind: str
+    names: list[str]
+    loops: list[int]
+    command: list[str]
+    log: Path
+    process: subprocess.Popen | None = None
+    restarts: int = 0
+    code: int | None = None
+    cpu: float = 0.0  # s, user + system, as last read
+
+
+@dataclass
+class FleetResult:
+    stats: list[LoopStats]
+    wall: float
+    workers: list[Worker]
+    cpu_seconds: float  # of every worker process, user + system
+    peak_rss_mb: float  # sum over the workers, sampled
+    samples: int  # per loop, planned
+
+    @property
+    def late(self) -> int:
+        return sum(s.late for s in self.stats)
+
+    @property
+    def p99_latency(self) -> float:
+        values = [v for s in self.stats for v in s.latencies]
+        return float(np.percentile(values, 99)) if values else float("nan")
+
+
+def _cpu_seconds(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
+            parts = handle.read().rsplit(")", 1)[1].split()
+        return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def _rss_mb(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as handle:
+            return next(int(line.split()[1]) for line in handle if line.startswith("VmRSS")) / 1024.0
+    except (OSError, StopIteration, ValueError):
+        return 0.0
+
+
+def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: float = 1.0,
+              duration: float = 60.0, record=(), fleet: str | None = None, seed: int = 0,
+              report=None, report_every: float = 10.0) -> FleetResult:
+    """Run ``loops`` loops for ``duration`` s of wall time; ``report(line)`` gets the live summary."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fleet = fleet or f"fleet{os.getpid()}"
+    samples = max(2, int(round(duration * rate / base.sample_time)))
+    base = dataclasses.replace(base, duration=samples * base.sample_time, training_inside=True)
+    scenarios = loop_scenarios(base, loops, seed=seed)
+    spaces = namespaces(fleet, loops)
+    recorded = set(record)
+    checkpoints = out / "checkpoints"
+    checkpoints.mkdir(exist_ok=True)
+    params_file = out / "fleet_params.yaml"
+    params_file.write_text(yaml.safe_dump(params_sections(scenarios, spaces, rate, recorded, checkpoints)),
+                           encoding="utf-8")
+    plant_executable = PLANT_NODES[plant_model(base.plant)][1]
+    executables = {"plant": plant_executable, "estimator": "estimator_node", "controller": "controller_node"}
+    pool: list[Worker] = []
+    for kind in KINDS:
+        for number, chunk in enumerate(np.array_split(np.arange(loops), min(workers, loops))):
+            names = [f"{spaces[i]}/{executables[kind]}" for i in chunk]
+            command = [sys.executable, "-m", "ddpc_experiment.stack.container", *names, "--ros-args",
+                       "--params-file", str(params_file)]
+            pool.append(Worker(kind, names, [int(i) for i in chunk], command, out / f"{kind}{number}.log"))
+    env = node_environment(runtime.runtime_name())
+    stats = [LoopStats(namespace) for namespace in spaces]
+    monitors = [LoopMonitor(runtime.node_context("ddpc_fleet_monitor", namespace), stat, base.dims.outputs,
+                            base.dims.inputs) for namespace, stat in zip(spaces, stats)]
+    recorders = {}
+    for index in sorted(recorded):
+        bag = BagWriter(out / f"bag_loop{index:04d}", spaces[index], scenario_to_yaml(scenarios[index]))
+        recorders[index] = RecorderNode(runtime.node_context("ddpc_recorder", spaces[index]), samples, bag,
+                                        hold_plant=True, shapes=topic_shapes(scenarios[index]))
+    executor = runtime.executor(*monitors, *recorders.values())
+    start = time.monotonic()
+    cpu_done, peak = 0.0, 0.0
+    try:
+        for worker in pool:
+            _launch(worker, env)
+        next_report = start + report_every
+        while True:
+            executor.spin_once(0.05)
+            running = 0
+            for worker in pool:
+                code = worker.process.poll()
+                if code is None:
+                    running += 1
+                    continue
+                if worker.code is None:
+                    cpu_done += worker.cpu
+                worker.code = code
+                if code != 0 and worker.kind != "plant" and worker.restarts < 3:
+                    worker.restarts += 1
+                    worker.code = None
+                    _launch(worker, env)
+                    running += 1
+                    if report:
+                        report(f"{worker.kind} worker ({len(worker.loops)} loops) exited with {code}: restarted "
+                               f"({worker.restarts})")
+                elif code != 0:
+                    for index in worker.loops:
+                        stats[index].failed = f"{worker.kind} worker exited with {code}"
+            now = time.monotonic()
+            for worker in pool:
+                if worker.process.poll() is None:
+                    worker.cpu = _cpu_seconds(worker.process.pid)
+            if now >= next_report:
+                peak = max(peak, sum(_rss_mb(w.process.pid) for w in pool if w.process.poll() is None))
+                if report:
+                    report(summary_line(stats, samples, now - start))
+                next_report = now + report_every
+            if running == 0:
+                break
+            if now - start > duration + 120.0 + 0.05 * loops:
+                raise TimeoutError(f"the fleet did not finish {duration:.0f} s + grace; see {out}/*.log")
+        for recorder in recorders.values():
+            recorder.drain(executor)
+    finally:
+        stop_processes({str(i): w.process for i, w in enumerate(pool) if w.process is not None})
+        for recorder in recorders.values():
+            recorder.bag.close()
+        executor.shutdown()
+    for index, recorder in recorders.items():
+        try:
+            stats[index].e2 = compute_metrics(recorder.trajectory(), scenarios[index]).e2
+        except (ValueError, IndexError):
+            stats[index].e2 = None
+    return FleetResult(stats, time.monotonic() - start, pool, cpu_done, peak, samples)
+
+
+def _launch(worker: Worker, env: dict) -> None:
+    handle = open(worker.log, "a", encoding="utf-8")
+    worker.process = subprocess.Popen(worker.command, stdout=handle, stderr=subprocess.STDOUT, env=env,
+                                      start_new_session=True)
+    worker.cpu = 0.0
+    handle.close()
+
+
+def summary_line(stats: list[LoopStats], samples: int, elapsed: float) -> str:
+    on_time = sum(1 for s in stats if s.late == 0 and not s.failed)
+    late = sum(s.late for s in stats)
+    worst = max(stats, key=lambda s: (bool(s.failed), s.late, s.p99_latency if s.latencies else 0.0))
+    done = min(s.samples for s in stats) if stats else 0
+    return (f"t = {elapsed:6.0f} s: loops on time {on_time}/{len(stats)}, samples late {late}, slowest loop at "
+            f"{done}/{samples}; worst {worst.namespace} (late {worst.late}, p99 latency "
+            f"{worst.p99_latency * 1e3:.0f} ms{', ' + worst.failed if worst.failed else ''})")
+
+
+def format_result(result: FleetResult, rows: int = 10) -> str:
+    """The per-loop table (the worst ``rows`` loops, then the totals)."""
+    lines = ["| loop | samples | late | p99 latency (ms) | fallbacks | watchdog | resets | Σe²/N | state |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    ranked = sorted(result.stats, key=lambda s: (bool(s.failed), s.late, s.p99_latency if s.latencies else 0),
+                    reverse=True)
+    for s in ranked[:rows]:
+        e2 = f"{s.e2:.4e}" if s.e2 is not None else "–"
+        lines.append(f"| {s.namespace} | {s.samples} | {s.late} | {s.p99_latency * 1e3:.0f} | {s.fallbacks} | "
+                     f"{s.watchdog} | {s.resets} | {e2} | {s.failed or 'ok'} |")
+    loop_samples = sum(s.samples for s in result.stats)
+    lines += ["", f"{len(result.stats)} loops, {loop_samples} loop-samples in {result.wall:.0f} s: late "
+                  f"{result.late}, p99 latency {result.p99_latency * 1e3:.0f} ms, CPU "
+                  f"{1e6 * result.cpu_seconds / max(loop_samples, 1):.0f} µs per loop-sample, memory "
+                  f"{result.peak_rss_mb / max(len(result.stats), 1):.2f} MB per loop ({result.peak_rss_mb:.0f} MB "
+                  f"in {len(result.workers)} workers); restarts {sum(w.restarts for w in result.workers)}"]
+    return "\n".join(lines)
