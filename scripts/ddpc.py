@@ -475,6 +475,8 @@ def cmd_bench(args) -> int:
     result["stack"] = bench_stack.whole_stack(1 if quick else 3)
     print("messaging ...", file=sys.stderr, flush=True)
     result["messaging"] = bench_stack.messaging(200 if quick else 3000)
+    print("fleet capacity (realtime, Ts = 5 s) ...", file=sys.stderr, flush=True)
+    result["fleet"] = bench_stack.fleet_capacity((4,), ("mpc",), 20.0) if quick else bench_stack.fleet_capacity()
     samples = args.soak_samples or (500 if quick else 10**5)
     print(f"memory soak ({samples} samples, realtime) ...", file=sys.stderr, flush=True)
     result["memory_soak"] = bench_stack.memory_soak(samples, args.soak_rate)

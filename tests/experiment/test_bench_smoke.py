@@ -54,6 +54,9 @@ def test_bench_quick_writes_every_figure(tmp_path):
     assert all(key in result["messaging"][path] for path in ("dds", "udp") for key in STATS)
     soak = result["memory_soak"]
     assert soak["samples"] == 300 and set(soak["nodes"]) >= {"plant_node", "estimator_node", "controller_node"}
+    fleet = result["fleet"]
+    assert [(row["law"], row["loops"]) for row in fleet] == [("mpc", 4)] and fleet[0]["late"] == 0
+    assert fleet[0]["samples_per_loop"] == 4 and fleet[0]["memory_mb_per_loop"] > 0
     for heading in ("1. Estimator update", "2. Control cycle", "2b. MPC n_p = 20 with h3", "3. Whole stack", "4. Memory",
-                    "5. Messaging"):
+                    "5. Messaging", "6. Fleet"):
         assert heading in run.stdout

@@ -34,7 +34,7 @@ class FakeContext:
     def subscription(self, spec, callback, keep_all=False):
         self.callbacks[spec.name] = callback
 
-    def timer(self, period, callback):
+    def timer(self, period, callback, phase=0.0):
         self.timers.append((period, callback))
 
     def subscriber_count(self, spec):

@@ -30,7 +30,9 @@ class NodeContext(Protocol):
 
     def subscription(self, spec: TopicSpec, callback: MessageCallback, keep_all: bool = False) -> None: ...
 
-    def timer(self, period: float, callback: Callable[[], None]) -> None: ...
+    def timer(self, period: float, callback: Callable[[], None], phase: float = 0.0) -> None:
+        """``callback`` every ``period`` s; ``phase`` (s, 0 <= phase < period) shifts when in the period it fires."""
+        ...
 
     def subscriber_count(self, spec: TopicSpec) -> int:
         """Readers matched by this node's writer of ``spec``."""

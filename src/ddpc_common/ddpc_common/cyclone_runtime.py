@@ -8,6 +8,9 @@ appears in the ROS 2 graph (``ros_discovery_info``).
 
 from __future__ import annotations
 
+import ctypes
+import heapq
+import itertools
 import logging
 import math
 import os
@@ -105,10 +108,11 @@ class CycloneNodeContext:
         self._reader_topics[spec.name] = reader
         self._publish_graph()
 
-    def timer(self, period: float, callback) -> None:
-        """``callback`` every ``period`` s, on a grid of the monotonic clock: timers of one period fire together,
-        so many nodes in one process wake the executor once per period, not once per node."""
-        self.timers.append([period, (math.floor(time.monotonic() / period) + 1) * period, callback])
+    def timer(self, period: float, callback, phase: float = 0.0) -> None:
+        """``callback`` every ``period`` s, on a grid of the monotonic clock shifted by ``phase`` s: timers of one
+        period and phase fire together, so many nodes in one process wake the executor once, not once per node."""
+        now = time.monotonic()
+        self.timers.append([period, (math.floor((now - phase) / period) + 1) * period + phase, callback])
 
     def subscriber_count(self, spec: contract.TopicSpec) -> int:
         return self.data_writers[spec.name].get_publication_matched_status().current_count
@@ -182,52 +186,102 @@ class CycloneNodeContext:
 
 
 class CycloneExecutor(NodeExecutor):
-    """Spins nodes on one Cyclone WaitSet plus their timers."""
+    """Spins nodes on one Cyclone WaitSet plus their timers.
+
+    The work per wake-up is that of the readers that have data and the timers that
+    are due, not of every node: the WaitSet reports which conditions triggered
+    (``dds_waitset_wait``'s attach arguments), and the timers are in a heap. With
+    many nodes per process (``ddpc_container``) a scan of every reader and timer
+    at each wake-up cost more than the control laws themselves (issue 12).
+    """
 
     def __init__(self, *nodes):
         self._waitset = WaitSet(participant())
         self._attached: dict[int, list] = {}  # node id -> conditions on the waitset
+        self._by_address: dict[int, tuple] = {}  # attach argument -> (node, reader, condition, callback)
+        self._address_of: dict[int, int] = {}  # id(condition) -> attach argument
+        self._timers: list = []  # heap of (due, sequence, node, timer entry)
+        self._timer_count: dict[int, int] = {}  # node id -> timers already in the heap
+        self._sequence = itertools.count()
+        self._waiting: dict[int, tuple] = {}  # id(reader) -> the reader's entry, while samples wait for their writer
+        self._triggered = (ctypes.c_void_p * 64)()
         super().__init__(*nodes)
 
     def _attach(self, node) -> None:
-        """Put the node's readers on the waitset (again after it subscribed to more topics)."""
+        """Put the node's new readers on the waitset and its new timers in the heap (after its callbacks too)."""
         attached = self._attached.setdefault(id(node), [])
-        for _, condition, _ in node.context.readers[len(attached):]:
+        for reader, condition, callback in node.context.readers[len(attached):]:
             self._waitset.attach(condition)
             attached.append(condition)
+            address = ctypes.addressof(self._waitset.attached[-1][1])  # what dds_waitset_wait reports for it
+            self._by_address[address] = (node, reader, condition, callback)
+            self._address_of[id(condition)] = address
+        known = self._timer_count.get(id(node), 0)
+        for entry in node.context.timers[known:]:
+            heapq.heappush(self._timers, (entry[1], next(self._sequence), node, entry))
+        self._timer_count[id(node)] = len(node.context.timers)
+        if len(self._triggered) < len(self._by_address):
+            self._triggered = (ctypes.c_void_p * (2 * len(self._by_address)))()
 
     def _detach(self, node) -> None:
         for condition in self._attached.pop(id(node), []):
             self._waitset.detach(condition)
+            self._by_address.pop(self._address_of.pop(id(condition), None), None)
+        self._timer_count.pop(id(node), None)
+        self._waiting = {key: item for key, item in self._waiting.items() if item[0] is not node}
+
+    def _wait(self, seconds: float) -> list[tuple]:
+        """Block up to ``seconds``; the (node, reader, condition, callback) of every condition that triggered."""
+        count = self._waitset._waitset_wait(self._waitset._ref, self._triggered, len(self._triggered),
+                                            duration(microseconds=int(seconds * 1e6)))
+        if count < 0:
+            raise DDSException(count, "Occurred while waiting on the executor's waitset")
+        found = (self._by_address.get(self._triggered[i]) for i in range(min(count, len(self._triggered))))
+        return [item for item in found if item is not None]
 
     def _dispatch(self, timeout: float) -> None:
-        for node in self.nodes:
-            if len(node.context.readers) != len(self._attached.get(id(node), ())):
-                self._attach(node)
         now = time.monotonic()
-        due = [t[1] for n in self.nodes for t in n.context.timers]
-        waiting = any(queue for n in self.nodes for queue in n.context.pending.values())
-        wait = max(0.0, min([timeout, *(d - now for d in due), *([0.01] if waiting else [])]))
-        self._waitset.wait(duration(microseconds=int(wait * 1e6)))
-        for node in list(self.nodes):
+        wait = timeout
+        if self._timers:
+            wait = min(wait, self._timers[0][0] - now)
+        if self._waiting:
+            wait = min(wait, 0.01)  # samples waiting for their writer's node: look again soon
+        ready = {id(item[1]): item for item in self._wait(max(0.0, wait))}
+        ready.update(self._waiting)
+        touched = {}
+        for key, (node, reader, condition, callback) in ready.items():
+            if node.context.done:
+                continue
             context = node.context
-            for reader, condition, callback in context.readers:
-                queue = context.pending.get(id(reader), [])
-                if not (queue or condition.triggered):
-                    continue  # nothing there: a take() would cost more than asking (many nodes per process)
-                queue += [s for s in reader.take(N=64) if s.sample_info.valid_data]  # disposals are invalid
-                waiting, blocked = [], set()
-                for sample in queue:  # in order per writer: a writer's waiting sample holds back its later ones
-                    handle = sample.sample_info.publication_handle
-                    if handle in blocked or not context.deliver(reader, callback, sample):
-                        blocked.add(handle)
-                        waiting.append(sample)
-                context.pending[id(reader)] = waiting
-            now = time.monotonic()
-            for entry in node.context.timers:
-                if entry[1] <= now:
-                    entry[1] = max(entry[1] + entry[0], now)
-                    entry[2]()
+            queue = context.pending.get(id(reader), [])
+            queue += [s for s in reader.take(N=64) if s.sample_info.valid_data]  # disposals are invalid
+            waiting, blocked = [], set()
+            for sample in queue:  # in order per writer: a writer's waiting sample holds back its later ones
+                handle = sample.sample_info.publication_handle
+                if handle in blocked or not context.deliver(reader, callback, sample):
+                    blocked.add(handle)
+                    waiting.append(sample)
+            context.pending[id(reader)] = waiting
+            if waiting:
+                self._waiting[key] = (node, reader, condition, callback)
+            else:
+                self._waiting.pop(key, None)
+            if condition.triggered:  # more than one take's worth: come back at once
+                self._waiting[key] = (node, reader, condition, callback)
+            touched[id(node)] = node
+        now = time.monotonic()
+        while self._timers and self._timers[0][0] <= now:
+            _, _, node, entry = heapq.heappop(self._timers)
+            if node.context.done or id(node) not in self._attached:
+                continue
+            entry[1] = max(entry[1] + entry[0], now)
+            heapq.heappush(self._timers, (entry[1], next(self._sequence), node, entry))
+            entry[2]()
+            touched[id(node)] = node
+        for node in touched.values():  # callbacks may have subscribed or added timers
+            if not node.context.done and (len(node.context.readers) != len(self._attached.get(id(node), ()))
+                                          or len(node.context.timers) != self._timer_count.get(id(node), 0)):
+                self._attach(node)
 
 
 def node_context(name: str, namespace: str = "", specs=(), overrides: dict | None = None) -> CycloneNodeContext:

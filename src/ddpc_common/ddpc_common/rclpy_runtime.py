@@ -130,8 +130,18 @@ class RclpyNodeContext:
                 found.append(Writer(gid, f"{info.node_namespace.rstrip('/')}/{info.node_name}"))
         return found
 
-    def timer(self, period: float, callback) -> None:
-        self.node.create_timer(period, callback)
+    def timer(self, period: float, callback, phase: float = 0.0) -> None:
+        if phase <= 0.0:
+            self.node.create_timer(period, callback)
+            return
+        started = []
+
+        def start() -> None:  # one shot after ``phase`` s, then every ``period`` s
+            started[0].cancel()
+            callback()
+            self.node.create_timer(period, callback)
+
+        started.append(self.node.create_timer(phase, start))
 
     def subscriber_count(self, spec: contract.TopicSpec) -> int:
         return self._publishers[spec.name].get_subscription_count()

@@ -32,6 +32,8 @@ TIMING_PARAMETERS = [  # every simulated plant node
     ParameterSpec("wait_for_subscribers", 2, "Start once this many readers match the levels topic", 0, 100),
     ParameterSpec("start_delay", 0.5, "Wait this long after the readers matched before sample 0 "
                   "(lets the other nodes match each other too)", 0.0, 60.0, unit="s"),
+    ParameterSpec("phase", 0.0, "Realtime: where in its period the plant samples, as a fraction of it (many plants "
+                  "in one process then do not all sample at once)", 0.0, 0.999999),
     ParameterSpec("resend_timeout", 1.0, "Lockstep: re-send levels if no flows arrive within this", 0.01, 60.0,
                   unit="s"),
     *SIGNALS,
@@ -102,7 +104,8 @@ class SimulatedPlantNode(DdpcNode):
         if p["mode"] == "lockstep":
             context.timer(0.02, self.on_lockstep_timer)
         else:
-            context.timer(p["sample_time"] / p["rate"], self.on_realtime_timer)
+            period = p["sample_time"] / p["rate"]
+            context.timer(period, self.on_realtime_timer, phase=p["phase"] * period)
         self.guard_writers({self.flows_topic: p["flows_writers"]})
 
     def describe(self) -> str:

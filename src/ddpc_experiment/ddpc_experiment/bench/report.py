@@ -14,7 +14,8 @@ def _ms(entry) -> str:
 def format_bench(result: dict) -> str:
     m = result["machine"]
     head = [f"ddpc benchmarks: {m['cpus']} cores, Python {m['python']} ({m['platform']})", ""]
-    sections = (_estimator(result), _control_cycle(result), _stack(result), _memory(result), _messaging(result))
+    sections = (_estimator(result), _control_cycle(result), _stack(result), _memory(result), _messaging(result),
+                _fleet(result))
     return "\n".join(head + [line for section in sections for line in section])
 
 
@@ -112,3 +113,24 @@ def _messaging(result: dict) -> list[str]:
               f"| DDS (ddpc runtime, two processes) | {msg['dds']['median_us']:.0f} | {msg['dds']['p99_us']:.0f} |",
               f"| raw UDP, same payload (Python) | {msg['udp']['median_us']:.0f} | {msg['udp']['p99_us']:.0f} |",
               "", f"target ≤ 5× the raw floor → {msg['ratio_median']:.1f}× ({_check(msg['ratio_median'] <= 5)})"]
+
+
+def _fleet(result: dict) -> list[str]:
+    rows = result.get("fleet") or []
+    if not rows:
+        return []
+    lines = ["", "6. Fleet: N loops in realtime (Ts = 5 s), one container process per node kind", "",
+             "| law | loops | samples per loop | late | p99 latency after the first sample (ms) | p99 with it (ms) | "
+             "CPU per loop-sample (µs) | memory per loop (MB) | meets |", "|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        lines.append(f"| {row['law']} | {row['loops']} | {row['samples_per_loop']} | {row['late']} | "
+                     f"{row['p99_latency_s'] * 1e3:.0f} | {row['p99_latency_first_s'] * 1e3:.0f} | "
+                     f"{'–' if row['cpu_us_per_loop_sample'] is None else round(row['cpu_us_per_loop_sample'])} | "
+                     f"{row['memory_mb_per_loop']:.2f} | "
+                     f"{'yes' if row['meets'] else 'no'} |")
+    capacity = {row["law"]: row["capacity"] for row in rows}
+    pc = capacity.get("mpc", 0)
+    lines += ["", "capacity (no late sample, p99 levels -> flows <= 0.5 s): "
+              + ", ".join(f"{law} {value} loops" for law, value in capacity.items())
+              + f"; target ≥ 1000 PC n_p = 20 loops → {pc} ({_check(pc >= 1000)})"]
+    return lines

@@ -207,3 +207,32 @@ def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
     dds_stats, udp_stats = stats(dds), stats(udp)
     return {"payload_bytes": size, "dds": dds_stats, "udp": udp_stats,
             "ratio_median": dds_stats["median_us"] / udp_stats["median_us"]}
+
+
+def fleet_capacity(loop_counts=(100, 200), laws=("minls", "mpc"), duration: float = 90.0,
+                   latency_limit: float = 0.5) -> list[dict]:
+    """``ddpc.py fleet`` in realtime (Ts = 5 s) for each law and N: late samples, latency, CPU and memory per loop.
+
+    A point meets the target when no sample is late and the p99 of levels -> flows after the first sample
+    is <= ``latency_limit`` s; ``capacity`` is the largest N that met it (of those tried).
+    """
+    from ddpc_experiment.results.table2 import scenario_for
+    from ddpc_experiment.stack.fleet import run_fleet
+
+    rows = []
+    for law in laws:
+        for loops in loop_counts:
+            with tempfile.TemporaryDirectory(prefix="ddpc-fleet-") as out:
+                result = run_fleet(scenario_for(law, 20), loops, out, duration=duration)
+            meets = result.late == 0 and result.steady_p99_latency <= latency_limit and \
+                not any(s.failed for s in result.stats)
+            rows.append({"law": law, "loops": loops, "samples_per_loop": result.samples, "late": result.late,
+                         "p99_latency_s": result.steady_p99_latency, "p99_latency_first_s": result.p99_latency,
+                         "cpu_us_per_loop_sample": result.steady_cpu_us,
+                         "memory_mb_per_loop": result.peak_rss_mb / loops, "meets": meets})
+    for law in laws:
+        met = [row["loops"] for row in rows if row["law"] == law and row["meets"]]
+        for row in rows:
+            if row["law"] == law:
+                row["capacity"] = max(met) if met else 0
+    return rows

@@ -123,6 +123,7 @@ def params_sections(scenarios, spaces, rate: float, recorded: set[int], checkpoi
         params = node_parameters(scenario, "realtime", rate)
         params["plant"]["wait_for_subscribers"] = 2 + (index in recorded)  # estimator, controller (, recorder)
         params["plant"]["start_delay"] = 1.0
+        params["plant"]["phase"] = index / len(scenarios)  # spread the loops' samples over the period
         params["estimator"]["checkpoint"] = str(checkpoints / f"loop{index:04d}.npz")
         plant_executable = PLANT_NODES[plant_model(scenario.plant)][1]
         for kind, executable in (("plant", plant_executable), ("estimator", "estimator_node"),
@@ -149,9 +150,11 @@ class FleetResult:
     stats: list[LoopStats]
     wall: float
     workers: list[Worker]
-    cpu_seconds: float  # of every worker process, user + system
+    cpu_seconds: float  # of every worker process, user + system, start-up included
     peak_rss_mb: float  # sum over the workers, sampled
     samples: int  # per loop, planned
+    steady_cpu_us: float | None = None  # CPU per loop-sample once every loop runs (start-up excluded), µs; None:
+    # the run was too short to tell
 
     @property
     def late(self) -> int:
@@ -160,6 +163,12 @@ class FleetResult:
     @property
     def p99_latency(self) -> float:
         values = [v for s in self.stats for v in s.latencies]
+        return float(np.percentile(values, 99)) if values else float("nan")
+
+    @property
+    def steady_p99_latency(self) -> float:
+        """p99 of levels -> flows after each loop's first sample (that one waits for discovery to settle)."""
+        values = [v for s in self.stats for v in s.latencies[1:]]
         return float(np.percentile(values, 99)) if values else float("nan")
 
 
@@ -218,6 +227,8 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
     executor = runtime.executor(*monitors, *recorders.values())
     start = time.monotonic()
     cpu_done, peak = 0.0, 0.0
+    steady = None  # (cpu s, loop-samples) when the last loop took its first sample
+    steady_cpu_us = None
     try:
         for worker in pool:
             _launch(worker, env)
@@ -248,6 +259,12 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             for worker in pool:
                 if worker.process.poll() is None:
                     worker.cpu = _cpu_seconds(worker.process.pid)
+            total_cpu = cpu_done + sum(w.cpu for w in pool if w.code is None)
+            loop_samples = sum(s.samples for s in stats)
+            if steady is None and all(s.samples >= 1 for s in stats):
+                steady = (total_cpu, loop_samples)
+            elif steady is not None and running == len(pool) and loop_samples > steady[1]:
+                steady_cpu_us = 1e6 * (total_cpu - steady[0]) / (loop_samples - steady[1])
             if now >= next_report:
                 peak = max(peak, sum(_rss_mb(w.process.pid) for w in pool if w.process.poll() is None))
                 if report:
@@ -269,7 +286,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             stats[index].e2 = compute_metrics(recorder.trajectory(), scenarios[index]).e2
         except (ValueError, IndexError):
             stats[index].e2 = None
-    return FleetResult(stats, time.monotonic() - start, pool, cpu_done, peak, samples)
+    return FleetResult(stats, time.monotonic() - start, pool, cpu_done, peak, samples, steady_cpu_us)
 
 
 def _launch(worker: Worker, env: dict) -> None:
@@ -302,8 +319,11 @@ def format_result(result: FleetResult, rows: int = 10) -> str:
                      f"{s.watchdog} | {s.resets} | {e2} | {s.failed or 'ok'} |")
     loop_samples = sum(s.samples for s in result.stats)
     lines += ["", f"{len(result.stats)} loops, {loop_samples} loop-samples in {result.wall:.0f} s: late "
-                  f"{result.late}, p99 latency {result.p99_latency * 1e3:.0f} ms, CPU "
-                  f"{1e6 * result.cpu_seconds / max(loop_samples, 1):.0f} µs per loop-sample, memory "
+                  f"{result.late}, p99 latency {result.p99_latency * 1e3:.0f} ms ({result.steady_p99_latency * 1e3:.0f} "
+                  f"after the first sample), CPU "
+                  f"{'–' if result.steady_cpu_us is None else f'{result.steady_cpu_us:.0f}'} µs per loop-sample once "
+                  "every loop runs "
+                  f"({1e6 * result.cpu_seconds / max(loop_samples, 1):.0f} with start-up), memory "
                   f"{result.peak_rss_mb / max(len(result.stats), 1):.2f} MB per loop ({result.peak_rss_mb:.0f} MB "
                   f"in {len(result.workers)} workers); restarts {sum(w.restarts for w in result.workers)}"]
     return "\n".join(lines)
