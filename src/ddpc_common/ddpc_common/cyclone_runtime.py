@@ -193,6 +193,10 @@ class CycloneExecutor(NodeExecutor):
     (``dds_waitset_wait``'s attach arguments), and the timers are in a heap. With
     many nodes per process (``ddpc_container``) a scan of every reader and timer
     at each wake-up cost more than the control laws themselves (issue 12).
+    cyclonedds-python's ``WaitSet.wait`` does not return which conditions
+    triggered, so ``_wait`` calls its ``_waitset_wait`` with an array, and maps
+    each attach argument (``WaitSet.attached``) back to its reader: internals of
+    cyclonedds 11.0.1, the version requirements.txt pins.
     """
 
     def __init__(self, *nodes):
