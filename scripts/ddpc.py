@@ -122,10 +122,18 @@ def cmd_fleet(args) -> int:
           f"{' n_p = ' + str(scenario.controller.horizon) if scenario.controller.law == 'mpc' else ''}), "
           f"{args.workers} worker(s) per node kind, realtime x{args.rate:g}, {args.duration:g} s, "
           f"recording {len(record)} loop(s) into {args.out}", flush=True)
+    import shlex
+
     result = fleet.run_fleet(scenario, args.loops, args.out, args.workers, args.rate, args.duration, record,
-                             report=lambda line: print(line, flush=True))
+                             report=lambda line: print(line, flush=True),
+                             plant_prefix=shlex.split(args.plant_prefix or ""))
     print()
     print(fleet.format_result(result))
+    if args.json:
+        Path(args.json).write_text(json.dumps({"samples": result.samples, "loops": [
+            {"namespace": s.namespace, "samples": s.samples, "late": s.late, "late_samples": s.late_samples,
+             "p99_latency_s": s.p99_latency, "fallbacks": s.fallbacks, "watchdog": s.watchdog, "resets": s.resets,
+             "e2": s.e2, "failed": s.failed} for s in result.stats]}, indent=1), encoding="utf-8")
     failed = [s for s in result.stats if s.failed]
     return 1 if failed else 0
 
@@ -541,6 +549,9 @@ def build_parser() -> argparse.ArgumentParser:
     fleet_cmd.add_argument("--duration", type=float, default=60.0, help="wall time, s")
     fleet_cmd.add_argument("--record", default="1", help="how many loops to record into bags (a number or all)")
     fleet_cmd.add_argument("--out", default="out/fleet", help="directory for bags, logs and the params file")
+    fleet_cmd.add_argument("--plant-prefix", help="start the plant workers under this command, e.g. "
+                           "'ip netns exec plants' or 'ssh plant-host' (docs/deployment.md)")
+    fleet_cmd.add_argument("--json", help="also write the per-loop figures to this file")
     fleet_cmd.set_defaults(func=cmd_fleet, nc=None, qp_backend=None, h3_max=None, no_h3_constraint=False)
     robustness = sub.add_parser("robustness", help="noise, valve change, leak, sensor bias, stuck pump against the "
                                                    "nominal run, for min-LS, PC and PC with preview")

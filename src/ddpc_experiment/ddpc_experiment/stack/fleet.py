@@ -49,6 +49,7 @@ class LoopStats:
     namespace: str
     samples: int = 0  # plant diagnostics received (one per sample stepped)
     late: int = 0  # samples stepped with flows of an earlier sample
+    late_samples: list = field(default_factory=list)  # which
     latencies: list = field(default_factory=list)  # s, levels_k -> flows_k at the plant
     fallbacks: int = 0  # controller samples that fell back (MPC -> min-LS) or held
     watchdog: int = 0  # controller samples in its watchdog (weights too old)
@@ -86,6 +87,7 @@ class LoopMonitor(DdpcNode):
         age, latency = message.values[self._age], message.values[self._latency]
         if age >= 1:
             self.stats.late += 1
+            self.stats.late_samples.append(message.sample)
         if latency >= 0:
             self.stats.latencies.append(float(latency))
 
@@ -191,8 +193,10 @@ def _rss_mb(pid: int) -> float:
 
 def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: float = 1.0,
               duration: float = 60.0, record=(), fleet: str | None = None, seed: int = 0,
-              report=None, report_every: float = 10.0) -> FleetResult:
-    """Run ``loops`` loops for ``duration`` s of wall time; ``report(line)`` gets the live summary."""
+              report=None, report_every: float = 10.0, plant_prefix=()) -> FleetResult:
+    """Run ``loops`` loops for ``duration`` s of wall time; ``report(line)`` gets the live summary.
+
+    ``plant_prefix``: a command the plant workers are started under (``ip netns exec plants``, ``ssh host``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fleet = fleet or f"fleet{os.getpid()}"
@@ -212,8 +216,8 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
     for kind in KINDS:
         for number, chunk in enumerate(np.array_split(np.arange(loops), min(workers, loops))):
             names = [f"{spaces[i]}/{executables[kind]}" for i in chunk]
-            command = [sys.executable, "-m", "ddpc_experiment.stack.container", *names, "--ros-args",
-                       "--params-file", str(params_file)]
+            command = [*(plant_prefix if kind == "plant" else ()), sys.executable, "-m",
+                       "ddpc_experiment.stack.container", *names, "--ros-args", "--params-file", str(params_file)]
             pool.append(Worker(kind, names, [int(i) for i in chunk], command, out / f"{kind}{number}.log"))
     env = node_environment(runtime.runtime_name())
     stats = [LoopStats(namespace) for namespace in spaces]
