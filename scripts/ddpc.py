@@ -63,16 +63,24 @@ def cmd_golden(args) -> int:
     return 1 if moved else 0
 
 
+def _scenario_or_none(args, command: str):
+    """The scenario of the command line, or None after printing what is wrong with it."""
+    from ddpc_experiment.errors import ScenarioError
+
+    try:
+        return _scenario_from_args(args)
+    except ScenarioError as error:
+        print(f"ddpc.py {command}: {error}", file=sys.stderr)
+        return None
+
+
 def cmd_compare(args) -> int:
     import dataclasses
 
-    from ddpc_experiment.errors import ScenarioError
     from ddpc_experiment.results import compare
 
-    try:
-        scenario = _scenario_from_args(args)
-    except ScenarioError as error:
-        print(f"ddpc.py compare: {error}", file=sys.stderr)
+    scenario = _scenario_or_none(args, "compare")
+    if scenario is None:
         return 2
     scenario = dataclasses.replace(scenario, training_inside=not args.training_first)
     if args.search_mfac:
@@ -103,21 +111,15 @@ def cmd_compare(args) -> int:
 
 
 def cmd_fleet(args) -> int:
-    import dataclasses
-
-    from ddpc_experiment.errors import ScenarioError
     from ddpc_experiment.stack import fleet
 
-    try:
-        scenario = _scenario_from_args(args)
-    except ScenarioError as error:
-        print(f"ddpc.py fleet: {error}", file=sys.stderr)
+    scenario = _scenario_or_none(args, "fleet")
+    if scenario is None:
         return 2
     if args.loops < 1 or args.workers < 1 or args.duration <= 0 or args.rate <= 0:
         print("ddpc.py fleet: --loops and --workers must be >= 1, --duration and --rate > 0", file=sys.stderr)
         return 2
     record = range(args.loops) if args.record == "all" else range(min(int(args.record), args.loops))
-    scenario = dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller))
     print(f"fleet: {args.loops} loops ({scenario.controller.law}"
           f"{' n_p = ' + str(scenario.controller.horizon) if scenario.controller.law == 'mpc' else ''}), "
           f"{args.workers} worker(s) per node kind, realtime x{args.rate:g}, {args.duration:g} s, "

@@ -47,9 +47,12 @@ def build_blocks(scenario: Scenario):
     return plant, estimator, controller
 
 
-def simulate(scenario: Scenario, observe=None) -> tuple[Trajectory, Metrics]:
-    """Run ``scenario``; ``observe(k, controller, result)``, if given, sees every control step."""
+def simulate(scenario: Scenario, observe=None, law=None) -> tuple[Trajectory, Metrics]:
+    """Run ``scenario``; ``observe(k, controller, result)``, if given, sees every control step; ``law``, if
+    given, replaces the controller's law after the training (the peers of ``ddpc.py compare``)."""
     plant, estimator, controller = build_blocks(scenario)
+    if law is not None:
+        controller.law = law
     count = scenario.samples
     times = np.arange(count) * scenario.sample_time
     levels = np.zeros((count, scenario.dims.outputs))

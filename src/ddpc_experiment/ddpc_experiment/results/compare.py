@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ddpc_experiment.loop.closed_loop import build_blocks
+from ddpc_experiment.loop.closed_loop import build_blocks, simulate
 from ddpc_experiment.loop.metrics import compute_metrics
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.trajectory import Trajectory
@@ -61,33 +61,32 @@ def offline_data(scenario: Scenario, samples: int, seed: int = 0, hold: float = 
     return inputs, outputs
 
 
-def run_law(scenario: Scenario, law=None) -> tuple[Trajectory, list[float]]:
-    """The closed loop of ``simulate`` with the controller's law replaced by ``law`` (None: the scenario's)."""
-    plant, estimator, controller = build_blocks(scenario)
-    if law is not None:
-        controller.law = law
-    count = scenario.samples
-    times = np.arange(count) * scenario.sample_time
-    levels = np.zeros((count, scenario.dims.outputs))
-    flows = np.zeros((count, scenario.dims.inputs))
-    references = np.zeros((count, len(scenario.controller.selection)))
-    training = np.zeros(count, dtype=bool)
-    steps, previous = [], None
-    for k, now in enumerate(times):
-        measured = plant.measure(now)
-        weights = estimator.make_step(measured, previous).weights
+class _Timed:
+    """A law whose ``make_step`` calls are timed (wall time, s)."""
+
+    def __init__(self, law):
+        self.law, self.seconds = law, []
+
+    def make_step(self, *args):
         start = time.perf_counter()
-        result = controller.make_step(now, measured, weights)
-        if result.law != "training":
-            steps.append(time.perf_counter() - start)
+        result = self.law.make_step(*args)
+        self.seconds.append(time.perf_counter() - start)
+        return result
+
+
+def run_law(scenario: Scenario, law=None) -> tuple[Trajectory, list[float]]:
+    """``simulate`` with the controller's law replaced by ``law`` (None: the scenario's); the law's step times.
+
+    A law with ``observe(levels, flows)`` (DeePC) also sees every sample, the training's included."""
+    r = scenario.dims.outputs
+    timed = _Timed(law if law is not None else build_blocks(scenario)[2].law)
+
+    def observe(k, controller, result):
         if hasattr(law, "observe"):
-            law.observe(measured, result.flows)
-        plant.make_step(now, result.flows)
-        previous = result.flows
-        levels[k], flows[k], references[k] = measured, result.flows, controller.reference(now)
-        training[k] = result.law == "training"
-    final = plant.measure(times[-1] + scenario.sample_time)
-    return Trajectory(times, levels, flows, references, training, final), steps
+            law.observe(controller.history.outputs[:r], result.flows)
+
+    trajectory, _ = simulate(scenario, observe, timed)
+    return trajectory, timed.seconds
 
 
 def _row(name: str, scenario: Scenario, law, data: str) -> CompareRow:
