@@ -209,6 +209,7 @@ class CycloneExecutor(NodeExecutor):
         self._sequence = itertools.count()
         self._waiting: dict[int, tuple] = {}  # id(reader) -> the reader's entry, while samples wait for their writer
         self._triggered = (ctypes.c_void_p * 64)()
+        self._next_sweep = 0.0  # monotonic time of the next look at every node for readers or timers added
         super().__init__(*nodes)
 
     def _attach(self, node) -> None:
@@ -282,6 +283,9 @@ class CycloneExecutor(NodeExecutor):
             heapq.heappush(self._timers, (entry[1], next(self._sequence), node, entry))
             entry[2]()
             touched[id(node)] = node
+        if now >= self._next_sweep:  # readers or timers added outside any callback (a tool's own code)
+            touched.update((id(node), node) for node in self.nodes)
+            self._next_sweep = now + 1.0
         for node in touched.values():  # callbacks may have subscribed or added timers
             if not node.context.done and (len(node.context.readers) != len(self._attached.get(id(node), ()))
                                           or len(node.context.timers) != self._timer_count.get(id(node), 0)):
