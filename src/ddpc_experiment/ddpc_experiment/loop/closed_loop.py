@@ -37,22 +37,28 @@ def controller_settings_for(scenario: Scenario):
     return dataclasses.replace(settings, references=shifted)
 
 
+def build_plant(scenario: Scenario):
+    """The scenario's plant model at its initial levels (without the scenario's events)."""
+    plant_class = {"three_tank": ThreeTankPlant, "quadruple_tank": QuadrupleTankPlant}[plant_model(scenario.plant)]
+    return plant_class(scenario.plant, scenario.initial_levels)
+
+
 def build_blocks(scenario: Scenario):
     """(plant, estimator, controller) for ``scenario``; the plant goes through the scenario's events
     (``plant.make_step(time, flows)``, ``plant.measure(time)``), as the plant node does."""
-    plant_class = {"three_tank": ThreeTankPlant, "quadruple_tank": QuadrupleTankPlant}[plant_model(scenario.plant)]
-    plant = PlantEvents(plant_class(scenario.plant, scenario.initial_levels), scenario.events, scenario.dims.inputs)
+    plant = PlantEvents(build_plant(scenario), scenario.events, scenario.dims.inputs)
     estimator = NetworkEstimator(scenario.dims, scenario.estimator, scenario.filter_implementation)
     controller = AdaptiveController(scenario.dims, controller_settings_for(scenario), scenario.sample_time)
     return plant, estimator, controller
 
 
-def simulate(scenario: Scenario, observe=None, law=None) -> tuple[Trajectory, Metrics]:
-    """Run ``scenario``; ``observe(k, controller, result)``, if given, sees every control step; ``law``, if
-    given, replaces the controller's law after the training (the peers of ``ddpc.py compare``)."""
+def simulate(scenario: Scenario, observe=None, wrap_law=None) -> tuple[Trajectory, Metrics]:
+    """Run ``scenario``; ``observe(k, controller, result)``, if given, sees every control step;
+    ``wrap_law(law)``, if given, returns the law that acts after the training in place of the scenario's
+    (``ddpc.py compare``: a peer's, or the scenario's own with its steps timed)."""
     plant, estimator, controller = build_blocks(scenario)
-    if law is not None:
-        controller.law = law
+    if wrap_law is not None:
+        controller.law = wrap_law(controller.law)
     count = scenario.samples
     times = np.arange(count) * scenario.sample_time
     levels = np.zeros((count, scenario.dims.outputs))

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ddpc_experiment.loop.closed_loop import build_blocks, simulate
+from ddpc_experiment.loop.closed_loop import build_plant, simulate
 from ddpc_experiment.loop.metrics import compute_metrics
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.trajectory import Trajectory
@@ -46,8 +46,7 @@ class CompareRow:
 def offline_data(scenario: Scenario, samples: int, seed: int = 0, hold: float = 20.0, high: float = 0.7):
     """An open-loop experiment for DeePC: each input an independent random level in [lower, lower + high range],
     held ``hold`` s, from the scenario's initial levels. Returns (inputs u_i (T, m), outputs y_i+1 (T, r))."""
-    plant, _, _ = build_blocks(dataclasses.replace(scenario, events=()))  # the data come from the nominal plant
-    plant = plant.plant
+    plant = build_plant(scenario)  # the data come from the nominal plant: no events
     ctl = scenario.controller
     lower, upper = np.asarray(ctl.lower), np.asarray(ctl.upper)
     rng = np.random.default_rng(seed)
@@ -79,13 +78,18 @@ def run_law(scenario: Scenario, law=None) -> tuple[Trajectory, list[float]]:
 
     A law with ``observe(levels, flows)`` (DeePC) also sees every sample, the training's included."""
     r = scenario.dims.outputs
-    timed = _Timed(law if law is not None else build_blocks(scenario)[2].law)
+    timed = _Timed(law)
 
     def observe(k, controller, result):
         if hasattr(law, "observe"):
             law.observe(controller.history.outputs[:r], result.flows)
 
-    trajectory, _ = simulate(scenario, observe, timed)
+    def wrap(default):
+        if law is None:  # time the scenario's own law
+            timed.law = default
+        return timed
+
+    trajectory, _ = simulate(scenario, observe, wrap)
     return trajectory, timed.seconds
 
 
