@@ -49,6 +49,9 @@ class FakeContext:
     def shutdown(self):
         self.done = True
 
+    def acknowledged(self, timeout=0.0):
+        return True
+
     def close(self):
         self.callbacks, self.timers = {}, []
 

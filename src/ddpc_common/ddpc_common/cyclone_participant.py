@@ -94,8 +94,13 @@ class RosGraph:
     """The ``ros_discovery_info`` of this participant, and what the others publish.
 
     Nodes register with :meth:`update` whenever they create endpoints and with
-    :meth:`remove` when they close; each change republishes the whole list,
-    as rmw_dds_common's graph cache expects. :meth:`node_of` finds the ROS node
+    :meth:`remove` when they close; :meth:`flush` then republishes the whole list,
+    as rmw_dds_common's graph cache expects, once for all the changes since the
+    last flush (the executor flushes before each wait). Publishing at every
+    change, as rmw does, costs a container of n nodes about 4 n messages of up to
+    n entries each: at 1000 nodes some 10^8 bytes to every other participant,
+    which overflowed the loopback socket buffers for minutes and kept discovery
+    from completing (issue 12). :meth:`node_of` finds the ROS node
     that owns a writer GUID, here or in any participant that published its
     ``ros_discovery_info`` (rmw_cyclonedds_cpp does, and so do our nodes).
     """
@@ -110,6 +115,7 @@ class RosGraph:
             Policy.History.KeepAll, Policy.DataRepresentation(use_cdrv0_representation=True)))
         self._nodes: dict[int, NodeEntitiesInfo] = {}
         self._remote: dict[bytes, list[NodeEntitiesInfo]] = {}  # participant GID -> its nodes
+        self._changed = False  # nodes changed since the last publish
 
     def _refresh(self) -> None:
         for sample in self._reader.take(N=1024):
@@ -130,16 +136,22 @@ class RosGraph:
     def update(self, key: int, namespace: str, name: str, readers, writers) -> None:
         self._nodes[key] = NodeEntitiesInfo("/" + namespace.strip("/"), name, [gid(r) for r in readers],
                                             [gid(w) for w in writers])
-        self.publish()
+        self._changed = True
 
     def remove(self, key: int) -> None:
         if self._nodes.pop(key, None) is not None:
+            self._changed = True
+
+    def flush(self) -> None:
+        """Publish the list if it changed since it was last published."""
+        if self._changed:
             self.publish()
 
     def message(self) -> ParticipantEntitiesInfo:
         return ParticipantEntitiesInfo(self._gid, list(self._nodes.values()))
 
     def publish(self) -> None:
+        self._changed = False
         self._writer.write(self.message())
 
 

@@ -52,6 +52,19 @@ def _unsigned(handle: int) -> int:
     return handle & (2**64 - 1)
 
 
+def next_due(due: float, period: float, now: float) -> float:
+    """The timer's next time on its own grid (``due`` + a whole number of periods) after ``now``.
+
+    Ticks missed while the executor was busy are skipped, as rcl's timers skip them, and the
+    timer keeps its phase: many timers spread over a period stay spread after a stall (building
+    hundreds of nodes in a container takes seconds) instead of all firing together from then on.
+    """
+    following = due + period
+    if following < now:
+        following += (math.floor((now - following) / period) + 1) * period
+    return following
+
+
 class CycloneNodeContext:
     """What a ddpc node sees of its runtime: publishers, subscriptions, timers, logger, parameters."""
 
@@ -175,14 +188,21 @@ class CycloneNodeContext:
         self.timers = []
 
     def shutdown(self) -> None:
-        """Stop after the current callback, once every reader has acknowledged what was written."""
-        for name, writer in self.data_writers.items():
+        """Stop after the current callback; the executor closes the node once every reader has
+        acknowledged what it wrote (NodeExecutor.LINGER at most), without holding up the process's other nodes."""
+        self.done = True
+
+    def acknowledged(self, timeout: float = 0.0) -> bool:
+        """True once every matched reader acknowledged every sample written (waiting up to ``timeout`` s)."""
+        deadline = time.monotonic() + timeout
+        for writer in self.data_writers.values():
             try:
-                writer.wait_for_acks(duration(seconds=1))
+                if not writer.wait_for_acks(duration(microseconds=int(1e6 * max(0.0, deadline - time.monotonic())))):
+                    return False
             except (DDSException, AttributeError):
                 # cyclonedds 11.0.1 raises AttributeError on its own timeout path (pub.py wait_for_acks)
-                self.logger.info(f"{name}: not every reader acknowledged within 1 s (reader gone?)")
-        self.done = True
+                return False
+        return True
 
 
 class CycloneExecutor(NodeExecutor):
@@ -228,6 +248,10 @@ class CycloneExecutor(NodeExecutor):
         if len(self._triggered) < len(self._by_address):
             self._triggered = (ctypes.c_void_p * (2 * len(self._by_address)))()
 
+    def shutdown(self) -> None:
+        super().shutdown()
+        ros_graph().flush()
+
     def _detach(self, node) -> None:
         for condition in self._attached.pop(id(node), []):
             self._waitset.detach(condition)
@@ -245,6 +269,7 @@ class CycloneExecutor(NodeExecutor):
         return [item for item in found if item is not None]
 
     def _dispatch(self, timeout: float) -> None:
+        ros_graph().flush()  # the nodes' endpoints created since the last wait, in one ros_discovery_info
         now = time.monotonic()
         wait = timeout
         if self._timers:
@@ -279,7 +304,7 @@ class CycloneExecutor(NodeExecutor):
             _, _, node, entry = heapq.heappop(self._timers)
             if node.context.done or id(node) not in self._attached:
                 continue
-            entry[1] = max(entry[1] + entry[0], now)
+            entry[1] = next_due(entry[1], entry[0], now)
             heapq.heappush(self._timers, (entry[1], next(self._sequence), node, entry))
             entry[2]()
             touched[id(node)] = node

@@ -193,10 +193,18 @@ class NodeExecutor:
 
     A runtime implements ``_attach(node)``, ``_detach(node)`` and ``_dispatch(timeout)``
     (wait up to ``timeout`` s and run what is due).
+
+    A node that shut down gets no more callbacks at once, and is closed once every reader
+    acknowledged what it wrote, or after LINGER s: its last messages are delivered, and the
+    other nodes of the process keep running meanwhile (a container of 1000 plants whose
+    plants finished one after the other used to stall for 1 s at each, issue 12).
     """
+
+    LINGER = 1.0  # s a finished node waits for its readers' acknowledgements
 
     def __init__(self, *nodes):
         self.nodes = []
+        self._finishing: dict[int, float] = {}  # id(node) -> monotonic time it closes at the latest
         for node in nodes:
             self.add_node(node)
 
@@ -206,18 +214,31 @@ class NodeExecutor:
 
     def spin_once(self, timeout: float = 0.1) -> None:
         self._dispatch(timeout)
+        now = time.monotonic()
         for node in [n for n in self.nodes if n.context.done]:
-            self._retire(node)
+            if id(node) not in self._finishing:
+                self._detach(node)
+                self._finishing[id(node)] = now + self.LINGER
+            if node.context.acknowledged():
+                self._retire(node)
+            elif now >= self._finishing[id(node)]:
+                node.context.logger.info(f"not every reader acknowledged within {self.LINGER:g} s (reader gone?)")
+                self._retire(node)
 
     def _retire(self, node) -> None:
-        """Take a finished node off the executor and delete its entities."""
-        self._detach(node)
+        """Take a node off the executor and delete its entities."""
+        if self._finishing.pop(id(node), None) is None:
+            self._detach(node)
         node.context.close()
         self.nodes.remove(node)
 
     def shutdown(self) -> None:
-        """Retire every node (for ``finally`` blocks of tools and tests)."""
+        """Retire every node (for ``finally`` blocks of tools and tests); a node that shut down
+        first gets the rest of its LINGER for its readers' acknowledgements."""
+        now = time.monotonic()
         for node in list(self.nodes):
+            if node.context.done:
+                node.context.acknowledged(self._finishing.get(id(node), now + self.LINGER) - now)
             self._retire(node)
 
     def spin(self) -> None:

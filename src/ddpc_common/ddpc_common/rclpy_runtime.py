@@ -150,9 +150,12 @@ class RclpyNodeContext:
         return self.node.count_publishers(spec.name)  # the ROS graph's count: found by discovery
 
     def shutdown(self) -> None:
-        for publisher in self._publishers.values():
-            publisher.wait_for_all_acked(Duration(seconds=1))
-        self.done = True
+        self.done = True  # the executor closes the node once its readers acknowledged (NodeExecutor.LINGER)
+
+    def acknowledged(self, timeout: float = 0.0) -> bool:
+        deadline = time.monotonic() + timeout
+        return all(publisher.wait_for_all_acked(Duration(nanoseconds=int(1e9 * max(0.0, deadline - time.monotonic()))))
+                   for publisher in self._publishers.values())
 
     def close(self) -> None:
         self.node.destroy_node()
