@@ -134,7 +134,7 @@ def cmd_fleet(args) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps({"samples": result.samples, "loops": [
             {"namespace": s.namespace, "samples": s.samples, "late": s.late, "late_samples": s.late_samples,
-             "p99_latency_s": s.p99_latency, "fallbacks": s.fallbacks, "watchdog": s.watchdog, "resets": s.resets,
+             "p99_latency_s": s.p99_latency, "latencies_s": s.latencies, "fallbacks": s.fallbacks, "watchdog": s.watchdog, "resets": s.resets,
              "e2": s.e2, "failed": s.failed} for s in result.stats]}, indent=1), encoding="utf-8")
     failed = [s for s in result.stats if s.failed]
     return 1 if failed else 0
