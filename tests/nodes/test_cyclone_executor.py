@@ -48,9 +48,13 @@ def test_timers_keep_their_phase_after_the_executor_stalled():
 
 
 def test_the_graph_is_published_once_for_all_nodes_created_before_a_wait(monkeypatch):
-    published = []
-    monkeypatch.setattr(RosGraph, "publish", lambda graph: (published.append(len(graph.message().node_entities_info_seq)),
-                                                            setattr(graph, "_changed", False)))
+    published, publish = [], RosGraph.publish
+
+    def counted(graph):
+        published.append(len(graph.message().node_entities_info_seq))
+        publish(graph)
+
+    monkeypatch.setattr(RosGraph, "publish", counted)
     namespace = fresh_namespace()
     nodes = []
     for index in range(20):
@@ -62,18 +66,28 @@ def test_the_graph_is_published_once_for_all_nodes_created_before_a_wait(monkeyp
     assert published == []  # 20 nodes and 60 endpoints created: nothing sent yet
     executor = CycloneExecutor(*nodes)
     try:
-        executor.spin_once(0.01)
+        deadline = time.monotonic() + 1.0  # within PUBLISH_INTERVAL of an earlier test's publish it waits
+        while not published and time.monotonic() < deadline:
+            executor.spin_once(0.01)
         assert len(published) == 1 and published[0] >= 20  # one list with every node
-        executor.spin_once(0.01)
+        for _ in range(30):
+            executor.spin_once(0.01)
         assert len(published) == 1  # nothing changed: nothing sent
+        for context in [node.context for node in nodes[:10]]:
+            context.shutdown()  # ten nodes finish: the executor closes them
+        spun = time.monotonic()
+        while time.monotonic() < spun + 3 * RosGraph.PUBLISH_INTERVAL:
+            executor.spin_once(0.01)
+        assert len(published) == 2 and published[1] == published[0] - 10  # their departures went out together
     finally:
         executor.shutdown()
-    assert len(published) == 2  # the nodes are gone: the list without them
+    assert len(published) == 3  # the rest are gone: the list without them
 
 
 def test_a_finished_node_waiting_for_acknowledgements_does_not_hold_up_the_others(monkeypatch):
-    """A node that shut down while a reader has not acknowledged its last samples is closed after
-    LINGER; meanwhile its neighbour's timer fires on time (before: the process blocked for 1 s)."""
+    """A node that shut down while a reader has not acknowledged its last samples leaves the executor after
+    LINGER, meanwhile its neighbour's timer fires on time (before: the process blocked for 1 s); its entities
+    are deleted once the neighbour is done too."""
     ticks = []
     ticker = CycloneNodeContext("ticker", fresh_namespace(), {})
     ticker.timer(0.02, lambda: ticks.append(time.monotonic()))
@@ -88,11 +102,37 @@ def test_a_finished_node_waiting_for_acknowledgements_does_not_hold_up_the_other
             executor.spin_once(0.01)
         finishing.shutdown()
         stopped = time.monotonic()
-        while not closed and time.monotonic() < stopped + 3.0:
+        while len(executor.nodes) == 2 and time.monotonic() < stopped + 3.0:
             executor.spin_once(0.01)
+        left = time.monotonic()
+        for _ in range(10):
+            executor.spin_once(0.01)
+        assert closed == []  # off the executor, its entities kept while the ticker runs
+        ticker.shutdown()
+        while executor.nodes and time.monotonic() < left + 3.0:
+            executor.spin_once(0.01)
+        assert executor.nodes == [] and len(closed) == 1  # the last node gone: both closed
     finally:
         executor.shutdown()
-    assert closed and executor.LINGER - 0.05 <= closed[0] - stopped <= executor.LINGER + 0.5
-    during = [t for t in ticks if stopped <= t <= closed[0]]
+    assert executor.LINGER - 0.05 <= left - stopped <= executor.LINGER + 0.5
+    during = [t for t in ticks if stopped <= t <= left]
     gaps = [b - a for a, b in zip(during, during[1:])]
     assert len(during) >= 20 and max(gaps) < 0.2, (len(during), max(gaps, default=None))
+
+
+def test_a_finished_recorder_is_closed_at_once_while_others_run():
+    """A node with a keep-all reader is deleted when it finishes, not at the end: its reader would fill up."""
+    other = CycloneNodeContext("other", fresh_namespace(), {})
+    other.timer(0.05, lambda: None)
+    recorder = CycloneNodeContext("recorder", fresh_namespace(), {})
+    recorder.subscription(contract.LEVELS, lambda *message: None, keep_all=True)
+    executor = CycloneExecutor(ContextNode(other), ContextNode(recorder))
+    try:
+        executor.spin_once(0.01)
+        recorder.shutdown()
+        deadline = time.monotonic() + 2.0
+        while len(executor.nodes) == 2 and time.monotonic() < deadline:
+            executor.spin_once(0.01)
+        assert len(executor.nodes) == 1 and recorder.readers == []  # closed: its reader deleted
+    finally:
+        executor.shutdown()

@@ -15,6 +15,8 @@ What makes the Cyclone runtime wire-compatible with ROS 2 (rmw_cyclonedds_cpp):
 
 from __future__ import annotations
 
+import time
+
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.qos import Policy, Qos
@@ -96,11 +98,12 @@ class RosGraph:
     Nodes register with :meth:`update` whenever they create endpoints and with
     :meth:`remove` when they close; :meth:`flush` then republishes the whole list,
     as rmw_dds_common's graph cache expects, once for all the changes since the
-    last flush (the executor flushes before each wait). Publishing at every
-    change, as rmw does, costs a container of n nodes about 4 n messages of up to
-    n entries each: at 1000 nodes some 10^8 bytes to every other participant,
-    which overflowed the loopback socket buffers for minutes and kept discovery
-    from completing (issue 12). :meth:`node_of` finds the ROS node
+    last publish and at most every PUBLISH_INTERVAL s (the executor flushes before
+    each wait). Publishing at every change, as rmw does, costs a container of n
+    nodes about 4 n messages of up to n entries each: at 1000 nodes some 10^8
+    bytes to every other participant, which overflowed the loopback socket
+    buffers for minutes and kept discovery from completing (issue 12); nodes
+    finishing one after the other did the same at the end. :meth:`node_of` finds the ROS node
     that owns a writer GUID, here or in any participant that published its
     ``ros_discovery_info`` (rmw_cyclonedds_cpp does, and so do our nodes).
     """
@@ -116,6 +119,7 @@ class RosGraph:
         self._nodes: dict[int, NodeEntitiesInfo] = {}
         self._remote: dict[bytes, list[NodeEntitiesInfo]] = {}  # participant GID -> its nodes
         self._changed = False  # nodes changed since the last publish
+        self._next_publish = 0.0  # monotonic time from which the next change may go out
 
     def _refresh(self) -> None:
         for sample in self._reader.take(N=1024):
@@ -142,16 +146,22 @@ class RosGraph:
         if self._nodes.pop(key, None) is not None:
             self._changed = True
 
-    def flush(self) -> None:
-        """Publish the list if it changed since it was last published."""
-        if self._changed:
+    PUBLISH_INTERVAL = 0.2  # s between publishes; below writers.GRAPH_GRACE, how long a new writer's node may be unknown
+
+    def flush(self) -> float | None:
+        """Publish the list if it changed and PUBLISH_INTERVAL has passed since the last publish; the
+        seconds until a pending change can go out (for the executor's wait), or None if none is pending."""
+        now = time.monotonic()
+        if self._changed and now >= self._next_publish:
             self.publish()
+        return max(0.0, self._next_publish - now) if self._changed else None
 
     def message(self) -> ParticipantEntitiesInfo:
         return ParticipantEntitiesInfo(self._gid, list(self._nodes.values()))
 
     def publish(self) -> None:
         self._changed = False
+        self._next_publish = time.monotonic() + self.PUBLISH_INTERVAL
         self._writer.write(self.message())
 
 

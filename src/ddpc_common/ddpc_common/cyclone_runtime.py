@@ -83,6 +83,7 @@ class CycloneNodeContext:
         self._reader_topics: dict[str, DataReader] = {}
         self.timers: list[list] = []  # [period, next_due, callback]
         self.done = False
+        self.keeps_all = False  # a subscription keeps every sample (the executor closes the node at once)
         self.source: MessageSource | None = None  # of the sample being delivered
         self.attributes_writers = True  # each sample's publication handle names its writer
         self._writers: dict[int, Writer] = {}  # publication handle -> writer, once its ROS node is known
@@ -116,6 +117,7 @@ class CycloneNodeContext:
         that falls behind then loses nothing); otherwise the newest READER_DEPTH.
         """
         reader = DataReader(self._participant, self._topic(spec.name), qos=endpoint_qos(keep_all, READER_DEPTH))
+        self.keeps_all = self.keeps_all or keep_all
         condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
         self.readers.append((reader, condition, callback))
         self._reader_topics[spec.name] = reader
@@ -250,7 +252,11 @@ class CycloneExecutor(NodeExecutor):
 
     def shutdown(self) -> None:
         super().shutdown()
-        ros_graph().flush()
+        ros_graph().publish()
+
+    def _retire(self, node) -> None:
+        ros_graph().remove(id(node.context))  # out of the ROS graph now, even if its entities are deleted later
+        super()._retire(node)
 
     def _detach(self, node) -> None:
         for condition in self._attached.pop(id(node), []):
@@ -269,9 +275,9 @@ class CycloneExecutor(NodeExecutor):
         return [item for item in found if item is not None]
 
     def _dispatch(self, timeout: float) -> None:
-        ros_graph().flush()  # the nodes' endpoints created since the last wait, in one ros_discovery_info
+        graph_pending = ros_graph().flush()  # the endpoints created since the last wait, in one ros_discovery_info
         now = time.monotonic()
-        wait = timeout
+        wait = timeout if graph_pending is None else min(timeout, graph_pending)
         if self._timers:
             wait = min(wait, self._timers[0][0] - now)
         if self._waiting:

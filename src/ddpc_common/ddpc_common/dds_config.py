@@ -16,6 +16,9 @@ LOOPBACK_XML = (
     "<CycloneDDS><Domain id=\"any\"><General>"
     "<Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
     "<AllowMulticast>false</AllowMulticast></General>"
+    # ask for 4 MiB socket receive buffers and take what the kernel allows (net.core.rmem_max); Cyclone asks
+    # for 1 MiB by default, and the SEDP bursts of a container of 1000 nodes overflowed it
+    "<Internal><SocketReceiveBufferSize max=\"4MiB\"/></Internal>"
     "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
     "<MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>"
     "<Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>"

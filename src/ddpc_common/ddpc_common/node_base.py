@@ -194,10 +194,14 @@ class NodeExecutor:
     A runtime implements ``_attach(node)``, ``_detach(node)`` and ``_dispatch(timeout)``
     (wait up to ``timeout`` s and run what is due).
 
-    A node that shut down gets no more callbacks at once, and is closed once every reader
-    acknowledged what it wrote, or after LINGER s: its last messages are delivered, and the
-    other nodes of the process keep running meanwhile (a container of 1000 plants whose
-    plants finished one after the other used to stall for 1 s at each, issue 12).
+    A node that shut down gets no more callbacks at once, and leaves the executor once every
+    reader acknowledged what it wrote, or after LINGER s: its last messages are delivered, and
+    the other nodes of the process keep running meanwhile (a container of 1000 plants whose
+    plants finished one after the other used to stall for 1 s at each, issue 12). Its DDS
+    entities are deleted when no other node of the executor runs any more: deleting a node's
+    endpoints in a participant with thousands of them costs 5-30 ms, which at the end of a
+    fleet run delayed the loops still running by up to 1.5 s. A node with a keep-all reader
+    (a recorder) is closed at once, as its reader would otherwise keep filling.
     """
 
     LINGER = 1.0  # s a finished node waits for its readers' acknowledgements
@@ -205,6 +209,7 @@ class NodeExecutor:
     def __init__(self, *nodes):
         self.nodes = []
         self._finishing: dict[int, float] = {}  # id(node) -> monotonic time it closes at the latest
+        self._retired: list = []  # nodes off the executor whose entities are deleted once no node runs
         for node in nodes:
             self.add_node(node)
 
@@ -226,11 +231,19 @@ class NodeExecutor:
                 self._retire(node)
 
     def _retire(self, node) -> None:
-        """Take a node off the executor and delete its entities."""
+        """Take a node off the executor; delete its entities now if it has a keep-all reader or it was
+        the last node, else once the last one leaves."""
         if self._finishing.pop(id(node), None) is None:
             self._detach(node)
-        node.context.close()
         self.nodes.remove(node)
+        if self.nodes and not getattr(node.context, "keeps_all", False):
+            self._retired.append(node)
+            return
+        node.context.close()
+        if not self.nodes:
+            for retired in self._retired:
+                retired.context.close()
+            self._retired = []
 
     def shutdown(self) -> None:
         """Retire every node (for ``finally`` blocks of tools and tests); a node that shut down

@@ -79,6 +79,7 @@ class RclpyNodeContext:
         self.namespace = node.get_namespace()
         self.logger = node.get_logger()
         self.done = False
+        self.keeps_all = False  # a subscription keeps every sample (the executor closes the node at once)
         self.source = None  # MessageSource of the message being delivered
         self.attributes_writers = False  # MessageInfo has the source timestamp, not the writer (Jazzy)
         self._publishers = {}
@@ -114,6 +115,7 @@ class RclpyNodeContext:
 
         self._subscriptions[spec.name] = self.node.create_subscription(
             Float64MultiArray, spec.name, on_message, _qos(None if keep_all else READER_DEPTH))
+        self.keeps_all = self.keeps_all or keep_all
 
     def writers(self, spec: contract.TopicSpec) -> list[Writer]:
         """The publishers the ROS graph shows on the (remapped) topic, with their nodes. One the graph does not
