@@ -128,13 +128,13 @@ def cmd_fleet(args) -> int:
 
     result = fleet.run_fleet(scenario, args.loops, args.out, args.workers, args.rate, args.duration, record,
                              report=lambda line: print(line, flush=True),
-                             plant_prefix=shlex.split(args.plant_prefix or ""))
+                             prefixes={kind: shlex.split(getattr(args, f"{kind}_prefix") or "") for kind in fleet.KINDS})
     print()
     print(fleet.format_result(result))
     if args.json:
         Path(args.json).write_text(json.dumps({"samples": result.samples, "loops": [
             {"namespace": s.namespace, "samples": s.samples, "late": s.late, "late_samples": s.late_samples,
-             "p99_latency_s": s.p99_latency, "latencies_s": s.latencies, "fallbacks": s.fallbacks, "watchdog": s.watchdog, "resets": s.resets,
+             "p99_latency_s": s.p99_latency, "latencies_s": s.latencies, "fallbacks": s.fallbacks, "watchdog": s.watchdog, "watchdog_samples": s.watchdog_samples, "resets": s.resets,
              "e2": s.e2, "failed": s.failed} for s in result.stats]}, indent=1), encoding="utf-8")
     failed = [s for s in result.stats if s.failed]
     return 1 if failed else 0
@@ -487,6 +487,8 @@ def cmd_bench(args) -> int:
     result["messaging"] = bench_stack.messaging(200 if quick else 3000)
     print("fleet capacity (realtime, Ts = 5 s) ...", file=sys.stderr, flush=True)
     result["fleet"] = bench_stack.fleet_capacity((4,), ("mpc",), 20.0) if quick else bench_stack.fleet_capacity()
+    print("fleet soak (realtime, Ts = 5 s) ...", file=sys.stderr, flush=True)
+    result["fleet_soak"] = bench_stack.fleet_soak(4, 40.0) if quick else bench_stack.fleet_soak()
     samples = args.soak_samples or (500 if quick else 10**5)
     print(f"memory soak ({samples} samples, realtime) ...", file=sys.stderr, flush=True)
     result["memory_soak"] = bench_stack.memory_soak(samples, args.soak_rate)
@@ -551,8 +553,9 @@ def build_parser() -> argparse.ArgumentParser:
     fleet_cmd.add_argument("--duration", type=float, default=60.0, help="wall time, s")
     fleet_cmd.add_argument("--record", default="1", help="how many loops to record into bags (a number or all)")
     fleet_cmd.add_argument("--out", default="out/fleet", help="directory for bags, logs and the params file")
-    fleet_cmd.add_argument("--plant-prefix", help="start the plant workers under this command, e.g. "
-                           "'ip netns exec plants' or 'ssh plant-host' (docs/deployment.md)")
+    for kind in ("plant", "estimator", "controller"):
+        fleet_cmd.add_argument(f"--{kind}-prefix", help=f"start the {kind} workers under this command, e.g. "
+                                                        f"'ip netns exec {kind}s' or 'ssh host' (docs/deployment.md)")
     fleet_cmd.add_argument("--json", help="also write the per-loop figures to this file")
     fleet_cmd.set_defaults(func=cmd_fleet, nc=None, qp_backend=None, h3_max=None, no_h3_constraint=False)
     robustness = sub.add_parser("robustness", help="noise, valve change, leak, sensor bias, stuck pump against the "

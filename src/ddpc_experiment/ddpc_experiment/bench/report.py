@@ -133,4 +133,15 @@ def _fleet(result: dict) -> list[str]:
     lines += ["", "capacity (no late sample, p99 levels -> flows <= 0.5 s): "
               + ", ".join(f"{law} {value} loops" for law, value in capacity.items())
               + f"; target ≥ 1000 PC n_p = 20 loops → {pc} ({_check(pc >= 1000)})"]
+    soak = result.get("fleet_soak")
+    if soak:
+        memory, cpu = soak["memory_mb_per_loop"], soak["cpu_us_per_loop_sample"]
+        lines += ["", f"soak: {soak['loops']} {soak['law']} loops for {soak['duration_s']:.0f} s, "
+                      f"{soak['loop_samples']} loop-samples: late {soak['late']}, failed loops {soak['failed']}, "
+                      f"p99 latency {soak['p99_latency_s'] * 1e3:.0f} ms",
+                  "", "| over the soak | first tenth | last tenth | growth |", "|---|---|---|---|",
+                  f"| memory per loop (MB) | {memory['early']:.3f} | {memory['end']:.3f} | "
+                  f"{memory['end'] - memory['early']:+.3f} |",
+                  f"| CPU per loop-sample (µs) | {cpu['early']:.0f} | {cpu['end']:.0f} | "
+                  f"{cpu['end'] - cpu['early']:+.0f} |"]
     return lines

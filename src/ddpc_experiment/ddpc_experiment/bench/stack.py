@@ -209,7 +209,7 @@ def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
             "ratio_median": dds_stats["median_us"] / udp_stats["median_us"]}
 
 
-def fleet_capacity(loop_counts=(100, 200), laws=("minls", "mpc"), duration: float = 90.0,
+def fleet_capacity(loop_counts=(250, 500, 1000), laws=("minls", "mpc"), duration: float = 90.0,
                    latency_limit: float = 0.5) -> list[dict]:
     """``ddpc.py fleet`` in realtime (Ts = 5 s) for each law and N: late samples, latency, CPU and memory per loop.
 
@@ -236,3 +236,34 @@ def fleet_capacity(loop_counts=(100, 200), laws=("minls", "mpc"), duration: floa
             if row["law"] == law:
                 row["capacity"] = max(met) if met else 0
     return rows
+
+
+def fleet_soak(loops: int = 1000, duration: float = 600.0, law: str = "mpc") -> dict:
+    """``loops`` loops for ``duration`` s in realtime (Ts = 5 s): at 1000 loops and 600 s, 1.2e5 loop-samples.
+
+    The workers' memory per loop and CPU per loop-sample in each window between the fleet's reports
+    (every 10 s), from the first report at which every loop runs; ``growth``: the last tenth of the
+    run against the first tenth of that steady part (memory: MB per loop; CPU: µs per loop-sample).
+    """
+    from ddpc_experiment.results.table2 import scenario_for
+    from ddpc_experiment.stack.fleet import run_fleet
+
+    with tempfile.TemporaryDirectory(prefix="ddpc-fleet-soak-") as out:
+        result = run_fleet(scenario_for(law, 20), loops, out, duration=duration)
+    first = next((i for i, point in enumerate(result.trace) if point[1] >= loops), None)
+    steady = result.trace[first:] if first is not None else []
+    windows = [{"wall_s": b[0], "loop_samples": b[1], "memory_mb_per_loop": b[3] / loops,
+                "cpu_us_per_loop_sample": 1e6 * (b[2] - a[2]) / (b[1] - a[1])}
+               for a, b in zip(steady, steady[1:]) if b[1] > a[1]]
+    tenth = max(1, len(windows) // 10)
+
+    def mean(key, part):
+        return float(np.mean([w[key] for w in part])) if part else float("nan")
+
+    return {"law": law, "loops": loops, "duration_s": duration, "loop_samples": sum(s.samples for s in result.stats),
+            "late": result.late, "p99_latency_s": result.steady_p99_latency,
+            "failed": sum(1 for s in result.stats if s.failed), "windows": windows,
+            "memory_mb_per_loop": {"early": mean("memory_mb_per_loop", windows[:tenth]),
+                                   "end": mean("memory_mb_per_loop", windows[-tenth:])},
+            "cpu_us_per_loop_sample": {"early": mean("cpu_us_per_loop_sample", windows[:tenth]),
+                                       "end": mean("cpu_us_per_loop_sample", windows[-tenth:])}}

@@ -53,6 +53,7 @@ class LoopStats:
     latencies: list = field(default_factory=list)  # s, levels_k -> flows_k at the plant
     fallbacks: int = 0  # controller samples that fell back (MPC -> min-LS) or held
     watchdog: int = 0  # controller samples in its watchdog (weights too old)
+    watchdog_samples: list = field(default_factory=list)  # which
     resets: int = 0  # estimator resets (latest count)
     failed: str = ""
     e2: float | None = None  # recorded loops only
@@ -101,7 +102,9 @@ class LoopMonitor(DdpcNode):
         if message is None:
             return
         self.stats.fallbacks += int(message.values[self._fallback] > 0)
-        self.stats.watchdog += int(message.values[self._watchdog] > 0)
+        if message.values[self._watchdog] > 0:
+            self.stats.watchdog += 1
+            self.stats.watchdog_samples.append(message.sample)
 
 
 def loop_scenarios(base: Scenario, loops: int, spread: float = 0.05, seed: int = 0) -> list[Scenario]:
@@ -157,6 +160,7 @@ class FleetResult:
     samples: int  # per loop, planned
     steady_cpu_us: float | None = None  # CPU per loop-sample once every loop runs (start-up excluded), µs; None:
     # the run was too short to tell
+    trace: list = field(default_factory=list)  # (wall s, loop-samples, worker CPU s, worker RSS MB), each report
 
     @property
     def late(self) -> int:
@@ -193,10 +197,10 @@ def _rss_mb(pid: int) -> float:
 
 def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: float = 1.0,
               duration: float = 60.0, record=(), fleet: str | None = None, seed: int = 0,
-              report=None, report_every: float = 10.0, plant_prefix=()) -> FleetResult:
+              report=None, report_every: float = 10.0, prefixes: dict | None = None) -> FleetResult:
     """Run ``loops`` loops for ``duration`` s of wall time; ``report(line)`` gets the live summary.
 
-    ``plant_prefix``: a command the plant workers are started under (``ip netns exec plants``, ``ssh host``)."""
+    ``prefixes``: by node kind, a command its workers are started under (``ip netns exec plants``, ``ssh host``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fleet = fleet or f"fleet{os.getpid()}"
@@ -216,7 +220,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
     for kind in KINDS:
         for number, chunk in enumerate(np.array_split(np.arange(loops), min(workers, loops))):
             names = [f"{spaces[i]}/{executables[kind]}" for i in chunk]
-            command = [*(plant_prefix if kind == "plant" else ()), sys.executable, "-m",
+            command = [*(prefixes or {}).get(kind, ()), sys.executable, "-m",
                        "ddpc_experiment.stack.container", *names, "--ros-args", "--params-file", str(params_file)]
             pool.append(Worker(kind, names, [int(i) for i in chunk], command, out / f"{kind}{number}.log"))
     env = node_environment(runtime.runtime_name())
@@ -233,6 +237,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
     cpu_done, peak = 0.0, 0.0
     steady = None  # (cpu s, loop-samples) when the last loop took its first sample
     steady_cpu_us = None
+    trace = []
     try:
         for worker in pool:
             _launch(worker, env)
@@ -270,7 +275,9 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             elif steady is not None and running == len(pool) and loop_samples > steady[1]:
                 steady_cpu_us = 1e6 * (total_cpu - steady[0]) / (loop_samples - steady[1])
             if now >= next_report:
-                peak = max(peak, sum(_rss_mb(w.process.pid) for w in pool if w.process.poll() is None))
+                rss = sum(_rss_mb(w.process.pid) for w in pool if w.process.poll() is None)
+                peak = max(peak, rss)
+                trace.append((now - start, loop_samples, total_cpu, rss))
                 if report:
                     report(summary_line(stats, samples, now - start))
                 next_report = now + report_every
@@ -290,7 +297,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             stats[index].e2 = compute_metrics(recorder.trajectory(), scenarios[index]).e2
         except (ValueError, IndexError):
             stats[index].e2 = None
-    return FleetResult(stats, time.monotonic() - start, pool, cpu_done, peak, samples, steady_cpu_us)
+    return FleetResult(stats, time.monotonic() - start, pool, cpu_done, peak, samples, steady_cpu_us, trace)
 
 
 def _launch(worker: Worker, env: dict) -> None:
