@@ -57,6 +57,11 @@ def test_bench_quick_writes_every_figure(tmp_path):
     fleet = result["fleet"]
     assert [(row["law"], row["loops"]) for row in fleet] == [("mpc", 4)] and fleet[0]["late"] == 0
     assert fleet[0]["samples_per_loop"] == 4 and fleet[0]["memory_mb_per_loop"] > 0
+    fleet_soak = result["fleet_soak"]
+    assert fleet_soak["loops"] == 4 and fleet_soak["late"] == 0 and fleet_soak["failed"] == 0
+    assert fleet_soak["loop_samples"] == 4 * 8 and len(fleet_soak["windows"]) >= 2  # 40 s: 8 samples per loop
+    assert fleet_soak["memory_mb_per_loop"]["end"] > 0 and fleet_soak["cpu_us_per_loop_sample"]["end"] > 0
+    assert "soak: 4 mpc loops for 40 s" in run.stdout
     for heading in ("1. Estimator update", "2. Control cycle", "2b. MPC n_p = 20 with h3", "3. Whole stack", "4. Memory",
                     "5. Messaging", "6. Fleet"):
         assert heading in run.stdout

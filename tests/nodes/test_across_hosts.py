@@ -1,6 +1,10 @@
-"""Loops split across two "hosts": plants in one network namespace, estimators and controllers (and the
-fleet's monitor and recorders) in another, joined by a veth pair with addresses of the test's own, DDS with
-a peers list and no multicast (docs/deployment.md). Then the link goes down for 30 s and comes back.
+"""Loops split across three "hosts": plants in one network namespace, estimators in a second, controllers
+(with the fleet's monitor and recorders) in a third, each joined to a bridge in a fourth (the "switch") by a
+veth pair, with addresses of the test's own; DDS with a peers list and no multicast (docs/deployment.md).
+
+Two outages of 30 s each: first the estimators' link (the controllers get levels but no weights: their
+watchdog holds the flows, the plants apply them), then the plants' link (nothing crosses: the plants hold
+their inputs). After each, every loop resumes.
 
 Needs root and iproute2 (``ip netns``); skipped with the reason where it cannot create the namespaces.
 """
@@ -13,19 +17,23 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ddpc_experiment.bags.bag import read_bag
 
 ROOT = Path(__file__).resolve().parents[2]
-PLANTS, CONTROL = f"ddpcp{os.getpid()}", f"ddpcc{os.getpid()}"
-VETH = (f"dvp{os.getpid() % 10**6}", f"dvc{os.getpid() % 10**6}")  # the pair's ends before they move
-ADDRESSES = {PLANTS: "10.203.0.1", CONTROL: "10.203.0.2"}  # the test's own link-local /24
+PLANTS, ESTIMATORS, CONTROL, SWITCH = (f"ddpc{role}{os.getpid()}" for role in "pecs")
+HOSTS = (PLANTS, ESTIMATORS, CONTROL)
+ADDRESSES = {PLANTS: "10.203.0.1", ESTIMATORS: "10.203.0.2", CONTROL: "10.203.0.3"}  # the test's own /24
 CYCLONE = ("<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"ddpc0\"/></Interfaces>"
            "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-           "<MaxAutoParticipantIndex>20</MaxAutoParticipantIndex><Peers><Peer address=\"10.203.0.1\"/>"
-           "<Peer address=\"10.203.0.2\"/></Peers></Discovery></Domain></CycloneDDS>")
-SAMPLES, OUTAGE_START, OUTAGE = 120, 30.0, 30.0  # rate 5: one sample per second of wall time
+           "<MaxAutoParticipantIndex>20</MaxAutoParticipantIndex><Peers>"
+           + "".join(f"<Peer address=\"{address}\"/>" for address in ADDRESSES.values())
+           + "</Peers></Discovery></Domain></CycloneDDS>")
+SAMPLES = 180  # rate 5: one sample per second of wall time
+ESTIMATOR_OUTAGE, PLANT_OUTAGE, OUTAGE = 30.0, 100.0, 30.0  # s after the start, and how long
+WATCHDOG_SAMPLES = 3  # the controller's default watchdog_samples
 
 
 def _ip(*args, check=True):
@@ -45,44 +53,68 @@ def _counters(namespace: str) -> dict[str, tuple[int, int]]:
 
 
 @pytest.fixture
-def two_hosts():
+def three_hosts():
     if os.geteuid() != 0 or shutil.which("ip") is None:
         pytest.skip("needs root and iproute2 (ip netns) to create network namespaces")
-    made = _ip("netns", "add", PLANTS, check=False)
+    made = _ip("netns", "add", SWITCH, check=False)
     if made.returncode != 0:
         pytest.skip(f"cannot create a network namespace here: {made.stderr.strip()}")
     try:
-        _ip("netns", "add", CONTROL)
-        _ip("link", "add", VETH[0], "type", "veth", "peer", "name", VETH[1])
-        for namespace, end in ((PLANTS, VETH[0]), (CONTROL, VETH[1])):
-            _ip("link", "set", end, "netns", namespace)
-            _ip("-n", namespace, "link", "set", end, "name", "ddpc0")
+        _ip("-n", SWITCH, "link", "add", "br0", "type", "bridge")
+        _ip("-n", SWITCH, "link", "set", "br0", "up")
+        for number, namespace in enumerate(HOSTS):
+            _ip("netns", "add", namespace)
+            host_end, switch_end = f"dvh{number}x{os.getpid() % 10**5}", f"dvs{number}x{os.getpid() % 10**5}"
+            _ip("link", "add", host_end, "type", "veth", "peer", "name", switch_end)
+            _ip("link", "set", switch_end, "netns", SWITCH)
+            _ip("-n", SWITCH, "link", "set", switch_end, "master", "br0")
+            _ip("-n", SWITCH, "link", "set", switch_end, "up")
+            _ip("link", "set", host_end, "netns", namespace)
+            _ip("-n", namespace, "link", "set", host_end, "name", "ddpc0")
             _ip("-n", namespace, "addr", "add", f"{ADDRESSES[namespace]}/24", "dev", "ddpc0")
             _ip("-n", namespace, "link", "set", "ddpc0", "up")
             _ip("-n", namespace, "link", "set", "lo", "up")
         yield
     finally:
-        for namespace in (PLANTS, CONTROL):
-            _ip("netns", "del", namespace, check=False)  # deletes the veth pair with it
+        for namespace in (*HOSTS, SWITCH):
+            _ip("netns", "del", namespace, check=False)  # deletes the veth pairs with it
+
+
+def _outage(namespace: str, start: float, began: float) -> None:
+    time.sleep(max(0.0, began + start - time.monotonic()))
+    _ip("-n", namespace, "link", "set", "ddpc0", "down")
+    time.sleep(OUTAGE)
+    _ip("-n", namespace, "link", "set", "ddpc0", "up")
+
+
+def _runs(samples) -> list[list[int]]:
+    """``samples`` (sorted) as runs of consecutive indices."""
+    runs = []
+    for k in samples:
+        if runs and k == runs[-1][-1] + 1:
+            runs[-1].append(k)
+        else:
+            runs.append([k])
+    return runs
 
 
 @pytest.mark.slow
-def test_loops_split_over_two_hosts_survive_a_30_s_link_outage(two_hosts, tmp_path):
+def test_loops_over_three_hosts_survive_an_estimator_and_a_plant_link_outage(three_hosts, tmp_path):
     config = tmp_path / "cyclone.xml"
     config.write_text(CYCLONE, encoding="utf-8")
     env = {**os.environ, "CYCLONEDDS_URI": config.as_uri()}
     out = tmp_path / "fleet"
-    before = {namespace: _counters(namespace) for namespace in (PLANTS, CONTROL)}
+    before = {namespace: _counters(namespace) for namespace in HOSTS}
+    began = time.monotonic()
     fleet = subprocess.Popen(
         ["ip", "netns", "exec", CONTROL, sys.executable, str(ROOT / "scripts" / "ddpc.py"), "fleet", "--loops", "2",
          "--controller", "minls", "--rate", "5", "--duration", str(SAMPLES), "--record", "all", "--out", str(out),
-         "--plant-prefix", f"ip netns exec {PLANTS}", "--json", str(tmp_path / "fleet.json")],
+         "--plant-prefix", f"ip netns exec {PLANTS}", "--estimator-prefix", f"ip netns exec {ESTIMATORS}",
+         "--json", str(tmp_path / "fleet.json")],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        time.sleep(OUTAGE_START)
-        _ip("-n", PLANTS, "link", "set", "ddpc0", "down")
-        time.sleep(OUTAGE)
-        _ip("-n", PLANTS, "link", "set", "ddpc0", "up")
+        _outage(ESTIMATORS, ESTIMATOR_OUTAGE, began)
+        _outage(PLANTS, PLANT_OUTAGE, began)
         output, _ = fleet.communicate(timeout=SAMPLES + 180)
     finally:
         if fleet.poll() is None:
@@ -91,20 +123,33 @@ def test_loops_split_over_two_hosts_survive_a_30_s_link_outage(two_hosts, tmp_pa
     result = json.loads((tmp_path / "fleet.json").read_text())
     assert result["samples"] == SAMPLES
     for loop in result["loops"]:
-        missing = SAMPLES - loop["samples"]  # plant diagnostics that never crossed the link
-        assert 20 <= missing <= 30 + 25, (loop, output[-2000:])  # the outage, and rediscovery within ~20 s
-        assert loop["late_samples"], loop  # the outage shows in the diagnostics: flows held late
-        assert max(loop["late_samples"]) < SAMPLES - 30, loop  # and then every loop ran on time again
         assert not loop["failed"] and loop["e2"] is not None and loop["e2"] < 0.1, loop
+        # the estimators' outage: the controllers' watchdog, in one episode, the outage and rediscovery long
+        (watchdog,) = _runs(loop["watchdog_samples"])
+        assert 20 <= len(watchdog) <= 30 + 25, loop
+        # the plants' outage, later: plant diagnostics that never crossed the link
+        missing = SAMPLES - loop["samples"]
+        assert 20 <= missing <= 30 + 25, (loop, output[-2000:])
+        late = _runs(loop["late_samples"])
+        assert all(len(run) <= WATCHDOG_SAMPLES for run in late if run[0] <= watchdog[-1]), loop  # flows held on
+        # time by the watchdog, after the samples it waits for weights
+        assert late and late[-1][0] > watchdog[-1] and late[-1][-1] < SAMPLES - 30, loop  # the plants' outage,
+        # and every loop on time again
         bag = read_bag(out / f"bag_loop{loop['namespace'][-4:]}", loop["namespace"])
-        levels = sorted(m.sample for topic, m, _ in bag.messages if topic == "levels")
-        diagnostics = [m.sample for topic, m, _ in bag.messages if topic == "plant/diagnostics"]
-        assert len(levels) == len(set(levels)) and levels[0] == 0 and levels[-1] == SAMPLES  # y_0 .. y_N
-        gap = sorted(set(range(SAMPLES + 1)) - set(levels))
-        assert gap == list(range(gap[0], gap[0] + len(gap))), gap  # one contiguous gap: the outage, nothing else
-        assert len(gap) <= missing + 1 and len(diagnostics) == loop["samples"]
-    after = {namespace: _counters(namespace) for namespace in (PLANTS, CONTROL)}
-    for namespace in (PLANTS, CONTROL):
+        by_topic = {}
+        for topic, message, _ in bag.messages:
+            by_topic.setdefault(topic, {})[message.sample] = message.values
+        # the watchdog acted for samples without weights; at the last one (its release) they came just after
+        assert set(watchdog) & set(by_topic["weights"]) <= {watchdog[-1]}
+        held = np.array([by_topic["flows"][k] for k in watchdog])
+        assert np.all(held == held[0]), held  # and held the flows (no level near H_max here)
+        levels = sorted(by_topic["levels"])
+        assert levels[0] == 0 and levels[-1] == SAMPLES  # y_0 .. y_N
+        (gap,) = _runs(sorted(set(range(SAMPLES + 1)) - set(levels)))  # one gap: the plants' outage, no other
+        assert len(gap) <= missing + 1 and gap[0] > watchdog[-1]
+        assert len([m for t, m, _ in bag.messages if t == "plant/diagnostics"]) == loop["samples"]
+    after = {namespace: _counters(namespace) for namespace in HOSTS}
+    for namespace in HOSTS:
         assert set(after[namespace]) == {"lo", "ddpc0"}  # the namespaces have no other way out
         rx, tx = (after[namespace]["ddpc0"][i] - before[namespace]["ddpc0"][i] for i in (0, 1))
         assert rx > 10_000 and tx > 10_000, (namespace, rx, tx)  # the loops' traffic crossed the link
