@@ -139,9 +139,10 @@ def _fleet(result: dict) -> list[str]:
         lines += ["", f"soak: {soak['loops']} {soak['law']} loops for {soak['duration_s']:.0f} s, "
                       f"{soak['loop_samples']} loop-samples: late {soak['late']}, failed loops {soak['failed']}, "
                       f"p99 latency {soak['p99_latency_s'] * 1e3:.0f} ms",
-                  "", "| over the soak | first tenth | last tenth | growth |", "|---|---|---|---|",
-                  f"| memory per loop (MB) | {memory['early']:.3f} | {memory['end']:.3f} | "
-                  f"{memory['end'] - memory['early']:+.3f} |",
-                  f"| CPU per loop-sample (µs) | {cpu['early']:.0f} | {cpu['end']:.0f} | "
-                  f"{cpu['end'] - cpu['early']:+.0f} |"]
+                  "", "| over the soak | first tenth (training) | middle tenth | last tenth | growth, middle to end |",
+                  "|---|---|---|---|---|",
+                  f"| memory per loop (MB) | {memory['early']:.3f} | {memory['middle']:.3f} | {memory['end']:.3f} | "
+                  f"{memory['end'] - memory['middle']:+.3f} |",
+                  f"| CPU per loop-sample (µs) | {cpu['early']:.0f} | {cpu['middle']:.0f} | {cpu['end']:.0f} | "
+                  f"{cpu['end'] - cpu['middle']:+.0f} |"]
     return lines

@@ -242,8 +242,7 @@ def fleet_soak(loops: int = 1000, duration: float = 600.0, law: str = "mpc") -> 
     """``loops`` loops for ``duration`` s in realtime (Ts = 5 s): at 1000 loops and 600 s, 1.2e5 loop-samples.
 
     The workers' memory per loop and CPU per loop-sample in each window between the fleet's reports
-    (every 10 s), from the first report at which every loop runs; ``growth``: the last tenth of the
-    run against the first tenth of that steady part (memory: MB per loop; CPU: µs per loop-sample).
+    (every 10 s), from the first report at which every loop runs, summarized by :func:`soak_summary`.
     """
     from ddpc_experiment.results.table2 import scenario_for
     from ddpc_experiment.stack.fleet import run_fleet
@@ -255,15 +254,21 @@ def fleet_soak(loops: int = 1000, duration: float = 600.0, law: str = "mpc") -> 
     windows = [{"wall_s": b[0], "loop_samples": b[1], "memory_mb_per_loop": b[3] / loops,
                 "cpu_us_per_loop_sample": 1e6 * (b[2] - a[2]) / (b[1] - a[1])}
                for a, b in zip(steady, steady[1:]) if b[1] > a[1]]
+    return {"law": law, "loops": loops, "duration_s": duration, "loop_samples": sum(s.samples for s in result.stats),
+            "late": result.late, "p99_latency_s": result.steady_p99_latency,
+            "failed": sum(1 for s in result.stats if s.failed), "windows": windows, **soak_summary(windows)}
+
+
+def soak_summary(windows: list[dict]) -> dict:
+    """Memory per loop (MB) and CPU per loop-sample (µs) over the first, middle and last tenth of the
+    windows. The first tenth is the loops' training phase (cheap control, no QP yet), so the growth that
+    tells a leak is the second half's, middle to end."""
     tenth = max(1, len(windows) // 10)
+    middle = max(0, len(windows) // 2 - tenth // 2)
+    parts = {"early": windows[:tenth], "middle": windows[middle:middle + tenth], "end": windows[-tenth:]}
 
     def mean(key, part):
         return float(np.mean([w[key] for w in part])) if part else float("nan")
 
-    return {"law": law, "loops": loops, "duration_s": duration, "loop_samples": sum(s.samples for s in result.stats),
-            "late": result.late, "p99_latency_s": result.steady_p99_latency,
-            "failed": sum(1 for s in result.stats if s.failed), "windows": windows,
-            "memory_mb_per_loop": {"early": mean("memory_mb_per_loop", windows[:tenth]),
-                                   "end": mean("memory_mb_per_loop", windows[-tenth:])},
-            "cpu_us_per_loop_sample": {"early": mean("cpu_us_per_loop_sample", windows[:tenth]),
-                                       "end": mean("cpu_us_per_loop_sample", windows[-tenth:])}}
+    return {key: {name: mean(key, part) for name, part in parts.items()}
+            for key in ("memory_mb_per_loop", "cpu_us_per_loop_sample")}
