@@ -134,8 +134,9 @@ def cmd_fleet(args) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps({"samples": result.samples, "loops": [
             {"namespace": s.namespace, "samples": s.samples, "late": s.late, "late_samples": s.late_samples,
-             "p99_latency_s": s.p99_latency, "latencies_s": s.latencies, "fallbacks": s.fallbacks, "watchdog": s.watchdog, "watchdog_samples": s.watchdog_samples, "resets": s.resets,
-             "e2": s.e2, "failed": s.failed} for s in result.stats]}, indent=1), encoding="utf-8")
+             "p99_latency_s": s.p99_latency, "latencies_s": s.latencies, "fallbacks": s.fallbacks,
+             "watchdog": s.watchdog, "watchdog_samples": s.watchdog_samples, "resets": s.resets, "e2": s.e2,
+             "failed": s.failed} for s in result.stats]}, indent=1), encoding="utf-8")
     failed = [s for s in result.stats if s.failed]
     return 1 if failed else 0
 
@@ -553,7 +554,7 @@ def build_parser() -> argparse.ArgumentParser:
     fleet_cmd.add_argument("--duration", type=float, default=60.0, help="wall time, s")
     fleet_cmd.add_argument("--record", default="1", help="how many loops to record into bags (a number or all)")
     fleet_cmd.add_argument("--out", default="out/fleet", help="directory for bags, logs and the params file")
-    for kind in ("plant", "estimator", "controller"):
+    for kind in ("plant", "estimator", "controller"):  # stack.fleet.KINDS (not imported to build the parser)
         fleet_cmd.add_argument(f"--{kind}-prefix", help=f"start the {kind} workers under this command, e.g. "
                                                         f"'ip netns exec {kind}s' or 'ssh host' (docs/deployment.md)")
     fleet_cmd.add_argument("--json", help="also write the per-loop figures to this file")

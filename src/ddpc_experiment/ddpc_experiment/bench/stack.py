@@ -242,7 +242,8 @@ def fleet_soak(loops: int = 1000, duration: float = 600.0, law: str = "mpc") -> 
     """``loops`` loops for ``duration`` s in realtime (Ts = 5 s): at 1000 loops and 600 s, 1.2e5 loop-samples.
 
     The workers' memory per loop and CPU per loop-sample in each window between the fleet's reports
-    (every 10 s), from the first report at which every loop runs, summarized by :func:`soak_summary`.
+    (every 10 s), from the first report by which the fleet had taken as many samples as it has loops (its
+    start-up over), summarized by :func:`soak_summary`.
     """
     from ddpc_experiment.results.table2 import scenario_for
     from ddpc_experiment.stack.fleet import run_fleet
