@@ -4,8 +4,13 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PACKAGES := src/ddpc_common src/ddpc_plant src/ddpc_quadruple_tank src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
 STAMP := $(VENV)/.ddpc-installed
+# tests/ros2 on PyPI's ROS 2 core wheels (rclpy on Fast DDS) in a venv of their own, so the nodes' rclpy path
+# runs on every `make test` (rclpy in .venv would make it the default runtime of `make demo`)
+VENV_ROS2 ?= .venv-ros2
+PY_ROS2 := $(VENV_ROS2)/bin/python
+STAMP_ROS2 := $(VENV_ROS2)/.ddpc-installed
 
-.PHONY: venv test test-fast test-ros2 demo table2 bench compare peers clean
+.PHONY: venv venv-ros2 test test-fast test-rclpy test-ros2 demo table2 bench compare peers clean
 
 venv: $(STAMP)
 
@@ -16,12 +21,25 @@ $(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES))
 	$(PY) -m pip install --quiet --no-deps $(addprefix -e ,$(PACKAGES))
 	touch $@
 
-test: $(STAMP)
-	$(PY) -m pytest
+$(STAMP_ROS2): requirements.txt requirements-ros2-wheels.txt $(addsuffix /setup.py,$(PACKAGES))
+	$(PYTHON) -m venv $(VENV_ROS2)
+	$(PY_ROS2) -m pip install --quiet --upgrade pip
+	$(PY_ROS2) -m pip install --quiet -r requirements.txt -r requirements-ros2-wheels.txt
+	$(PY_ROS2) -m pip install --quiet --no-deps $(addprefix -e ,$(PACKAGES))
+	touch $@
+
+venv-ros2: $(STAMP_ROS2)
+
+# tests/ros2 first (on PyPI's rclpy, in a network namespace with only loopback), then everything else
+test: test-rclpy $(STAMP)
+	$(PY) -m pytest --ignore=tests/ros2
+
+test-rclpy: $(STAMP_ROS2)
+	tests/ros2/isolated.sh $(PY_ROS2) -m pytest -p no:cacheprovider -rs tests/ros2
 
 # the quick loop while working: everything but the tests marked slow
 test-fast: $(STAMP)
-	$(PY) -m pytest -m "not slow"
+	$(PY) -m pytest -m "not slow" --ignore=tests/ros2
 
 # tests/ros2 on the ROS 2 the user sourced (README, "Tests on ROS 2"): builds the overlay, runs on rclpy
 test-ros2:
@@ -45,7 +63,7 @@ compare: $(STAMP)
 	$(PY) scripts/ddpc.py compare --config scenarios/quadruple_tank_nmp.yaml
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .hypothesis
+	rm -rf $(VENV) $(VENV_ROS2) out .pytest_cache .hypothesis
 
 bench: $(STAMP)
 	$(PY) scripts/ddpc.py bench --out out/bench.json

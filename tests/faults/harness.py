@@ -12,10 +12,11 @@ import numpy as np
 
 from ddpc_common import contract
 from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.parameters import ros_arguments
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.loop.closed_loop import controller_settings_for
-from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments, topic_shapes
+from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
 from ddpc_experiment.results.table2 import scenario_for
 from tests.nodes.stack import fresh_namespace
 

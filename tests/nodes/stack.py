@@ -8,8 +8,9 @@ import time
 from pathlib import Path
 
 from ddpc_common import runtime
+from ddpc_common.parameters import ros_arguments
 from ddpc_experiment.bags.collector import CollectorNode
-from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments, topic_shapes
+from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
 
 _namespaces = itertools.count()
 BIN = Path(sys.executable).parent

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-REASON = ("ROS 2 (rclpy) does not import here: source a ROS 2 Jazzy and the ros2_ws overlay, "
-          "then run `make test-ros2` (README, 'Tests on ROS 2')")
+REASON = ("ROS 2 (rclpy) does not import here: `make test` runs these on PyPI's ROS 2 wheels (.venv-ros2); "
+          "or source a ROS 2 Jazzy and the ros2_ws overlay, then run `make test-ros2` (README, 'Tests on ROS 2')")
 ROOT = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, str(ROOT / "scripts" / "ddpc.py")]
 

@@ -21,7 +21,9 @@ ROLES = {
                 "X̂_k = [A N B b] (eq. 5), r × n, n = r·n_y + m·n_u + 1 (3 × 26 in the paper)"),
     "reference": ("controller_node", "(recorder)", "z_ref(t_k), l values (h1, h2)"),
     "setpoint": ("anyone (`ros2 topic pub`, `ddpc.py setpoint`)", "controller_node, (recorder)",
-                 "l new reference values, in force from sample data[0] on"),
+                 "l new reference values, in force from sample data[0] on (or at once if that is past); the "
+                 "newest message wins. Refused outside [`setpoint_min`, `setpoint_max`] and, for an output the "
+                 "selection L takes alone, outside `output_range` (`ddpc.py run`: [0, the plant's max level])"),
     "plant/diagnostics": ("plant_node", "controller_node, (recorder)",
                           "applied_1 … applied_m (m³/s), flows_saturated, overflow_1 … overflow_r, empty_1 … empty_r, "
                           "flows_age (samples the applied flows are late, -1 none yet), latency (s, levels_k to "

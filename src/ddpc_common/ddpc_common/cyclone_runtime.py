@@ -370,7 +370,8 @@ def build_contained(node_class, name: str, namespace: str, specs, argv: list[str
     """One node of a container process: its parameters from the params files' section for
     ``namespace/name`` (``-p`` on the container's command line is not applied: it would reach every node)."""
     args = parse_ros_arguments(argv)
-    args.parameters, args.namespace, args.node_name = {}, namespace, name
+    args.parameters, args.node_parameters, args.namespace, args.node_name = {}, {}, namespace, name
+    args.sources = [source for source in args.sources if source[0] == "file"]
     values = resolve_parameters(list(specs), args, f"{namespace.rstrip('/')}/{name}")
     return node_class(CycloneNodeContext(name, namespace, values, args.remaps))
 

@@ -139,8 +139,10 @@ class DdpcNode:
         guard = self.summary_guard()
         return f"rejected {self.rejected_total} message(s)" + (f"; {guard}" if guard else "")
 
-    def receive(self, spec: contract.TopicSpec, dims, data_offset, data, shape=None):
-        """The decoded :class:`~ddpc_common.contract.ArrayMessage`, or None if rejected (and counted)."""
+    def receive(self, spec: contract.TopicSpec, dims, data_offset, data, shape=None, expected: str = ""):
+        """The decoded :class:`~ddpc_common.contract.ArrayMessage`, or None if rejected (and counted).
+
+        ``expected``: what a wrong shape should have been, in its sender's terms (an operator's setpoint)."""
         writer = self.source.writer
         if not self.policy.permits(spec.name, writer):
             self.reject("intruder", f"{spec.name} from {writer}: expected {self.policy.expected(spec.name)}")
@@ -149,7 +151,10 @@ class DdpcNode:
         try:
             return contract.decode(spec, dims, data_offset, data, shape)
         except contract.ContractError as error:
-            self.reject(error.kind, str(error))
+            text = str(error)
+            if expected and error.kind == "shape":
+                text = f"{spec.name}: {expected} ({text})"
+            self.reject(error.kind, text)
             return None
 
     def reject(self, kind: str, text: str) -> None:

@@ -6,8 +6,10 @@ validated the same way on both runtimes.
 from __future__ import annotations
 
 import functools
+import logging
 import math
 import os
+import re
 from dataclasses import dataclass, field
 
 import yaml
@@ -15,6 +17,7 @@ import yaml
 from .errors import ParameterError
 
 EXIT_BAD_PARAMETER = 2
+LOG = logging.getLogger("ddpc.parameters")
 
 
 def _number(value, bad: ParameterError) -> float:
@@ -79,6 +82,8 @@ class ParameterSpec:
         elif kind is float:
             value = _number(value, bad)
         elif kind is list:
+            if value is None:  # rcl has no type for [] (-p x:=[], a params file's x: []): rclpy declares it unset
+                value = []
             if isinstance(value, str):
                 try:
                     value = yaml.safe_load(value)
@@ -112,28 +117,71 @@ class RosArguments:
     namespace: str = ""
     node_name: str | None = None
     params_files: list[str] = field(default_factory=list)
+    # -p rules and params files in command-line order, as rcl applies them: ("param", node, name) or ("file", path)
+    sources: list[tuple] = field(default_factory=list)
+    node_parameters: dict = field(default_factory=dict)  # -p node:name:=value, by node name
     remaps: dict = field(default_factory=dict)  # topic name -> new name (-r levels:=/my_plant/measurements)
     enclave: str | None = None  # --enclave (SROS2): honoured by rclpy; the Cyclone runtime has no DDS Security
 
 
+def _plain_number(node) -> bool:
+    """A plain (unquoted) YAML scalar that rcl reads as a double although YAML 1.1 says string (``1e-4``)."""
+    if node.style is not None or node.tag != "tag:yaml.org,2002:str":
+        return False
+    try:
+        float(node.value)
+    except ValueError:
+        return False
+    return True
+
+
 def _yaml_value(text: str):
-    """A -p value as ROS reads it: YAML, with 1e-4 style numbers (YAML 1.1 strings) taken as doubles."""
+    """A -p value as rcl reads it: YAML where a plain scalar is typed by its content (``1e-4`` is a
+    double, as rcl's strtod reads it) and a quoted one is a string (``'1.5'``, ``''``)."""
     if not text:
         return ""
     try:
+        node = yaml.compose(text)
         value = yaml.safe_load(text)
     except yaml.YAMLError:
         return text
+    if node is None:
+        return ""
+    if isinstance(node, yaml.SequenceNode) and isinstance(value, list):
+        return [float(item.value) if _plain_number(item) else v for item, v in zip(node.value, value)]
+    return float(node.value) if _plain_number(node) else value
 
-    def number(item):
-        if isinstance(item, str):
-            try:
-                return float(item)
-            except ValueError:
-                return item
-        return item
 
-    return [number(v) for v in value] if isinstance(value, list) else number(value)
+def rcl_text(value) -> str:
+    """``value`` written so that rcl's ``-p name:=value`` parser gives it back with its type.
+
+    rcl refuses an empty value (``-p events:=``), reads ``'1.5'`` as a string but ``1.5`` as a double,
+    and has no type for ``[]`` (rclpy declares it unset; ``ParameterSpec.coerce`` takes that as []).
+    Strings are always single-quoted (YAML doubles a quote inside), numbers keep their type.
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return ".nan"
+        if math.isinf(value):
+            return ".inf" if value > 0 else "-.inf"
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(rcl_text(float(v) if isinstance(v, int) and not isinstance(v, bool) else v)
+                              for v in value) + "]"
+    text = str(value)
+    return "'" + text.replace("'", "''") + "'"
+
+
+def ros_arguments(parameters: dict) -> list[str]:
+    """``--ros-args -p name:=value ...`` for one node's parameters, as rcl parses them (:func:`rcl_text`)."""
+    args = ["--ros-args"]
+    for name, value in parameters.items():
+        args += ["-p", f"{name}:={rcl_text(value)}"]
+    return args
 
 
 def parse_ros_arguments(argv: list[str]) -> RosArguments:
@@ -155,12 +203,18 @@ def parse_ros_arguments(argv: list[str]) -> RosArguments:
                 args.enclave = value
             elif token == "--params-file":
                 args.params_files.append(value)
+                args.sources.append(("file", value))
             elif ":=" not in value:
                 raise ParameterError(f"{token} {value!r}: expected name:=value")
             else:
                 name, _, text = value.partition(":=")
                 if token in ("-p", "--param"):
-                    args.parameters[name] = _yaml_value(text)
+                    node, _, name = name.rpartition(":")  # rcl's optional node prefix: -p node:name:=value
+                    if node:
+                        args.node_parameters.setdefault(node, {})[name] = _yaml_value(text)
+                    else:
+                        args.parameters[name] = _yaml_value(text)
+                    args.sources.append(("param", node or "/**", name))
                 elif name == "__ns":
                     args.namespace = text
                 elif name == "__node" or name == "__name":
@@ -185,33 +239,81 @@ def _params_yaml(path: str, modified: float):
         return yaml.safe_load(handle) or {}
 
 
-def load_params_file(path: str, full_name: str) -> dict:
-    """Parameters for node ``full_name`` (e.g. /tank1/plant_node) from a ROS 2 params YAML."""
-    content = _params_yaml(path, os.path.getmtime(path))
+def _sections(content, path: str, prefix: str = ""):
+    """(node name, parameters) of a params file's mapping: nested keys are namespaces, as rcl reads them."""
     if not isinstance(content, dict):
-        raise ParameterError(f"params file {path}: top level must be a mapping of node names")
-    merged: dict = {}
-    short = full_name.rsplit("/", 1)[-1]
-    for key in ("/**", "**", short, full_name, full_name.lstrip("/")):
-        section = content.get(key)
-        if section is None:
-            continue
-        if not isinstance(section, dict) or "ros__parameters" not in section:
-            raise ParameterError(f"params file {path}: section {key!r} needs a 'ros__parameters' mapping")
-        merged.update(section["ros__parameters"] or {})
-    return merged
+        raise ParameterError(f"params file {path}: {prefix or 'the top level'} must be a mapping of node names")
+    for key, value in content.items():
+        if key == "ros__parameters":
+            if not prefix:
+                raise ParameterError(f"params file {path}: 'ros__parameters' needs a node name above it")
+            if value is not None and not isinstance(value, dict):
+                raise ParameterError(f"params file {path}: {prefix}: 'ros__parameters' must be a mapping")
+            yield prefix, _flatten(value or {})
+        else:
+            yield from _sections(value, path, f"{prefix}/{str(key).strip('/')}")
+
+
+def _flatten(parameters: dict, prefix: str = "") -> dict:
+    """Nested parameter mappings as rcl names them: ``a: {b: 1}`` is ``a.b``."""
+    flat = {}
+    for name, value in parameters.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{name}."))
+        else:
+            flat[f"{prefix}{name}"] = value
+    return flat
+
+
+def node_name_matches(pattern: str, full_name: str) -> bool:
+    """rclpy's rule for a params-file node name: a leading ``/`` is implied, ``/*`` is one namespace part
+    or the name, ``/**`` any number of them (``/**``, ``/**/controller_node``, ``/tank1/*``)."""
+    pattern = pattern if pattern.startswith("/") else "/" + pattern
+    return re.fullmatch(pattern.replace("/*", r"(/\w+)"), full_name) is not None
+
+
+def _rcl_overrides(args: RosArguments, full_name: str) -> list[tuple[str, object, str]]:
+    """(name, value, where) for ``full_name`` in the order rcl applies them.
+
+    rcl keeps one list of node names across every ``-p`` (node ``/**``, or the ``node:`` prefix) and params
+    file, in the order each name first appears on the command line; a node's parameters are then taken
+    from every matching name in that order, a later one overriding. So ``-p`` overrides a params file's
+    ``/**`` section but not its ``/controller_node`` one (upstream's known order, docs/parameters.md)."""
+    sources = args.sources or ([("file", path) for path in args.params_files]
+                               + [("param", "/**", name) for name in args.parameters]
+                               + [("param", node, name) for node, values in args.node_parameters.items()
+                                  for name in values])
+    table: dict[str, dict] = {}  # node name -> {parameter: (value, where)}, in first-appearance order
+    for source in sources:
+        if source[0] == "file":
+            path = source[1]
+            for node, parameters in _sections(_params_yaml(path, os.path.getmtime(path)), path):
+                entry = table.setdefault(node if node.startswith("/") else "/" + node, {})
+                entry.update({name: (value, f"params file {path}") for name, value in parameters.items()})
+        else:
+            _, node, name = source
+            value = args.parameters[name] if node == "/**" else args.node_parameters[node][name]
+            table.setdefault(node if node.startswith("/") else "/" + node, {})[name] = (value, "-p")
+    result = {}
+    for node, parameters in table.items():
+        if node_name_matches(node, full_name):
+            result.update(parameters)
+    return [(name, value, where) for name, (value, where) in result.items()]
 
 
 def resolve_parameters(specs: list[ParameterSpec], args: RosArguments, full_name: str) -> dict:
-    """Defaults, then params files, then -p overrides, each checked against its spec."""
+    """Defaults, then the params files and ``-p`` overrides in rcl's order, each checked against its spec.
+
+    As rcl, a params file may hold parameters the node does not declare (a ``/**`` section shared by
+    several nodes): they are ignored, logged at DEBUG. An unknown ``-p`` is refused (rclpy ignores it
+    silently; a misspelt name would otherwise pass unnoticed)."""
     by_name = {spec.name: spec for spec in specs}
     values = {spec.name: (list(spec.default) if spec.kind is list else spec.default) for spec in specs}
-    overrides: dict = {}
-    for path in args.params_files:
-        overrides.update(load_params_file(path, full_name))
-    overrides.update(args.parameters)
-    for name, value in overrides.items():
+    for name, value, where in _rcl_overrides(args, full_name):
         if name not in by_name:
-            raise ParameterError(f"unknown parameter '{name}': valid names are {sorted(by_name)}")
+            if where == "-p":
+                raise ParameterError(f"unknown parameter '{name}': valid names are {sorted(by_name)}")
+            LOG.debug("%s: %s sets '%s', which %s does not declare: ignored", full_name, where, name, full_name)
+            continue
         values[name] = by_name[name].coerce(value)
     return values

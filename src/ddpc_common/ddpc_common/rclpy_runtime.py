@@ -18,7 +18,7 @@ import os
 import time
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -48,6 +48,8 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     """Read-only, with the spec's description and range (what ``ros2 param describe`` shows)."""
     result = ParameterDescriptor(description=spec.text, read_only=True,
                                  dynamic_typing=spec.kind in (float, list))
+    if spec.kind is list:  # what `ros2 param describe` shows, also for an empty default (rclpy: a byte array)
+        result.type = ParameterType.PARAMETER_DOUBLE_ARRAY
     if spec.minimum is not None and spec.maximum is not None and spec.kind is int:
         result.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
     elif spec.minimum is not None and spec.maximum is not None and spec.kind is float:
@@ -56,6 +58,25 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     if spec.kind in (float, list) or spec.choices:
         result.additional_constraints = spec.valid_range()
     return result
+
+
+def _declare(node: Node, spec: ParameterSpec):
+    """Declare ``spec`` on ``node``; its value as the command line or params files set it.
+
+    rcl has no type for an empty list (``-p x:=[]``, a params file's ``x: []``, what ``ros2 param dump``
+    writes for one): rclpy declares such an override unset, and it is taken here as the empty list, so a
+    dump loads back. A list's descriptor says DOUBLE_ARRAY (:func:`descriptor`)."""
+    if spec.kind is not list:
+        return node.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+    override = node._parameter_overrides.get(spec.name)  # rclpy's overrides from the command line and files
+    unset = override is not None and override.type_ == Parameter.Type.NOT_SET
+    if unset or (override is None and not spec.default):
+        # rclpy's declare_parameter types any empty list a byte array, and has no public way to declare an
+        # empty double array: declare it typed, as declare_parameters does internally
+        node._declare_parameter_common([Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, [])],
+                                       {spec.name: descriptor(spec)})
+        return []
+    return node.declare_parameter(spec.name, [float(v) for v in spec.default], descriptor(spec)).value
 
 
 def ensure_init(args=None) -> None:
@@ -87,9 +108,7 @@ class RclpyNodeContext:
         self._unnamed_since = {}  # writer gid -> when the graph first showed it without a node
         self.parameters = {}
         for spec in specs:
-            default = list(spec.default) if spec.kind is list else spec.default
-            node.declare_parameter(spec.name, default, descriptor(spec))
-            self.parameters[spec.name] = spec.coerce(node.get_parameter(spec.name).value)
+            self.parameters[spec.name] = spec.coerce(_declare(node, spec))
 
     def publisher(self, spec: contract.TopicSpec):
         pub = self.node.create_publisher(Float64MultiArray, spec.name, _qos(QUEUE_DEPTH))

@@ -93,13 +93,15 @@ class AdaptiveController:
         self.setpoints: list[tuple[float, np.ndarray]] = []  # (from time in s, z_ref (l,)), by time
 
     def set_reference(self, from_time: float, values) -> None:
-        """z_ref = ``values`` (l,) from ``from_time`` (s) on, over the schedule and earlier setpoints."""
+        """z_ref = ``values`` (l,) from ``from_time`` (s) on, over the schedule and earlier setpoints.
+
+        The newest setpoint wins from its time on: setpoints announced earlier for ``from_time`` or later
+        are dropped (an operator's new value replaces the pending ones, as on any controller)."""
         values = np.asarray(values, dtype=float)
         if values.shape != (len(self.settings.selection),) or not np.all(np.isfinite(values)):
             raise ControllerParameterError(f"setpoint {values.tolist()} is invalid: valid is "
                                            f"{len(self.settings.selection)} finite values")
-        self.setpoints = sorted([*(s for s in self.setpoints if s[0] != from_time), (from_time, values)],
-                                key=lambda s: s[0])
+        self.setpoints = [*(s for s in self.setpoints if s[0] < from_time), (from_time, values)]
 
     def reference(self, time: float) -> np.ndarray:
         """z_ref at ``time`` (l,), m: the latest setpoint in force, else the schedule."""

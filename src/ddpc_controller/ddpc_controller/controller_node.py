@@ -43,9 +43,10 @@ PARAMETERS = [
     *NETWORK,
     ParameterSpec("selection", [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
                   "L (eq. 22), l x r row-major: which outputs are controlled (paper: h1, h2)", -1e6, 1e6),
-    ParameterSpec("output_weights", [], "Diagonal of Q^PC (eq. 32), one per controlled output ([]: all 1)", 0.0, 1e12),
-    ParameterSpec("input_weights", [], "Diagonal of R^PC (eq. 32), one per input, on the absolute input "
-                  "([]: all 1, the paper; lower it for inputs of order 1)", 0.0, 1e12),
+    ParameterSpec("output_weights", [1.0], "Diagonal of Q^PC (eq. 32): one per controlled output, or one for all",
+                  0.0, 1e12),
+    ParameterSpec("input_weights", [1.0], "Diagonal of R^PC (eq. 32) on the absolute input: one per input, or one "
+                  "for all (1: the paper; lower it for inputs of order 1)", 0.0, 1e12),
     SAMPLE_TIME,
     ParameterSpec("flow_min", [0.0, 0.0], "Lower bound of each input (eq. 40)", -1e12, 1e12, unit="input unit"),
     ParameterSpec("flow_max", [1e-4, 1e-4], "Upper bound of each input (eq. 40)", -1e12, 1e12, unit="input unit"),
@@ -56,13 +57,13 @@ PARAMETERS = [
     ParameterSpec("training_offset", 8e-5, "Excitation offset (eq. 41)", -1e12, 1e12, unit="input unit"),
     ParameterSpec("training_period", 100.0, "Cosine period (eq. 41), multisine fundamental period", 1e-3, 1e9,
                   unit="s"),
-    ParameterSpec("training_phases", [], "Phase of each input's cosine ([]: all 0, Q1 = Q2 as in eq. 41)",
+    ParameterSpec("training_phases", [0.0], "Phase of each input's cosine, or one for all (0: Q1 = Q2 as in eq. 41)",
                   -1e3, 1e3, unit="rad"),
     ParameterSpec("training_seed", 0, "Seed of the PRBS levels and the multisine phases", 0, 2**31),
     ParameterSpec("training_hold", 10.0, "PRBS: each level holds this long", 1e-3, 1e9, unit="s"),
     ParameterSpec("training_harmonics", 3, "Multisine: sines per input (input i takes harmonics i+1, i+1+m, ...)",
                   1, 1000),
-    ParameterSpec("dither_amplitude", [], "During control, add a PRBS of +- this to each input ([]: none; one "
+    ParameterSpec("dither_amplitude", [0.0], "During control, add a PRBS of +- this to each input (0: none; one "
                   "value for all inputs or one per input)", 0.0, 1e12, unit="input unit"),
     ParameterSpec("dither_hold", 10.0, "Dither: each level holds this long", 1e-3, 1e9, unit="s"),
     ParameterSpec("dither_seed", 0, "Seed of the dither", 0, 2**31),
@@ -79,10 +80,10 @@ PARAMETERS = [
                   unit="output unit"),
     ParameterSpec("reference_initial", [], "l constant references instead of the schedule ([]: the "
                   "schedule); the setpoint topic changes them at run time", -1e12, 1e12, unit="output unit"),
-    ParameterSpec("setpoint_min", -math.inf, "Setpoints below this are rejected (range)", -math.inf, math.inf,
-                  unit="output unit"),
-    ParameterSpec("setpoint_max", math.inf, "Setpoints above this are rejected (range)", -math.inf, math.inf,
-                  unit="output unit"),
+    ParameterSpec("setpoint_min", -math.inf, "Setpoints below this are rejected (range); an output that L takes "
+                  "alone is also held to output_range", -math.inf, math.inf, unit="output unit"),
+    ParameterSpec("setpoint_max", math.inf, "Setpoints above this are rejected (range); an output that L takes "
+                  "alone is also held to output_range", -math.inf, math.inf, unit="output unit"),
     ParameterSpec("soft_bound_output", -1, "Output index (0..r-1) with a soft bound, -1: none (eq. 44: 2)", -1, 999),
     ParameterSpec("soft_bound_upper", math.inf, "Soft upper bound (inf: none)", -1e12, math.inf, unit="output unit"),
     ParameterSpec("soft_bound_lower", -math.inf, "Soft lower bound (-inf: none)", -math.inf, 1e12, unit="output unit"),
@@ -150,10 +151,20 @@ def _per_input(p: dict, name: str) -> tuple[float, ...]:
 
 
 def _weights(p: dict, name: str, size: int, what: str) -> tuple[float, ...]:
+    """A weight diagonal: [] or one value (the same for all), or ``size`` values."""
     values = p[name]
-    if values and len(values) != size:
-        raise ParameterError(f"parameter '{name}' = {values} is invalid: valid is [] or {size} values, one per {what}")
-    return tuple(values)
+    if len(values) not in (0, 1, size):
+        raise ParameterError(f"parameter '{name}' = {values} is invalid: valid is one value (for all) or {size} "
+                             f"values, one per {what}")
+    return tuple(values) * size if len(values) == 1 else tuple(values)
+
+
+def _phases(p: dict) -> tuple[float, ...]:
+    """The cosine phases: () for all 0 (the paper's eq. 41), else one per input (one value: for all)."""
+    phases = p["training_phases"]
+    if all(phase == 0.0 for phase in phases):
+        return ()
+    return tuple(phases) * p["inputs"] if len(phases) == 1 else tuple(phases)
 
 
 def settings_from_parameters(p: dict) -> ControllerSettings:
@@ -177,7 +188,7 @@ def settings_from_parameters(p: dict) -> ControllerSettings:
         law=p["law"], selection=selection, horizon=p["horizon"], control_horizon=p["control_horizon"] or None,
         lower=tuple(p["flow_min"]), upper=tuple(p["flow_max"]), soft_bounds=soft, references=references,
         training=TrainingExcitation(p["training_duration"], p["training_amplitude"], p["training_offset"],
-                                    p["training_period"], p["inputs"], tuple(p["training_phases"]), signals,
+                                    p["training_period"], p["inputs"], _phases(p), signals,
                                     p["training_seed"], p["training_hold"], p["training_harmonics"]),
         dither=Dither(_per_input(p, "dither_amplitude"), p["dither_hold"], p["dither_seed"]),
         output_weights=_weights(p, "output_weights", len(selection), "controlled output"),
@@ -280,18 +291,35 @@ class ControllerNode(DdpcNode):
                 self.context.logger.info("weights are back: watchdog released")
             self._process()
 
+    def setpoint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) per controlled output: [setpoint_min, setpoint_max], within output_range for an
+        output that a row of L selects alone (a unit row), output units."""
+        p, selection = self.parameters, np.asarray(self.controller.settings.selection)
+        low = np.full(len(selection), p["setpoint_min"])
+        high = np.full(len(selection), p["setpoint_max"])
+        alone = (np.count_nonzero(selection, axis=1) == 1) & np.isclose(selection.max(axis=1), 1.0)
+        low[alone] = np.maximum(low[alone], p["output_range"][0])
+        high[alone] = np.minimum(high[alone], p["output_range"][1])
+        return low, high
+
     def on_setpoint(self, dims, data_offset, data) -> None:
-        """New references, in force from sample data[0] on (l values, within [setpoint_min, setpoint_max])."""
+        """New references, in force from sample data[0] on, or at once if that is past (l values, within
+        :meth:`setpoint_limits`). The newest message wins (Controller.set_reference)."""
         controlled = len(self.controller.settings.selection)
-        message = self.receive(contract.SETPOINT, dims, data_offset, data, (controlled,))
+        message = self.receive(contract.SETPOINT, dims, data_offset, data, (controlled,),
+                               expected=f"{controlled} values expected (one per controlled output)")
         if message is None:
             return
-        low, high = self.parameters["setpoint_min"], self.parameters["setpoint_max"]
+        low, high = self.setpoint_limits()
+        values = message.values.tolist()
         if np.any(message.values < low) or np.any(message.values > high):
-            self.reject("range", f"setpoint {message.values.tolist()} outside [{low:g}, {high:g}]")
+            limits = ", ".join(f"[{a:g}, {b:g}]" for a, b in zip(low, high))
+            self.reject("range", f"setpoint {values} outside {limits} (setpoint_min, setpoint_max, output_range)")
             return
-        self.controller.set_reference(message.sample * self.parameters["sample_time"], message.values)
-        self.context.logger.info(f"setpoint {message.values.tolist()} from sample {message.sample} on")
+        effective = max(message.sample, self.next_sample)
+        self.controller.set_reference(effective * self.parameters["sample_time"], message.values)
+        late = f" (asked from sample {message.sample}, already past: at once)" if effective > message.sample else ""
+        self.context.logger.info(f"setpoint {values} in force from sample {effective}{late}")
 
     def on_plant_diagnostics(self, dims, data_offset, data) -> None:
         fields = len(contract.plant_fields(self.dims.outputs, self.dims.inputs))

@@ -75,6 +75,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "reference_delay": scenario.time_offset, "reference_timing": ctl.reference_timing,
             "reference_preview": ctl.preview,
             "reference_ends": list(ends), "reference_values": [value for row in rows for value in row],
+            "setpoint_min": 0.0, "setpoint_max": plant.max_level,  # an operator's setpoint within the tanks
             "soft_bound_output": soft.output if soft else -1,
             "soft_bound_upper": soft.upper if soft and soft.upper is not None else math.inf,
             "soft_bound_lower": soft.lower if soft and soft.lower is not None else -math.inf,
@@ -96,19 +97,3 @@ def topic_shapes(scenario: Scenario) -> dict[str, tuple[int, ...]]:
             "setpoint": (controlled,), "plant/diagnostics": (len(contract.plant_fields(r, m)),),
             "estimator/diagnostics": (len(contract.estimator_fields(r)),),
             "controller/diagnostics": (len(contract.CONTROLLER_FIELDS),)}
-
-
-def ros_arguments(parameters: dict) -> list[str]:
-    """``--ros-args -p name:=value ...`` for one node's parameters."""
-    args = ["--ros-args"]
-    for name, value in parameters.items():
-        if isinstance(value, float) and math.isinf(value):
-            text = ".inf" if value > 0 else "-.inf"
-        elif isinstance(value, list):
-            text = "[" + ",".join(repr(float(v)) for v in value) + "]"
-        elif isinstance(value, bool):
-            text = "true" if value else "false"
-        else:
-            text = repr(value) if isinstance(value, float) else str(value)
-        args += ["-p", f"{name}:={text}"]
-    return args
