@@ -11,9 +11,11 @@ from .ros2_env import CLI, env, require_rclpy, require_rmw_cyclonedds, run
 
 rclpy = require_rclpy()
 
+from ddpc_common import contract  # noqa: E402
+from ddpc_common.parameters import ros_arguments  # noqa: E402
 from ddpc_experiment.loop.closed_loop import simulate  # noqa: E402
 from ddpc_experiment.loop.metrics import compute_metrics  # noqa: E402
-from ddpc_experiment.loop.node_parameters import node_parameters, ros_arguments, topic_shapes  # noqa: E402
+from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes  # noqa: E402
 from ddpc_experiment.results.table2 import scenario_for, table2_rows  # noqa: E402
 from ddpc_experiment.stack.in_process import run_stack_in_process  # noqa: E402
 from tests.nodes.stack import fresh_namespace  # noqa: E402
@@ -183,8 +185,21 @@ def test_bag_written_on_rclpy_equals_the_cyclone_one(tmp_path):
         assert result.returncode == 0, result.stdout + result.stderr
     contents = {name: read_bag(bag) for name, bag in bags.items()}
     assert contents["rclpy"].scenario_yaml == contents["cyclonedds"].scenario_yaml
-    key = [(t, m.sample, m.values.tolist()) for t, m, _ in contents["rclpy"].messages]
-    assert sorted(key) == sorted((t, m.sample, m.values.tolist()) for t, m, _ in contents["cyclonedds"].messages)
+    # every field but those read off the wall clock (plant latency, controller solve_time)
+    fields = {"plant/diagnostics": contract.plant_fields(3, 2), "controller/diagnostics": contract.CONTROLLER_FIELDS}
+    timed = {topic: [i for i, f in enumerate(names) if f in contract.WALL_CLOCK_FIELDS] for topic, names in fields.items()}
+    assert timed == {"plant/diagnostics": [10], "controller/diagnostics": [4]}
+
+    def deterministic(bag):
+        rows = []
+        for topic, message, _ in bag.messages:
+            values = message.values.tolist()
+            for index in timed.get(topic, ()):
+                values[index] = None
+            rows.append((topic, message.sample, values))
+        return sorted(rows, key=repr)
+
+    assert deterministic(contents["rclpy"]) == deterministic(contents["cyclonedds"])
     assert load_run(bags["rclpy"]).metrics == load_run(bags["cyclonedds"]).metrics
 
 
@@ -193,3 +208,10 @@ def test_realtime_on_rclpy_tracks():
     collector = run_stack_in_process(scenario, fresh_namespace(), mode="realtime", rate=100.0)
     assert collector.complete()
     assert compute_metrics(collector.trajectory(), scenario).e2 < 2 * simulate(scenario)[1].e2
+
+
+def test_a_failed_run_under_ros2_run_leaves_no_node_behind(tmp_path):
+    """Issue 15: after a failed run an estimator_node kept running under its stopped ros2 run wrapper."""
+    from tests.experiment.orphans import failed_run_leaves_nothing
+
+    failed_run_leaves_nothing(tmp_path, "rclpy")

@@ -69,6 +69,8 @@ def estimator_fields(outputs: int) -> tuple[str, ...]:
                                                                    "warming_up") + REJECT_FIELDS
 
 
+# Diagnostics fields read off the wall clock (s): two runs of one scenario differ in these and only these
+WALL_CLOCK_FIELDS = ("latency", "solve_time")
 CONTROLLER_FIELDS = ("law", "status", "rank", "iterations", "solve_time", "slack", "saturated", "fallback",
                      "watchdog") + REJECT_FIELDS
 # Sizes None: set by the receiving node's parameters (outputs r, inputs m, controlled outputs l, lags)

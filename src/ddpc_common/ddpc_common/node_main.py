@@ -8,7 +8,12 @@ it propagates with its traceback (exit status 1), it is not "invalid parameter".
 
 from __future__ import annotations
 
+import ctypes
+import os
+import signal
 import sys
+import threading
+import time
 
 from .errors import ParameterError, RuntimeChoiceError
 from .parameters import EXIT_BAD_PARAMETER
@@ -20,6 +25,38 @@ def print_help(default_name: str, specs) -> None:
           f"--params-file file.yaml]\n\nparameters (read at start-up):")
     for spec in specs:
         print(f"  {spec.name} (default {spec.default!r}; {spec.valid_range()}): {spec.text}")
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+PARENT_POLL = 1.0  # s between two looks at whether the process that started this one still runs
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except (OSError, IndexError):
+        return False
+
+
+def _stop_when_gone(pid: int) -> None:
+    while _running(pid):
+        time.sleep(PARENT_POLL)
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+def exit_with_parent(environ=None) -> bool:
+    """Stop (SIGTERM) this process when the one that started it dies, even by SIGKILL, so that it leaves
+    no node behind. ``DDPC_EXIT_WITH_PARENT`` holds the starter's PID (``ddpc.py run`` and ``fleet`` set it
+    for their children): a thread looks at it every PARENT_POLL s, also when a wrapper stands between
+    (``ros2 run``), and Linux's parent-death signal covers the direct parent. True when it was set up."""
+    value = (os.environ if environ is None else environ).get("DDPC_EXIT_WITH_PARENT", "")
+    if not value.isdigit() or not sys.platform.startswith("linux"):
+        return False
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    threading.Thread(target=_stop_when_gone, args=(int(value),), name="ddpc-exit-with-parent", daemon=True).start()
+    return True
 
 
 def _parameter_errors(runtime_name: str) -> tuple[type[Exception], ...]:
@@ -36,6 +73,7 @@ def run_node(node_class, default_name: str, specs, argv=None) -> int:
     if "-h" in argv or "--help" in argv:
         print_help(default_name, specs)
         return 0
+    exit_with_parent()
     try:
         runtime = module()
     except RuntimeChoiceError as error:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import sys
 
 from ddpc_common.errors import ParameterError
+from ddpc_common.node_main import exit_with_parent
 from ddpc_common.parameters import EXIT_BAD_PARAMETER
 from ddpc_common.runtime import module
 from ddpc_experiment.stack.in_process import NODES, PLANTS
@@ -36,6 +37,7 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     names, ros_args = argv[:cut], argv[cut:]
+    exit_with_parent()
     runtime = module()
     runtime.configure_logging()
     try:

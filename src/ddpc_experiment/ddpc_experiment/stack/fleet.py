@@ -37,6 +37,7 @@ from ddpc_experiment.loop.metrics import compute_metrics
 from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, topic_shapes
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.scenario_file import scenario_to_yaml
+from ddpc_experiment.stack import processes
 from ddpc_experiment.stack.orchestrator import node_environment, stop_processes
 
 KINDS = ("plant", "estimator", "controller")
@@ -147,6 +148,7 @@ class Worker:
     process: subprocess.Popen | None = None
     restarts: int = 0
     code: int | None = None
+    stopped: bool = False  # stopped by the fleet: none of its loops can finish (their plant worker died)
     cpu: float = 0.0  # s, user + system, as last read
 
 
@@ -253,7 +255,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
                 if worker.code is None:
                     cpu_done += worker.cpu
                 worker.code = code
-                if code != 0 and worker.kind != "plant" and worker.restarts < 3:
+                if code != 0 and worker.kind != "plant" and worker.restarts < 3 and not worker.stopped:
                     worker.restarts += 1
                     worker.code = None
                     _launch(worker, env)
@@ -261,9 +263,10 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
                     if report:
                         report(f"{worker.kind} worker ({len(worker.loops)} loops) exited with {code}: restarted "
                                f"({worker.restarts})")
-                elif code != 0:
+                elif code != 0 and not worker.stopped:
                     for index in worker.loops:
-                        stats[index].failed = f"{worker.kind} worker exited with {code}"
+                        stats[index].failed = stats[index].failed or f"{worker.kind} worker exited with {code}"
+                    _stop_stranded(pool, stats, report)
             now = time.monotonic()
             for worker in pool:
                 if worker.process.poll() is None:
@@ -300,10 +303,20 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
     return FleetResult(stats, time.monotonic() - start, pool, cpu_done, peak, samples, steady_cpu_us, trace)
 
 
+def _stop_stranded(pool: list[Worker], stats: list[LoopStats], report) -> None:
+    """Stop every running worker all of whose loops failed (a dead plant worker's estimators and controllers
+    would wait for levels until the fleet's time-out)."""
+    stranded = [w for w in pool if not w.stopped and w.process.poll() is None and all(stats[i].failed for i in w.loops)]
+    for worker in stranded:
+        worker.stopped = True
+        if report:
+            report(f"{worker.kind} worker ({len(worker.loops)} loops) stopped: none of its loops can finish")
+    stop_processes({str(i): w.process for i, w in enumerate(stranded)})
+
+
 def _launch(worker: Worker, env: dict) -> None:
     handle = open(worker.log, "a", encoding="utf-8")
-    worker.process = subprocess.Popen(worker.command, stdout=handle, stderr=subprocess.STDOUT, env=env,
-                                      start_new_session=True)
+    worker.process = processes.start(worker.command, handle, env)
     worker.cpu = 0.0
     handle.close()
 

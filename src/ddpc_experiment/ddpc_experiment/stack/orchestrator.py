@@ -14,21 +14,22 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
 
 from ddpc_common import runtime
+from ddpc_common.parameters import ros_arguments
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.incidents import guard_report
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.errors import RunError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
-from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, ros_arguments, topic_shapes
+from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, topic_shapes
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.scenario_file import scenario_to_yaml
+from ddpc_experiment.stack import processes
 
 NODES = (("ddpc_estimator", "estimator_node", "estimator"), ("ddpc_controller", "controller_node", "controller"))
 
@@ -195,21 +196,10 @@ def _start_nodes(scenario, params: dict, namespace: str, runtime_name: str, log_
         if security_enabled(env):
             args += ["--enclave", enclave(executable, env)]
         logs[executable] = open(os.path.join(log_dir, f"{executable}.log"), "w", encoding="utf-8")
-        # own session: a terminal's Ctrl-C reaches only this process, which then stops the nodes in order
-        procs[executable] = subprocess.Popen(node_command(package, executable, args, runtime_name),
-                                             stdout=logs[executable], stderr=subprocess.STDOUT,
-                                             start_new_session=True, env=env)
+        procs[executable] = processes.start(node_command(package, executable, args, runtime_name),
+                                            logs[executable], env)
 
 
 def stop_processes(procs: dict[str, subprocess.Popen], grace: float = 5.0) -> None:
-    """SIGINT, then SIGKILL after ``grace`` s, for every process still running."""
-    for proc in procs.values():
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-    deadline = time.monotonic() + grace
-    for proc in procs.values():
-        try:
-            proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    """Stop every node process and what it started (``ros2 run``'s node): :func:`processes.stop`."""
+    processes.stop(procs, grace)
