@@ -442,10 +442,11 @@ def cmd_recover(args) -> int:
 
 def cmd_docs(args) -> int:
     """Rewrite the generated parts of the docs from the code: the topic table of docs/interfaces.md
-    (from the contract) and docs/parameters.md (from the nodes' parameter specs)."""
+    (from the contract), docs/parameters.md (from the nodes' parameter specs) and the SROS2 policy
+    security/ddpc.policy.xml (from ddpc_common.security_policy)."""
     from pathlib import Path
 
-    from ddpc_common import contract_table, parameter_table
+    from ddpc_common import contract_table, parameter_table, security_policy
     from ddpc_experiment.loop.node_parameters import node_parameter_specs
     from ddpc_experiment.loop.scenario_fields import field_names
 
@@ -455,6 +456,9 @@ def cmd_docs(args) -> int:
     print(f"written: {path}")
     path = docs / "parameters.md"
     path.write_text(parameter_table.markdown(node_parameter_specs(), field_names()), encoding="utf-8")
+    print(f"written: {path}")
+    path = docs.parent / "security" / "ddpc.policy.xml"
+    path.write_text(security_policy.policy_xml(), encoding="utf-8")
     print(f"written: {path}")
     return 0
 

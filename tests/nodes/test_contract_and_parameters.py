@@ -126,3 +126,36 @@ def test_the_parameter_document_is_rendered_from_the_node_specs():
     assert "| `horizon` | `20` | an integer in [2, 500] | – | n_p, prediction horizon (samples) | " \
         "`controller.horizon` |" in document
     assert "| `samples` | `0` | an integer in [0, 2147483648] |" in document
+
+
+def test_security_policy_is_generated():
+    """security/ddpc.policy.xml is ddpc_common.security_policy's; regenerate with `scripts/ddpc.py docs`."""
+    from ddpc_common import security_policy
+
+    document = (Path(__file__).resolve().parents[2] / "security" / "ddpc.policy.xml").read_text(encoding="utf-8")
+    assert document == security_policy.policy_xml(), "security/ddpc.policy.xml is stale: run scripts/ddpc.py docs"
+
+
+def test_security_policy_names_every_nodes_private_services_and_the_tools():
+    """Issue 15: the recorder's profile named node 'recorder' while the node is 'ddpc_recorder', so its
+    parameter services were refused; ~/get_type_description was missing from every profile."""
+    import xml.etree.ElementTree as ElementTree
+
+    from ddpc_common import security_policy
+
+    tree = ElementTree.fromstring(security_policy.policy_xml("/tank1"))
+    profiles = {(e.get("path"), p.get("node")): p for e in tree.iter("enclave") for p in e.iter("profile")}
+    assert set(profiles) >= {("/ddpc/recorder", "ddpc_recorder"), ("/ddpc/recorder", "ddpc_echo"),
+                             ("/ddpc/operator", "ddpc_setpoint"), ("/ddpc/controller_node", "controller_node")}
+    for profile in profiles.values():
+        assert profile.get("ns") == "/tank1"
+        services = {s.text for s in profile.iter("service")}
+        assert "~/get_type_description" in services and "~/set_parameters" in services
+        published = {t.text for group in profile.iter("topics") if group.get("publish") for t in group}
+        assert "/rosout" in published  # absolute: a namespaced node still logs to /rosout
+    flows_writers = {node for (_, node), p in profiles.items()
+                     for group in p.iter("topics") if group.get("publish") for t in group if t.text == "flows"}
+    assert flows_writers == {"controller_node"}
+    allowed = security_policy.allowed("/ddpc/recorder", "ddpc_recorder", "/tank1")
+    assert "/tank1/ddpc_recorder/describe_parameters" in allowed["services"]
+    assert "/tank1/levels" in allowed["subscribe"] and not allowed["publish"] & {"/tank1/flows", "/tank1/levels"}

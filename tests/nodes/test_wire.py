@@ -111,3 +111,68 @@ def test_invalid_samples_of_a_disposed_writer_are_ignored():
     assert reader.take(N=64) == []  # nothing was left behind unread
     executor.shutdown()
     assert received == [[0.0, 0.0, 0.1, 0.2, 0.3]] * 2
+
+
+def _type_hash_as_rmw_reads_it(user_data: bytes | None) -> str:
+    """rmw_dds_common::parse_type_hash_from_user_data (Jazzy): ``key=value;`` pairs; rmw_cyclonedds_cpp
+    warns "Failed to parse type hash" where USER_DATA is missing (NULL) or its typehash is not
+    ``RIHS01_`` and 64 hex digits (rosidl_parse_type_hash_string)."""
+    import re
+
+    assert user_data is not None, "no USER_DATA: rmw_cyclonedds_cpp warns 'Failed to parse type hash'"
+    pairs = dict(item.split(b"=", 1) for item in user_data.split(b";") if b"=" in item)
+    value = pairs[b"typehash"].decode()
+    assert re.fullmatch(r"RIHS01_[0-9a-f]{64}", value), value
+    return value
+
+
+def test_every_endpoint_carries_the_type_hash_rmw_cyclonedds_cpp_writes():
+    """What a remote participant (a real rmw_cyclonedds_cpp) sees of a Cyclone-runtime node's endpoints:
+    ``typehash=RIHS01_...;`` on every reader and writer, ros_discovery_info's reader included (issue 15:
+    without it, rmw_cyclonedds_cpp warned for every Cyclone-runtime process)."""
+    import time
+
+    from cyclonedds.core import Policy
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    from ddpc_common import cyclone_participant, cyclone_runtime
+    from ddpc_common.dds_config import domain_id
+    from ddpc_common.qos import PARTICIPANT_ENTITIES_INFO_TYPEHASH
+    from ddpc_common.ros_types import ParticipantEntitiesInfo
+
+    context = cyclone_runtime.node_context("wire_probe_node", "/wire_probe")
+    context.publisher(contract.LEVELS)
+    context.subscription(contract.FLOWS, lambda *_: None)
+    ours = cyclone_participant.participant().guid
+    remote = DomainParticipant(domain_id())
+    expected = {"ros_discovery_info": PARTICIPANT_ENTITIES_INFO_TYPEHASH, "rt/wire_probe/levels":
+                FLOAT64_MULTI_ARRAY_TYPEHASH, "rt/wire_probe/flows": FLOAT64_MULTI_ARRAY_TYPEHASH}
+    probes = []
+    for name, kind in (("ros_discovery_info", ParticipantEntitiesInfo), ("rt/wire_probe/levels", Float64MultiArray),
+                       ("rt/wire_probe/flows", Float64MultiArray)):
+        qos = cyclone_participant.discovery_qos() if kind is ParticipantEntitiesInfo else endpoint_qos()
+        topic = Topic(remote, name, kind)
+        probes.append((DataReader(remote, topic, qos=qos), DataWriter(remote, topic, qos=qos)))
+    seen = {}
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and len(seen) < 4:  # discovery's writer and reader, levels', flows'
+        for reader, writer in probes:
+            for handle in reader.get_matched_publications():
+                data = reader.get_matched_publication_data(handle)
+                if data.participant_key == ours:
+                    seen[("writer", data.topic_name)] = data.qos
+            for handle in writer.get_matched_subscriptions():
+                data = writer.get_matched_subscription_data(handle)
+                if data.participant_key == ours:
+                    seen[("reader", data.topic_name)] = data.qos
+        time.sleep(0.05)
+    assert set(seen) == {("writer", "ros_discovery_info"), ("reader", "ros_discovery_info"),
+                         ("writer", "rt/wire_probe/levels"), ("reader", "rt/wire_probe/flows")}
+    for (role, topic), qos in seen.items():
+        user_data = qos[Policy.Userdata].data if Policy.Userdata in qos else None
+        assert _type_hash_as_rmw_reads_it(user_data) == expected[topic], (role, topic)
+        assert user_data == f"typehash={expected[topic]};".encode(), "byte for byte what rmw_cyclonedds_cpp writes"
+    context.close()

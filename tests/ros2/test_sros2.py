@@ -12,17 +12,21 @@ from .ros2_env import CLI, ROOT, env, require_rclpy, require_ros2_cli
 rclpy = require_rclpy()
 POLICY = ROOT / "security" / "ddpc.policy.xml"
 
+# An operator's own rclpy node (the profile's name, so its rosout and parameter services are allowed): it may
+# publish setpoints, and DDS Security refuses its flows writer
 INTRUDER = """
 import sys, rclpy
 from std_msgs.msg import Float64MultiArray
-rclpy.init(args=["intruder", "--ros-args", "--enclave", "/ddpc/operator"])
-node = rclpy.create_node("intruder")
+rclpy.init(args=["operator", "--ros-args", "--enclave", "/ddpc/operator"])
+node = rclpy.create_node("operator")
+node.create_publisher(Float64MultiArray, "setpoint", 10)
+print("setpoint publisher created", flush=True)
 try:
     node.create_publisher(Float64MultiArray, "flows", 10)
 except Exception as error:
     print(f"refused: {error}")
     sys.exit(3)
-print("publisher created")
+print("flows publisher created")
 """
 
 
@@ -32,8 +36,10 @@ def _require_sros2():
 
 
 def test_the_policy_is_valid_for_sros2():
-    sros2_policy = _require_sros2().policy
-    tree = sros2_policy.load_policy(POLICY)  # validates against sros2's policy schema
+    _require_sros2()
+    from sros2.policy import load_policy  # a submodule: `import sros2` alone does not load it
+
+    tree = load_policy(POLICY)  # validates against sros2's policy schema
     paths = {enclave.get("path") for enclave in tree.find("enclaves")}
     assert {"/ddpc/plant_node", "/ddpc/estimator_node", "/ddpc/controller_node", "/ddpc/recorder"} <= paths
 
@@ -64,6 +70,7 @@ def test_an_enclave_without_permission_cannot_publish_flows(keystore):
     result = subprocess.run([sys.executable, "-c", INTRUDER], env=_secure(keystore), capture_output=True,
                             text=True, timeout=120)
     assert result.returncode == 3, result.stdout + result.stderr
+    assert "setpoint publisher created" in result.stdout  # the enclave works: only flows is refused
     assert "refused" in result.stdout
 
 
@@ -74,3 +81,63 @@ def test_a_node_without_an_enclave_does_not_start_under_enforce(keystore):
                              "/ddpc/nobody", "-p", "samples:=1"], env=environ, capture_output=True, text=True,
                             timeout=120, cwd=os.getcwd())
     assert result.returncode != 0, result.stdout + result.stderr
+
+
+def test_the_policy_allows_what_each_node_creates_on_rclpy(tmp_path):
+    """Every topic and service the nodes and tools create on this rclpy is in their enclave's profile
+    (SROS2's expansion of the profile: ddpc_common.security_policy.allowed). Needs no sros2."""
+    import time
+
+    from rclpy.node import Node
+
+    from ddpc_common import contract, security_policy
+    from ddpc_common.rclpy_runtime import RclpyNodeContext, ensure_init
+    from ddpc_experiment.bags.bag import BagWriter
+    from ddpc_experiment.bags.recorder import RecorderNode
+    from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
+    from ddpc_experiment.results.table2 import scenario_for
+    from ddpc_experiment.stack.in_process import NODES, PLANTS
+
+    ensure_init()
+    namespace = f"/sros{os.getpid()}"
+    scenario = scenario_for("mpc", 20, True)
+    params = node_parameters(scenario)
+    built = []
+    for (node_class, specs), key in ((PLANTS["three_tank"], "plant"), (PLANTS["quadruple_tank"], None),
+                                     *(((c, s), k) for c, s, k in NODES)):
+        name = {None: "quadruple_tank_node"}.get(key, f"{key}_node")
+        overrides = params[key] if key else {}
+        node = Node(name, namespace=namespace, parameter_overrides=[
+            rclpy.parameter.Parameter(k, value=v) for k, v in overrides.items()])
+        built.append((name, name, node_class(RclpyNodeContext(node, specs))))
+    recorder_context = RclpyNodeContext(Node("ddpc_recorder", namespace=namespace))
+    bag = BagWriter(str(tmp_path / "bag"), namespace, "")
+    built.append(("recorder", "ddpc_recorder", RecorderNode(recorder_context, 1, bag, shapes=topic_shapes(scenario))))
+    setpoint = RclpyNodeContext(Node("ddpc_setpoint", namespace=namespace))
+    setpoint.publisher(contract.SETPOINT)
+    built.append(("operator", "ddpc_setpoint", setpoint))
+    echo = RclpyNodeContext(Node("ddpc_echo", namespace=namespace))
+    echo.subscription(contract.LEVELS, lambda *_: None)
+    built.append(("recorder", "ddpc_echo", echo))
+    try:
+        for enclave, name, _ in built:
+            node = next(c for e, n, c in built if n == name)
+            rcl_node = (node.context if hasattr(node, "context") else node).node
+            allowed = security_policy.allowed(f"/ddpc/{enclave}", name, namespace)
+            deadline = time.monotonic() + 10
+            while True:  # the node's own entities reach its graph cache through discovery
+                created = {
+                    "publish": {t for t, _ in rcl_node.get_publisher_names_and_types_by_node(name, namespace)},
+                    "subscribe": {t for t, _ in rcl_node.get_subscriber_names_and_types_by_node(name, namespace)},
+                    "services": {t for t, _ in rcl_node.get_service_names_and_types_by_node(name, namespace)}}
+                if (f"{namespace}/{name}/get_parameters" in created["services"] and created["publish"]) or \
+                        time.monotonic() > deadline:
+                    break
+                time.sleep(0.1)
+            assert f"{namespace}/{name}/get_type_description" in created["services"], (name, created)
+            for kind in created:
+                assert created[kind] <= allowed[kind], (name, kind, created[kind] - allowed[kind])
+    finally:
+        bag.close()
+        for _, _, node in built:
+            (node.context if hasattr(node, "context") else node).node.destroy_node()

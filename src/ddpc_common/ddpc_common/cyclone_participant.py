@@ -61,12 +61,14 @@ def endpoint_qos(keep_all: bool = False, depth: int = QUEUE_DEPTH) -> Qos:
     )
 
 
-def discovery_qos() -> Qos:
-    """``ros_discovery_info`` as rmw_cyclonedds_cpp publishes it."""
+def discovery_qos(keep_all: bool = False) -> Qos:
+    """``ros_discovery_info`` as rmw_cyclonedds_cpp publishes and reads it, with the same USER_DATA on
+    both (a reader without it made rmw_cyclonedds_cpp warn "Failed to parse type hash" for every
+    Cyclone-runtime process); ``keep_all`` for our reader (see :class:`RosGraph`)."""
     return Qos(
         Policy.Reliability.Reliable(duration(milliseconds=100)),
         Policy.Durability.TransientLocal,
-        Policy.History.KeepLast(1),
+        Policy.History.KeepAll if keep_all else Policy.History.KeepLast(1),
         Policy.Userdata(f"typehash={PARTICIPANT_ENTITIES_INFO_TYPEHASH};".encode()),
         Policy.DataRepresentation(use_cdrv0_representation=True),
     )
@@ -113,9 +115,7 @@ class RosGraph:
         topic = Topic(participant, DISCOVERY_TOPIC, ParticipantEntitiesInfo)
         self._writer = DataWriter(participant, topic, qos=discovery_qos())
         # keep every participant's latest list: the topic is keyless, so a keep-last-1 reader would lose some
-        self._reader = DataReader(participant, topic, qos=Qos(
-            Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.TransientLocal,
-            Policy.History.KeepAll, Policy.DataRepresentation(use_cdrv0_representation=True)))
+        self._reader = DataReader(participant, topic, qos=discovery_qos(keep_all=True))
         self._nodes: dict[int, NodeEntitiesInfo] = {}
         self._remote: dict[bytes, list[NodeEntitiesInfo]] = {}  # participant GID -> its nodes
         self._changed = False  # nodes changed since the last publish
