@@ -193,7 +193,8 @@ def cmd_echo(args) -> int:
             context.done = True
 
     context.subscription(spec, show)
-    return runtime.executor(ContextNode(context)).spin_until_interrupted()
+    runtime.executor(ContextNode(context)).spin_until_interrupted()  # --count reached, or Ctrl-C
+    return 0
 
 
 def cmd_setpoint(args) -> int:
@@ -442,8 +443,9 @@ def cmd_recover(args) -> int:
 
 def cmd_docs(args) -> int:
     """Rewrite the generated parts of the docs from the code: the topic table of docs/interfaces.md
-    (from the contract), docs/parameters.md (from the nodes' parameter specs) and the SROS2 policy
-    security/ddpc.policy.xml (from ddpc_common.security_policy)."""
+    (from the contract), docs/parameters.md (from the nodes' parameter specs), the SROS2 policy
+    security/ddpc.policy.xml (from ddpc_common.security_policy) and the params files of the shipped
+    scenarios (src/ddpc_experiment/config, installed to share/ddpc_experiment/config)."""
     from pathlib import Path
 
     from ddpc_common import contract_table, parameter_table, security_policy
@@ -460,6 +462,11 @@ def cmd_docs(args) -> int:
     path = docs.parent / "security" / "ddpc.policy.xml"
     path.write_text(security_policy.policy_xml(), encoding="utf-8")
     print(f"written: {path}")
+    from ddpc_experiment.loop.params_files import CONFIG, shipped_params_files
+
+    for name, text in shipped_params_files().items():
+        (CONFIG / name).write_text(text, encoding="utf-8")
+        print(f"written: {CONFIG / name}")
     return 0
 
 

@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "ddpc_experiment"
@@ -9,6 +11,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),  # the shipped scenarios as params files
     ],
     install_requires=["setuptools"],
     extras_require={"peers": ["do-mpc==5.1.2", "casadi==3.8.2"]},  # ddpc.py compare's true-model NMPC

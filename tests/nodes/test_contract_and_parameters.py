@@ -159,3 +159,26 @@ def test_security_policy_names_every_nodes_private_services_and_the_tools():
     allowed = security_policy.allowed("/ddpc/recorder", "ddpc_recorder", "/tank1")
     assert "/tank1/ddpc_recorder/describe_parameters" in allowed["services"]
     assert "/tank1/levels" in allowed["subscribe"] and not allowed["publish"] & {"/tank1/flows", "/tank1/levels"}
+
+
+def test_shipped_params_files_are_generated_and_give_the_scenarios_parameters(tmp_path):
+    """share/ddpc_experiment/config/*.yaml (issue 19, item 10): regenerate with `scripts/ddpc.py docs`. Each
+    node reads from it exactly what `ddpc.py run` passes for the scenario, and a -p after the file wins."""
+    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters
+    from ddpc_experiment.loop.params_files import CONFIG, SCENARIOS, SHIPPED, shipped_params_files
+    from ddpc_experiment.loop.scenario import plant_model
+    from ddpc_experiment.loop.scenario_file import load_scenario
+
+    specs = node_parameter_specs()
+    for name, text in shipped_params_files().items():
+        assert (CONFIG / name).read_text(encoding="utf-8") == text, f"config/{name} is stale: run scripts/ddpc.py docs"
+        scenario = load_scenario(str(SCENARIOS / SHIPPED[name]))
+        expected = node_parameters(scenario)
+        executables = {"plant": PLANT_NODES[plant_model(scenario.plant)][1], "estimator": "estimator_node",
+                       "controller": "controller_node"}
+        for role, executable in executables.items():
+            args = parse_ros_arguments(["--ros-args", "--params-file", str(CONFIG / name)])
+            values = resolve_parameters(specs[executable], args, f"/tank7/{executable}")
+            assert {k: values[k] for k in expected[role]} == expected[role], (name, role)
+        args = parse_ros_arguments(["--ros-args", "--params-file", str(CONFIG / name), "-p", "mode:=realtime"])
+        assert resolve_parameters(specs["estimator_node"], args, "/estimator_node")["mode"] == "realtime"

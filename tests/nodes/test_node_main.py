@@ -1,5 +1,6 @@
 """The executables' main: exit statuses, what counts as a parameter error, the start and end log lines."""
 
+import signal
 import subprocess
 import sys
 
@@ -109,3 +110,11 @@ def test_the_cyclone_runtime_refuses_enforced_ros_security_it_cannot_give():
     assert run.returncode == 2 and "cannot authenticate, encrypt or enforce permissions" in run.stderr
     assert "Traceback" not in run.stderr
     assert parse_ros_arguments(["--ros-args", "--enclave", "/ddpc/plant_node"]).enclave == "/ddpc/plant_node"
+
+
+@pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM])
+def test_a_node_stopped_by_its_operator_exits_0_and_says_stopped(number):
+    from .stopping import assert_stopped_quietly, stop_a_running_plant
+
+    code, err = stop_a_running_plant(f"/probe_stop{number}", number, "cyclonedds")
+    assert_stopped_quietly(code, err, number)

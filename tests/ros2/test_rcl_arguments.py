@@ -163,3 +163,17 @@ def test_a_parameter_dump_loads_back_on_both_runtimes(tmp_path, executable):
     argv = ["--ros-args", "--params-file", str(path)]
     assert _declared_on_rcl(argv, executable, "/dump", specs) == declared
     assert resolve_parameters(specs, parse_ros_arguments(argv), f"/dump/{executable}") == declared
+
+
+@pytest.mark.parametrize("name", ["paper.yaml", "quadruple_tank_mp.yaml", "quadruple_tank_nmp.yaml"])
+def test_the_installed_params_files_mean_the_same_to_rcl(name):
+    from ddpc_experiment.loop.params_files import CONFIG
+
+    specs = node_parameter_specs()
+    for executable in ("plant_node", "quadruple_tank_node", "estimator_node", "controller_node"):
+        realtime = ["-p", "mode:=realtime"] if any(s.name == "mode" for s in specs[executable]) else []
+        argv = ["--ros-args", "--params-file", str(CONFIG / name), *realtime]  # an unknown -p: refused on Cyclone
+        on_rcl = _declared_on_rcl(argv, executable, "/tank3", specs[executable])
+        assert on_rcl == resolve_parameters(specs[executable], parse_ros_arguments(argv), f"/tank3/{executable}")
+        if "mode" in on_rcl:
+            assert on_rcl["mode"] == "realtime"

@@ -2,6 +2,7 @@
 
 import dataclasses
 import re
+import signal
 import subprocess
 import sys
 
@@ -215,3 +216,42 @@ def test_a_failed_run_under_ros2_run_leaves_no_node_behind(tmp_path):
     from tests.experiment.orphans import failed_run_leaves_nothing
 
     failed_run_leaves_nothing(tmp_path, "rclpy")
+
+
+@pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM])
+def test_a_node_stopped_by_its_operator_exits_0_and_its_last_line_reaches_rosout(number):
+    """Issue 19, item 7: Ctrl-C exited 130 and the last line failed to reach /rosout (rclpy's own signal
+    handler had shut the context down); SIGTERM said "finished"."""
+    import time
+
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from ddpc_common.rclpy_runtime import ensure_init
+    from tests.nodes.stopping import assert_stopped_quietly, stop_a_running_plant
+
+    ensure_init()
+    namespace = f"/probe_rosout{number}{fresh_namespace().strip('/')}"
+    listener = rclpy.create_node("rosout_listener")
+    lines = []
+    listener.create_subscription(Log, "/rosout", lambda msg: lines.append((msg.name, msg.msg)),
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(listener)
+    import threading
+
+    done = threading.Event()
+    spinner = threading.Thread(target=lambda: [executor.spin_once(0.05) for _ in iter(done.is_set, True)])
+    spinner.start()
+    try:
+        code, err = stop_a_running_plant(namespace, number, "rclpy")
+        deadline = time.monotonic() + 5
+        ours = f"{namespace.strip('/')}.plant_node"
+        while time.monotonic() < deadline and not any(n == ours and "stopped" in m for n, m in lines):
+            time.sleep(0.05)
+    finally:
+        done.set()
+        spinner.join()
+        listener.destroy_node()
+    assert_stopped_quietly(code, err, number)
+    assert any(n == ours and f"stopped ({signal.Signals(number).name})" in m for n, m in lines), lines

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import signal
+import threading
 import time
 
 import numpy as np
@@ -264,12 +266,23 @@ class NodeExecutor:
             self.spin_once()
 
     def spin_until_interrupted(self) -> int:
-        """``spin()`` for a command's main: 0 when every node is done, 130 on Ctrl-C."""
+        """``spin()`` for a command's main, until every node is done or a SIGINT (Ctrl-C) or SIGTERM asks the
+        process to stop: 0, or the number of that signal. The nodes stay up until the caller has logged
+        their last line (on rclpy it reaches ``/rosout``: the context is still valid)."""
+        asked: list[int] = []
+        previous = {}
+        if threading.current_thread() is threading.main_thread():
+            for number in (signal.SIGINT, signal.SIGTERM):
+                previous[number] = signal.signal(number, lambda received, _frame: asked.append(received))
         try:
-            self.spin()
-        except KeyboardInterrupt:
-            return 130
-        return 0
+            while self.nodes and not asked:
+                self.spin_once()
+        except KeyboardInterrupt:  # a SIGINT handler of someone else's raised it
+            asked.append(signal.SIGINT)
+        finally:
+            for number, handler in previous.items():
+                signal.signal(number, handler)
+        return asked[0] if asked else 0
 
     def _attach(self, node) -> None:
         raise NotImplementedError

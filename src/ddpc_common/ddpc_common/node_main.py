@@ -1,8 +1,9 @@
 """``main()`` of the three node executables, the same on both runtimes.
 
-Exit status: 0 when the node finished (``samples`` reached) or was stopped,
-2 for a bad parameter (value, type, or an inconsistency the node finds while
-building its blocks), 130 on Ctrl-C. Any other error while running is a crash:
+Exit status: 0 when the node finished (``samples`` reached) or was stopped by
+its operator (Ctrl-C, SIGTERM: it logs "stopped" and its last line, which on
+rclpy reaches ``/rosout``), 2 for a bad parameter (value, type, or an
+inconsistency the node finds while building its blocks). Any other error while running is a crash:
 it propagates with its traceback (exit status 1), it is not "invalid parameter".
 """
 
@@ -93,7 +94,8 @@ def run_node(node_class, default_name: str, specs, argv=None) -> int:
     details = node.describe()
     context.logger.info(f"started on {runtime.NAME} in namespace {where}" + (f": {details}" if details else ""))
     executor = runtime.executor(node)
-    code = executor.spin_until_interrupted()
-    context.logger.info(("stopped by Ctrl-C" if code == 130 else "finished") + f": {node.summary()}")
+    stopped_by = executor.spin_until_interrupted()
+    context.logger.info((f"stopped ({signal.Signals(stopped_by).name})" if stopped_by else "finished")
+                        + f": {node.summary()}")
     executor.shutdown()
-    return code
+    return 0

@@ -24,6 +24,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import contract
@@ -79,15 +80,19 @@ def _declare(node: Node, spec: ParameterSpec):
     return node.declare_parameter(spec.name, [float(v) for v in spec.default], descriptor(spec)).value
 
 
-def ensure_init(args=None) -> None:
+def ensure_init(args=None, own_signals: bool = False) -> None:
     """rclpy.init() once per process (tools and tests create several contexts).
 
     A tool's process (recorder, echo, setpoint) takes its SROS2 enclave from ``DDPC_ENCLAVE``.
+    ``own_signals`` (the node executables): rclpy installs no SIGINT/SIGTERM handler, which would shut
+    the context down before the node logs its last line to ``/rosout``; the executor handles them
+    (NodeExecutor.spin_until_interrupted).
     """
     if not rclpy.ok():
         if args is None and os.environ.get("DDPC_ENCLAVE"):
             args = ["ddpc", "--ros-args", "--enclave", os.environ["DDPC_ENCLAVE"]]
-        rclpy.init(args=args)
+        options = SignalHandlerOptions.NO if own_signals else SignalHandlerOptions.ALL
+        rclpy.init(args=args, signal_handler_options=options)
         atexit.register(rclpy.try_shutdown)
 
 
@@ -152,6 +157,9 @@ class RclpyNodeContext:
         return found
 
     def timer(self, period: float, callback, phase: float = 0.0) -> None:
+        if self.node.get_parameter("use_sim_time").value:
+            self.logger.warning("use_sim_time is true: this node's timer runs on /clock, and samples only while "
+                                "something publishes /clock (a realtime run needs use_sim_time false)")
         if phase <= 0.0:
             self.node.create_timer(period, callback)
             return
@@ -220,13 +228,13 @@ def executor(*nodes) -> RclpyExecutor:
 
 def build_node(node_class, default_name: str, specs, argv: list[str]):
     """rclpy reads the ROS command line (``-p``, ``-r``, ``--params-file``); build ``node_class`` on it."""
-    ensure_init(args=["ddpc", *argv])
+    ensure_init(args=["ddpc", *argv], own_signals=True)
     return node_class(RclpyNodeContext(Node(default_name), specs))
 
 
 def build_contained(node_class, name: str, namespace: str, specs, argv: list[str]):
     """One node of a container process: rclpy reads its ``namespace/name`` section of the params files."""
-    ensure_init(args=["ddpc", *argv])
+    ensure_init(args=["ddpc", *argv], own_signals=True)
     return node_class(RclpyNodeContext(Node(name, namespace=namespace), specs))
 
 

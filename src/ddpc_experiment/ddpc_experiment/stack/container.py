@@ -7,11 +7,12 @@ Each positional argument is a fully qualified node name whose last part says wha
 is (plant_node, quadruple_tank_node, estimator_node, controller_node); its parameters
 come from the ``/loop0001/plant_node:`` section of the params files (ROS params-file
 format, ``/**`` for all). The process ends when every node has finished (``samples``),
-or on Ctrl-C. Exit status as the node executables: 0, 2 for a bad parameter, 130.
+or on Ctrl-C or SIGTERM. Exit status as the node executables: 0 (finished or stopped), 2 for a bad parameter.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 
 from ddpc_common.errors import ParameterError
@@ -53,9 +54,11 @@ def main(argv=None) -> int:
         return EXIT_BAD_PARAMETER
     executor = runtime.executor(*nodes)
     print(f"[ddpc_container] {len(nodes)} nodes on {runtime.NAME}", flush=True)
-    code = executor.spin_until_interrupted()
+    stopped_by = executor.spin_until_interrupted()
+    if stopped_by:
+        print(f"[ddpc_container] stopped ({signal.Signals(stopped_by).name})", flush=True)
     executor.shutdown()
-    return code
+    return 0
 
 
 if __name__ == "__main__":

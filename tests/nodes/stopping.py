@@ -1,0 +1,31 @@
+"""A node stopped by its operator (Ctrl-C, SIGTERM) exits 0 and says "stopped" (issue 19, item 7).
+
+Shared by tests/nodes (Cyclone runtime) and tests/ros2 (rclpy, where the last line must reach /rosout).
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+
+def stop_a_running_plant(namespace: str, number: int, runtime: str) -> tuple[int, str]:
+    """(exit status, stderr) of a realtime plant node stopped with signal ``number`` after it started."""
+    env = dict(os.environ, DDPC_RUNTIME=runtime, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    node = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-p", "mode:=realtime",
+                             "-p", "rate:=50.0", "-p", "samples:=0", "-p", "wait_for_subscribers:=0",
+                             "-p", "start_delay:=0.0", "-r", f"__ns:={namespace}"], env=env,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)  # started, and some samples in
+    node.send_signal(number)
+    _, err = node.communicate(timeout=30)
+    return node.returncode, err
+
+
+def assert_stopped_quietly(code: int, err: str, number: int) -> None:
+    name = signal.Signals(number).name
+    assert code == 0, err
+    last = [line for line in err.splitlines() if "plant_node" in line][-1]
+    assert f"stopped ({name}):" in last and "samples" in last, last
+    assert "finished" not in err and "Traceback" not in err and "Failed to publish log message" not in err, err
