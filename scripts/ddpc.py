@@ -316,36 +316,45 @@ def cmd_report(args) -> int:
 
     for bag, run in zip(args.bags, _load_runs(args)):
         _print_metrics(f"{bag} [{describe(run.scenario)}]", run.metrics)
+        print(f"  {run.scenario.samples} samples ({run.scenario.samples * run.scenario.sample_time:g} s); "
+              + "; ".join(run.facts.notes()))
         for line in guard_report(run.store, run.scenario.dims.outputs, run.scenario.dims.inputs)[0]:
             print(f"  {line}")
     return 0
 
 
-def _plot(runs, out_dir):
+def _plot(bags, runs, out_dir):
+    """One figure of every run: each measured output with its reference and soft bounds, each input with its
+    bounds, legends and title from what the bags hold (the paper's Figures 2 and 3 are `demo`'s)."""
+    from pathlib import Path
+
+    from ddpc_experiment.bags.report import describe
+    from ddpc_experiment.figures import runs_figure
+
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    labelled = [(f"{Path(bag).name}: {describe(run.scenario)}", run.scenario, run.trajectory)
+                for bag, run in zip(bags, runs)]
+    return [runs_figure(labelled, str(Path(out_dir) / "runs.png"))]
+
+
+def _paper_figures(runs, out_dir):
+    """The paper's Figure 2 (the unconstrained runs overlaid) and Figure 3 (the MPC runs, with the h3 bound)."""
     from pathlib import Path
 
     from ddpc_experiment.bags.report import describe
     from ddpc_experiment.figures import figure2, figure3
 
     runs = [(describe(run.scenario), run.scenario, run.trajectory) for run in runs]
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
-    written = []
-    free = [(label, t) for label, s, t in runs if not s.controller.soft_bounds]
-    if free:
-        written.append(figure2(free, str(Path(out_dir) / "figure2.png")))
+    written = [figure2([(label, t) for label, s, t in runs if not s.controller.soft_bounds],
+                       str(Path(out_dir) / "figure2.png"))]
     pcs = [(label, s, t) for label, s, t in runs if s.controller.law == "mpc"]
     bounds = [b.upper for _, s, _ in pcs for b in s.controller.soft_bounds if b.output == 2 and b.upper is not None]
-    if pcs and bounds:
-        written.append(figure3([(label, t) for label, _, t in pcs], min(bounds), str(Path(out_dir) / "figure3.png")))
+    written.append(figure3([(label, t) for label, _, t in pcs], min(bounds), str(Path(out_dir) / "figure3.png")))
     return written
 
 
 def cmd_plot(args) -> int:
-    written = _plot(_load_runs(args), args.out)
-    if not written:
-        print("nothing to plot: Figure 2 needs an unconstrained run, Figure 3 a MPC run with an h3 bound",
-              file=sys.stderr)
-        return 1
+    written = _plot(args.bags, _load_runs(args), args.out)
     for path in written:
         print(f"figure: {path}")
     return 0
@@ -383,7 +392,7 @@ def cmd_demo(args) -> int:
             return EXIT_INTRUDER
         lines.append(f"| {describe(scenario)} | {result.metrics.u2:.6e} | {result.metrics.e2:.6e} | "
                      f"{result.metrics.h3_max:.4f} | {replay.u2:.6e} | {replay.e2:.6e} | {result.wall_time:.1f} |")
-    figures = _plot(loaded, out)
+    figures = _paper_figures(loaded, out)
     lines += ["", "## Table 2 (in-process core, every horizon) beside the paper", "", format_table(table2_rows())]
     (out / "table2.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines[-10:]))

@@ -102,11 +102,24 @@ def test_constrained_run_keeps_h3_under_its_bound(runs):
     assert metrics.h3_max <= 0.305
 
 
-def test_plot_writes_both_figures(runs, tmp_path):
+def test_plot_draws_every_output_and_input_of_the_bags(runs, tmp_path):
     bags = [str(runs["pc20"][0]), str(runs["pc20_h3"][0])]
     run = subprocess.run([*CLI, "plot", *bags, "--out", str(tmp_path)], capture_output=True, text=True,
                          timeout=120, check=True)
-    assert "figure2.png" in run.stdout and "figure3.png" in run.stdout
+    assert "runs.png" in run.stdout
+    image = Image.open(tmp_path / "runs.png")
+    assert image.size == (1100, 1100)  # 3 levels + 2 flows, 2.2 in each, 100 dpi
+    assert image.info["Title"] == "pc20: MPC n_p=20 | pc20_h3: MPC n_p=20, h3 <= 0.3 m  (321, 321 samples, Ts = 5 s)"
+
+
+def test_demo_figures_are_the_papers(runs, tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ddpc_cli", ROOT / "scripts" / "ddpc.py")
+    cli = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cli)
+    written = cli._paper_figures([load_run(runs[name][0]) for name in ("pc20", "pc20_h3")], tmp_path)
+    assert [Path(path).name for path in written] == ["figure2.png", "figure3.png"]
     assert Image.open(tmp_path / "figure2.png").size == (1320, 770)
     assert Image.open(tmp_path / "figure3.png").size == (1320, 495)
 

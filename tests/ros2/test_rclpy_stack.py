@@ -255,3 +255,35 @@ def test_a_node_stopped_by_its_operator_exits_0_and_its_last_line_reaches_rosout
         listener.destroy_node()
     assert_stopped_quietly(code, err, number)
     assert any(n == ours and f"stopped ({signal.Signals(number).name})" in m for n, m in lines), lines
+
+
+def test_the_controller_announces_its_parameters_on_parameter_events():
+    """What `report` reads from a `ros2 bag record -a` bag (bags/bag_facts.py): rclpy publishes every
+    parameter a node declares on /parameter_events, with its value."""
+    import time
+
+    from rcl_interfaces.msg import ParameterEvent
+
+    from ddpc_common.rclpy_runtime import RclpyNodeContext, ensure_init
+    from ddpc_controller.controller_node import PARAMETERS, ControllerNode
+
+    ensure_init()
+    namespace = fresh_namespace()
+    listener = rclpy.create_node("events_listener")
+    events = []
+    listener.create_subscription(ParameterEvent, "/parameter_events", events.append, 100)
+    time.sleep(0.5)  # discovery of the listener before the node declares
+    node = rclpy.create_node("controller_node", namespace=namespace, parameter_overrides=[
+        rclpy.parameter.Parameter("horizon", value=12), rclpy.parameter.Parameter("soft_bound_output", value=2),
+        rclpy.parameter.Parameter("soft_bound_upper", value=0.3)])
+    ControllerNode(RclpyNodeContext(node, PARAMETERS))
+    deadline = time.monotonic() + 10
+    declared = {}
+    while time.monotonic() < deadline and "soft_bound_output" not in declared:
+        rclpy.spin_once(listener, timeout_sec=0.1)
+        for event in events:
+            if event.node == f"{namespace}/controller_node":
+                declared.update({p.name: p.value for p in event.new_parameters})
+    node.destroy_node()
+    listener.destroy_node()
+    assert declared["horizon"].integer_value == 12 and declared["soft_bound_output"].integer_value == 2

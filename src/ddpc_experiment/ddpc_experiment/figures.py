@@ -1,8 +1,9 @@
-"""Figures 2 and 3 of the paper from recorded runs (PNG, matplotlib)."""
+"""Figures 2 and 3 of the paper (`ddpc.py demo`) and a figure of any recorded runs (`ddpc.py plot`), PNG."""
 
 from __future__ import annotations
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -54,5 +55,52 @@ def figure3(runs, bound: float, path: str) -> str:
     fig.suptitle("Figure 3: predictive control with and without the $h_3$ constraint")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def runs_figure(runs, path: str) -> str:
+    """Any recorded runs overlaid: one panel per measured output (with the reference of the controlled
+    outputs that L takes alone, and each run's soft bounds) and one per input (with its bounds, eq. 40).
+
+    ``runs``: list of (label, scenario, trajectory); titles and legends say what the bags hold.
+    """
+    scenario = runs[0][1]
+    outputs, inputs = runs[0][2].levels.shape[1], runs[0][2].flows.shape[1]
+    fig, axes = plt.subplots(outputs + inputs, 1, figsize=(11, 2.2 * (outputs + inputs)), sharex=True,
+                             squeeze=False)
+    for number, (label, run_scenario, trajectory) in enumerate(runs):
+        color = f"C{number % 10}"
+        selection = np.asarray(run_scenario.controller.selection)
+        for i in range(outputs):
+            ax = axes[i, 0]
+            ax.plot(trajectory.times, trajectory.levels[:, i], color=color, label=label)
+            rows = [row for row in range(len(selection))
+                    if np.count_nonzero(selection[row]) == 1 and selection[row, i] == 1.0]
+            for row in rows:
+                ax.step(trajectory.times, trajectory.references[:, row], where="post", color=color, linestyle="--",
+                        linewidth=0.8, label=f"{label}: reference")
+            for bound in run_scenario.controller.soft_bounds:
+                for value, kind in ((bound.upper, "upper"), (bound.lower, "lower")):
+                    if bound.output == i and value is not None:
+                        ax.axhline(value, color=color, linestyle=":", label=f"{label}: soft {kind} bound {value:g}")
+        for j in range(inputs):
+            ax = axes[outputs + j, 0]
+            ax.step(trajectory.times, trajectory.flows[:, j], where="post", color=color, label=label)
+            for value in (run_scenario.controller.lower[j], run_scenario.controller.upper[j]):
+                ax.axhline(value, color=color, linestyle=":", linewidth=0.8)
+    for i in range(outputs):
+        axes[i, 0].set_ylabel(f"output {i + 1}\n(level, m)")
+    for j in range(inputs):
+        axes[outputs + j, 0].set_ylabel(f"input {j + 1}\n(flow, m³/s)")
+    for ax in axes[:, 0]:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=7)
+    axes[-1, 0].set_xlabel("t (s)")
+    samples = ", ".join(f"{t.levels.shape[0]}" for _, _, t in runs)
+    title = f"{' | '.join(label for label, _, _ in runs)}  ({samples} samples, Ts = {scenario.sample_time:g} s)"
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100, metadata={"Title": title})
     plt.close(fig)
     return path

@@ -1,11 +1,10 @@
 """Metrics and trajectories recomputed from a recorded bag alone.
 
-A bag written by ``ddpc.py run`` or ``ddpc.py record --config`` carries its
-scenario; any other rosbag2 bag of the ddpc topics (``ros2 bag record``,
-Foxglove, ...) is scored with the scenario of ``--config``, or the paper's by
-default. Either way the references come from the bag's ``reference`` topic
-and the laws from ``controller/diagnostics``: the scenario only supplies the
-run length and the metric conventions.
+A bag is described by what it holds (:mod:`ddpc_experiment.bags.bag_facts`): its samples, sample time,
+the law from ``controller/diagnostics`` and, where recorded, the controller's own configuration from
+``/parameter_events``. What it cannot say comes from its ddpc scenario record (``ddpc.py run``,
+``ddpc.py record --config``), else ``--config``, else the paper's scenario; the references always come
+from the bag's ``reference`` topic. ``LoadedRun.facts.notes()`` says which setting came from where.
 """
 
 from __future__ import annotations
@@ -15,6 +14,7 @@ from dataclasses import dataclass
 import yaml
 
 from ddpc_experiment.bags.bag import read_bag
+from ddpc_experiment.bags.bag_facts import BagFacts, bag_facts, scenario_for_bag
 from ddpc_experiment.bags.samples import SampleStore
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
@@ -25,38 +25,46 @@ from ddpc_experiment.loop.scenario_file import load_scenario, scenario_from_dict
 
 @dataclass
 class LoadedRun:
-    scenario: Scenario
-    scenario_source: str  # where the scenario came from: "bag", a file name, or "paper (default)"
+    scenario: Scenario  # what the bag holds: its samples, and the settings it says (facts.sources)
+    scenario_source: str  # where the rest came from: "bag", a file name, or "paper (default)"
     trajectory: object
     metrics: Metrics
     store: SampleStore
     rejected: int  # messages in the bag that break the topic contract (left out)
+    facts: BagFacts
 
 
 def load_run(bag, config: str | None = None, namespace: str | None = None) -> LoadedRun:
-    """Score one bag; ``config`` (always checked) is used only when the bag has no ddpc scenario record."""
+    """Score one bag over every complete sample it holds; ``config`` (always checked) fills in what a bag
+    with no ddpc scenario record cannot say."""
     configured = load_scenario(config) if config else None
     contents = read_bag(bag, namespace)
-    if contents.scenario_yaml:
-        scenario, source = scenario_from_dict(yaml.safe_load(contents.scenario_yaml)), "bag"
+    recorded = bool(contents.scenario_yaml)
+    if recorded:
+        base, source = scenario_from_dict(yaml.safe_load(contents.scenario_yaml)), "bag"
     elif configured is not None:
-        scenario, source = configured, config
+        base, source = configured, config
     else:
-        scenario, source = Scenario(), "paper (default)"
+        base, source = Scenario(), "paper (default)"
+    facts = bag_facts(contents, bag, base.samples if recorded else None)
+    where = f" in namespace {contents.namespace}" if contents.namespace else ""
+    if facts.samples < 1:
+        raise ScenarioError(f"{bag}: the bag holds no complete sample of a ddpc loop{where} (levels 0 and 1 "
+                            "and the flows between)")
+    scenario = scenario_for_bag(base, facts, "the bag's scenario record" if recorded else source, recorded)
     store = SampleStore(scenario.samples)
     shapes = topic_shapes(scenario)
     rejected = contents.rejected
     for topic, message, _ in contents.messages:
-        if message.values.shape != shapes[topic]:
+        if topic in ("levels", "flows", "reference") and message.values.shape != shapes[topic]:
             rejected += 1  # not of this run's sizes (another loop, or a rogue writer)
             continue
         store.add(topic, message)
-    if not store.plant_complete() or not store.count("flows"):
-        where = f" in namespace {contents.namespace}" if contents.namespace else ""
-        raise ScenarioError(f"{bag}: the bag is incomplete for a {scenario.samples}-sample run (scenario: {source})"
-                            f"{where}, missing {store.missing()}")
+    if not store.count("flows") or not store.count("reference") or not store.count("controller/diagnostics"):
+        raise ScenarioError(f"{bag}: the bag has no flows, reference or controller/diagnostics{where}: missing "
+                            f"{store.missing()}")
     trajectory = store.trajectory()
-    return LoadedRun(scenario, source, trajectory, compute_metrics(trajectory, scenario), store, rejected)
+    return LoadedRun(scenario, source, trajectory, compute_metrics(trajectory, scenario), store, rejected, facts)
 
 
 def describe(scenario) -> str:
