@@ -45,7 +45,8 @@ test-fast: $(STAMP)
 test-ros2:
 	@test -n "$$ROS_DISTRO" || { echo "make test-ros2: source a ROS 2 first (e.g. . /opt/ros/jazzy/setup.sh)" >&2; exit 2; }
 	cd ros2_ws && colcon build
-	. ros2_ws/install/setup.sh && DDPC_RUNTIME=rclpy python3 -m pytest -p no:cacheprovider -rs tests/ros2
+	. ros2_ws/install/setup.sh && DDPC_RUNTIME=rclpy python3 -m pytest -p no:cacheprovider -p no:launch_testing \
+		-p no:launch_ros -rs tests/ros2  # ROS's launch_testing plugins: not used here, and not for pytest >= 8
 
 demo: $(STAMP)
 	$(PY) scripts/ddpc.py demo --out out

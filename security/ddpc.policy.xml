@@ -3,10 +3,15 @@
      ddpc_common/security_policy.py: do not edit by hand.
      ros2 security generate_artifacts -k KEYSTORE -p security/ddpc.policy.xml
      Only controller_node may publish flows, only the plant nodes levels, only estimator_node weights.
+     /ddpc/plant_node: the three-tank plant
+     /ddpc/quadruple_tank_node: the quadruple-tank plant
+     /ddpc/estimator_node: the estimator
+     /ddpc/controller_node: the controller
+     /ddpc/recorder: ddpc.py run's and record's recorder, ddpc.py echo: read every topic, write none
+     /ddpc/operator: whoever may change setpoints: ddpc.py setpoint, or an rclpy node of yours named 'operator'
      A namespaced loop: ddpc_common.security_policy.policy_xml('/tank1'). -->
 <policy version="0.2.0">
   <enclaves>
-    <!-- the three-tank plant -->
     <enclave path="/ddpc/plant_node">
       <profiles>
         <profile ns="/" node="plant_node">
@@ -33,7 +38,6 @@
         </profile>
       </profiles>
     </enclave>
-    <!-- the quadruple-tank plant -->
     <enclave path="/ddpc/quadruple_tank_node">
       <profiles>
         <profile ns="/" node="quadruple_tank_node">
@@ -60,7 +64,6 @@
         </profile>
       </profiles>
     </enclave>
-    <!-- the estimator -->
     <enclave path="/ddpc/estimator_node">
       <profiles>
         <profile ns="/" node="estimator_node">
@@ -88,7 +91,6 @@
         </profile>
       </profiles>
     </enclave>
-    <!-- the controller -->
     <enclave path="/ddpc/controller_node">
       <profiles>
         <profile ns="/" node="controller_node">
@@ -119,7 +121,6 @@
         </profile>
       </profiles>
     </enclave>
-    <!-- ddpc.py run's and record's recorder, ddpc.py echo: read every topic, write none -->
     <enclave path="/ddpc/recorder">
       <profiles>
         <profile ns="/" node="ddpc_recorder">
@@ -178,7 +179,6 @@
         </profile>
       </profiles>
     </enclave>
-    <!-- whoever may change setpoints: ddpc.py setpoint, or an rclpy node of yours named 'operator' -->
     <enclave path="/ddpc/operator">
       <profiles>
         <profile ns="/" node="ddpc_setpoint">

@@ -45,6 +45,11 @@ def nodes_of(namespace: str) -> list[psutil.Process]:
     return found
 
 
+def _wrapper(proc: psutil.Process) -> bool:
+    """A ``ros2 run`` process (``python3 .../ros2 run ...``), not the node it started."""
+    return os.path.basename((proc.cmdline() + ["", ""])[1]) == "ros2"
+
+
 def failed_run_leaves_nothing(tmp_path: Path, runtime: str) -> None:
     """``ddpc.py run`` (on rclpy under ``ros2 run`` wrappers); the plant node SIGKILLed once the loop runs."""
     namespace = f"/orphans{os.getpid()}{runtime}"
@@ -59,12 +64,13 @@ def failed_run_leaves_nothing(tmp_path: Path, runtime: str) -> None:
     plant = None
     while time.monotonic() < deadline and plant is None:
         log = tmp_path / "bag" / "plant_node.log"
-        started = [p for p in nodes_of(namespace) if "ddpc_plant.plant_node" in p.cmdline()[2:3]]
+        started = [p for p in nodes_of(namespace) if not _wrapper(p) and any(
+            part.endswith(("ddpc_plant.plant_node", "/plant_node")) for part in p.cmdline()[1:3])]
         if started and log.exists() and "started on" in log.read_text(encoding="utf-8"):
             plant = started[0]
         time.sleep(0.2)
     assert plant is not None, "the plant node did not start"
-    wrappers = [p for p in nodes_of(namespace) if os.path.basename((p.cmdline() + ["", ""])[1]) == "ros2"]
+    wrappers = [p for p in nodes_of(namespace) if _wrapper(p)]
     # rclpy with ROS 2 sourced: each node under its ros2 run wrapper; the Cyclone runtime starts the modules
     assert len(wrappers) == (3 if runtime == "rclpy" else 0)
     time.sleep(2.0)  # the loop runs

@@ -143,7 +143,10 @@ def test_security_policy_names_every_nodes_private_services_and_the_tools():
 
     from ddpc_common import security_policy
 
-    tree = ElementTree.fromstring(security_policy.policy_xml("/tank1"))
+    parser = ElementTree.XMLParser(target=ElementTree.TreeBuilder(insert_comments=True))
+    tree = ElementTree.fromstring(security_policy.policy_xml("/tank1"), parser=parser)
+    # sros2 takes every child of <enclaves> for an enclave: a comment there fails generate_artifacts
+    assert [child.tag for child in tree.find("enclaves")] == ["enclave"] * len(security_policy.ENCLAVES)
     profiles = {(e.get("path"), p.get("node")): p for e in tree.iter("enclave") for p in e.iter("profile")}
     assert set(profiles) >= {("/ddpc/recorder", "ddpc_recorder"), ("/ddpc/recorder", "ddpc_echo"),
                              ("/ddpc/operator", "ddpc_setpoint"), ("/ddpc/controller_node", "controller_node")}

@@ -167,8 +167,7 @@ def test_a_parameter_dump_loads_back_on_both_runtimes(tmp_path, executable):
 
 @pytest.mark.parametrize("name", ["paper.yaml", "quadruple_tank_mp.yaml", "quadruple_tank_nmp.yaml"])
 def test_the_installed_params_files_mean_the_same_to_rcl(name):
-    from ddpc_experiment.loop.params_files import CONFIG
-
+    CONFIG = ROOT / "src" / "ddpc_experiment" / "config"  # noqa: N806 (the files colcon installs)
     specs = node_parameter_specs()
     for executable in ("plant_node", "quadruple_tank_node", "estimator_node", "controller_node"):
         realtime = ["-p", "mode:=realtime"] if any(s.name == "mode" for s in specs[executable]) else []

@@ -15,8 +15,11 @@ from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.scenario_file import load_scenario
 
-CONFIG = Path(__file__).resolve().parents[2] / "config"
-SCENARIOS = Path(__file__).resolve().parents[4] / "scenarios"
+# in the source tree (an editable install, the repository's tests): src/ddpc_experiment/config, scenarios/;
+# a colcon install has the files in share/ddpc_experiment/config and no scenarios/
+SOURCE = Path(__file__).resolve().parents[2]
+CONFIG = SOURCE / "config"
+SCENARIOS = SOURCE.parents[1] / "scenarios"
 # params file -> the scenario it is made of (scenarios/ in the repository)
 SHIPPED = {"paper.yaml": "paper.yaml", "quadruple_tank_mp.yaml": "quadruple_tank_mp.yaml",
            "quadruple_tank_nmp.yaml": "quadruple_tank_nmp.yaml"}
