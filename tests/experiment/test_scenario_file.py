@@ -99,3 +99,28 @@ def test_the_node_parameters_of_a_scenario_build_the_same_controller(name):
     for time in np.arange(0.0, scenario.samples * scenario.sample_time, 2.5):
         assert [p(time) for p in from_nodes.references] == [p(time) for p in in_process.references]
     assert resolved["plant"]["sample_time"] == resolved["controller"]["sample_time"] == scenario.sample_time
+
+
+@pytest.mark.parametrize("name", ["paper.yaml", "quadruple_tank_mp.yaml", "quadruple_tank_nmp.yaml"])
+def test_the_node_parameters_of_a_scenario_build_the_same_plant(name):
+    """Issue 16: `plant.gravity` reached the in-process plant but not the plant node (9.81 there). Every plant
+    field, each set to a value of its own, reaches the node's plant."""
+    import dataclasses
+
+    from ddpc_common.parameters import RosArguments, resolve_parameters
+    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters
+    from ddpc_experiment.loop.scenario import plant_model
+    from ddpc_experiment.stack.in_process import PLANTS
+
+    scenario = load_scenario(str(ROOT / "scenarios" / name))
+    changed = {}
+    for item in dataclasses.fields(scenario.plant):
+        value = getattr(scenario.plant, item.name)
+        if isinstance(value, float) and item.name != "sample_time":
+            changed[item.name] = value * 0.9
+    scenario = dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, **changed))
+    executable = PLANT_NODES[plant_model(scenario.plant)][1]
+    values = resolve_parameters(node_parameter_specs()[executable],
+                                RosArguments(parameters=node_parameters(scenario)["plant"]), f"/{executable}")
+    node_class, _ = PLANTS[plant_model(scenario.plant)]
+    assert changed and node_class.make_plant(values).parameters == scenario.plant

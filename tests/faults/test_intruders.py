@@ -41,6 +41,11 @@ def test_the_policy_names_nodes_relative_to_the_namespace_and_reads_patterns():
     assert policy.permits("flows", Writer("1", "/tank1/controller_node"))
     assert not policy.permits("flows", Writer("2", "/tank2/controller_node"))
     assert not policy.permits("flows", Writer("3"))  # no ROS node
+    # exact names, not prefixes (issue 16: a pattern matched as a prefix let these pass)
+    assert not policy.permits("flows", Writer("6", "/tank1/controller_node_x"))
+    assert not policy.permits("flows", Writer("7", "/tank1/controller_node/x"))
+    assert not policy.permits("flows", Writer("8", "/tank1/controller"))
+    assert not policy.permits("levels", Writer("9", "/lab"))  # /lab/* needs a node under /lab
     assert policy.permits("levels", Writer("4", "/lab/driver")) and policy.permits("setpoint", Writer("5"))
     assert policy.permits("flows", None)  # the runtime cannot tell: SROS2's job
     assert policy.new_unexpected("flows", [Writer("1", "/tank1/controller_node"), Writer("3")]) == [Writer("3")]

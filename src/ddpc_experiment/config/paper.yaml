@@ -26,6 +26,7 @@
     gamma_2: 0.28
     gamma_3: 0.27
     gamma_10: 0.28
+    gravity: 9.81
     outputs: 3
     inputs: 2
     output_lags: 5

@@ -21,6 +21,7 @@
     max_level: 0.2
     max_flow: 0.0001
     substeps: 50
+    gravity: 9.81
     outputs: 4
     inputs: 2
     output_lags: 5

@@ -23,7 +23,7 @@ from ddpc_common.writers import ROLE_WRITERS, writers_parameter
 
 from .errors import PlantParameterError
 from .events import PlantEvents, events_from_json
-from .three_tank import ThreeTankParameters, ThreeTankPlant
+from .three_tank import GRAVITY, ThreeTankParameters, ThreeTankPlant
 
 TIMING_PARAMETERS = [  # every simulated plant node
     SAMPLE_TIME, MODE,
@@ -56,12 +56,13 @@ PARAMETERS = TIMING_PARAMETERS + [  # the three tanks
     ParameterSpec("gamma_2", 0.28, "Outflow coefficient tank 2", 0.0, 1.0),
     ParameterSpec("gamma_3", 0.27, "Outflow coefficient pipe 3-2", 0.0, 1.0),
     ParameterSpec("gamma_10", 0.28, "Outflow coefficient tank 1 (eq. 39 prints gamma_2)", 0.0, 1.0),
+    ParameterSpec("gravity", GRAVITY, "g, in Torricelli's outflows (eqs. 36-39)", 1e-6, 1e3, unit="m/s^2"),
 ]
 
 
 def plant_from_parameters(values: dict) -> ThreeTankPlant:
     names = ("tank_area", "pipe_area", "max_level", "max_flow", "gamma_1", "gamma_2", "gamma_3", "gamma_10",
-             "integrator", "substeps", "sample_time")
+             "gravity", "integrator", "substeps", "sample_time")
     params = ThreeTankParameters(**{name: values[name] for name in names})
     return ThreeTankPlant(params, values["initial_levels"])
 

@@ -43,10 +43,10 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
         model = {"integrator": plant.integrator, "substeps": plant.substeps, "tank_area": plant.tank_area,
                  "pipe_area": plant.pipe_area, "max_level": plant.max_level, "max_flow": plant.max_flow,
                  "gamma_1": plant.gamma_1, "gamma_2": plant.gamma_2, "gamma_3": plant.gamma_3,
-                 "gamma_10": plant.gamma_10}
+                 "gamma_10": plant.gamma_10, "gravity": plant.gravity}
     else:
         model = {"operating_point": plant.operating_point, "max_level": plant.max_level,
-                 "max_flow": plant.max_flow, "substeps": plant.substeps}
+                 "max_flow": plant.max_flow, "substeps": plant.substeps, "gravity": plant.gravity}
     return {
         "plant": {**timing, **model},
         "estimator": {

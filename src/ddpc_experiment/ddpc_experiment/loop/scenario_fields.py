@@ -16,8 +16,8 @@ _SAME = {"estimator": ("alpha", "beta", "initial_covariance", "initial_weights",
                         "input_weights", "selection")}
 _TRAINING = ("duration", "amplitude", "offset", "period", "phases", "seed", "hold", "harmonics")
 _PLANTS = {"plant_node": ("tank_area", "pipe_area", "max_level", "max_flow", "gamma_1", "gamma_2", "gamma_3",
-                          "gamma_10", "integrator", "substeps", "sample_time"),
-           "quadruple_tank_node": ("operating_point", "max_level", "max_flow", "substeps", "sample_time")}
+                          "gamma_10", "gravity", "integrator", "substeps", "sample_time"),
+           "quadruple_tank_node": ("operating_point", "max_level", "max_flow", "substeps", "gravity", "sample_time")}
 
 # scenario field -> (node executable, parameter)
 FIELDS: dict[str, tuple[str, str]] = {
