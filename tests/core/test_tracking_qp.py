@@ -49,8 +49,9 @@ def test_relative_degree_drops_the_rows_the_inputs_cannot_reach_and_shared_has_o
     assert shared.masks[1].sum() == 4 + 3 * 3 + 3  # identity, the input gains, the slack column
 
 
+@pytest.mark.parametrize("scale", [1.0, 0.25])  # slack units: the violation is in metres whatever the scale
 @pytest.mark.parametrize("backend", sorted(BACKENDS))
-def test_an_unavoidable_violation_is_priced_where_it_happens(backend):
+def test_an_unavoidable_violation_is_priced_where_it_happens(backend, scale):
     """y_k+1 = 0.5 y_k + u_k from y_k = 2.4 with u >= 0: y_k+1 >= 1.2 must exceed the bound 1.0.
 
     The reference 2 pulls every sample up. Per sample, y_k+2 and y_k+3 stay
@@ -62,7 +63,7 @@ def test_an_unavoidable_violation_is_priced_where_it_happens(backend):
     moves, violations = {}, {}
     for slack in ("per_sample", "shared"):
         problem = integrator_qp(SoftOutputBound(0, upper=1.0, quadratic_weight=10.0, linear_weight=2.0,
-                                                slack=slack, scale=1.0), upper_input=1.0)
+                                                slack=slack, scale=scale), upper_input=1.0)
         qp = problem.update(decay, np.array([2.4]), np.array([2.0]))
         x = BACKENDS[backend](*problem.masks).solve(*qp).x
         moves[slack], violations[slack] = x[:3], problem.violations(x)[0]
