@@ -49,7 +49,7 @@ test-ros2:
 		-p no:launch_ros -rs tests/ros2  # ROS's launch_testing plugins: not used here, and not for pytest >= 8
 
 demo: $(STAMP)
-	$(PY) scripts/ddpc.py demo --out out
+	$(VENV)/bin/ddpc demo --out out
 
 table2: demo
 
@@ -58,13 +58,13 @@ peers: $(STAMP)
 	$(PY) -m pip install --quiet -r requirements-peers.txt
 
 compare: $(STAMP)
-	$(PY) scripts/ddpc.py compare
-	$(PY) scripts/ddpc.py compare --h3-max 0.3
-	$(PY) scripts/ddpc.py compare --config scenarios/quadruple_tank_mp.yaml
-	$(PY) scripts/ddpc.py compare --config scenarios/quadruple_tank_nmp.yaml
+	$(VENV)/bin/ddpc compare
+	$(VENV)/bin/ddpc compare --h3-max 0.3
+	$(VENV)/bin/ddpc compare --config scenarios/quadruple_tank_mp.yaml
+	$(VENV)/bin/ddpc compare --config scenarios/quadruple_tank_nmp.yaml
 
 clean:
 	rm -rf $(VENV) $(VENV_ROS2) out .pytest_cache .hypothesis
 
 bench: $(STAMP)
-	$(PY) scripts/ddpc.py bench --out out/bench.json
+	$(VENV)/bin/ddpc bench --out out/bench.json

@@ -20,5 +20,6 @@ setup(
     maintainer_email="dev@ddpc.invalid",
     description="The paper's three-tank experiment: scenario, in-process closed loop, metrics.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["ddpc_container = ddpc_experiment.stack.container:main"]},
+    entry_points={"console_scripts": ["ddpc_container = ddpc_experiment.stack.container:main",
+                                      "ddpc = ddpc_experiment.cli:main"]},
 )

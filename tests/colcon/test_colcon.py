@@ -50,6 +50,7 @@ def test_colcon_installs_every_package_the_ros_way(install):
     for package, executable in (("ddpc_plant", "plant_node"), ("ddpc_estimator", "estimator_node"),
                                 ("ddpc_controller", "controller_node"), ("ddpc_quadruple_tank", "quadruple_tank_node")):
         assert (install / package / "lib" / package / executable).is_file()
+    assert (install / "ddpc_experiment" / "lib" / "ddpc_experiment" / "ddpc").is_file()  # ros2 run ddpc_experiment ddpc
     config = install / "ddpc_experiment" / "share" / "ddpc_experiment" / "config"  # the scenarios as params files
     assert sorted(p.name for p in config.glob("*.yaml")) == ["paper.yaml", "quadruple_tank_mp.yaml",
                                                              "quadruple_tank_nmp.yaml"]

@@ -113,12 +113,9 @@ def test_plot_draws_every_output_and_input_of_the_bags(runs, tmp_path):
 
 
 def test_demo_figures_are_the_papers(runs, tmp_path):
-    import importlib.util
+    from ddpc_experiment.cli.runs import _paper_figures
 
-    spec = importlib.util.spec_from_file_location("ddpc_cli", ROOT / "scripts" / "ddpc.py")
-    cli = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cli)
-    written = cli._paper_figures([load_run(runs[name][0]) for name in ("pc20", "pc20_h3")], tmp_path)
+    written = _paper_figures([load_run(runs[name][0]) for name in ("pc20", "pc20_h3")], tmp_path)
     assert [Path(path).name for path in written] == ["figure2.png", "figure3.png"]
     assert Image.open(tmp_path / "figure2.png").size == (1320, 770)
     assert Image.open(tmp_path / "figure3.png").size == (1320, 495)
