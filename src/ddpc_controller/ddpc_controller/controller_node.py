@@ -184,6 +184,8 @@ def settings_from_parameters(p: dict) -> ControllerSettings:
             raise ParameterError(f"parameter '{name}' = {p[name]} is invalid: valid is m = {p['inputs']} values, "
                                  "one bound per input")
     signals = tuple(s.strip() for s in p["training_signal"].split(",")) if p["training_signal"] else ()
+    if signals == ("cosine",):
+        signals = ()  # the same cosine (eq. 41) on every input: TrainingExcitation's default
     return ControllerSettings(
         law=p["law"], selection=selection, horizon=p["horizon"], control_horizon=p["control_horizon"] or None,
         lower=tuple(p["flow_min"]), upper=tuple(p["flow_max"]), soft_bounds=soft, references=references,
