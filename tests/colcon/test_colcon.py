@@ -11,7 +11,7 @@ import pytest
 
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.metrics import compute_metrics
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 from tests.nodes.stack import run_processes
 
 pytestmark = pytest.mark.slow

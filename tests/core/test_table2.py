@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from ddpc_experiment.loop.closed_loop import simulate
-from ddpc_experiment.results.table2 import scenario_for, table2_rows
+from ddpc_experiment.loop.paper import scenario_for
+from ddpc_experiment.results.table2 import table2_rows
 
 ROOT = Path(__file__).resolve().parents[2]
 

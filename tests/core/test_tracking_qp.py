@@ -10,7 +10,7 @@ from ddpc_controller.errors import ControllerParameterError
 from ddpc_controller.qp import BACKENDS
 from ddpc_controller.tracking_qp import SoftOutputBound, TrackingQp
 from ddpc_experiment.loop.closed_loop import simulate
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 
 # y_k+1 = y_k + u_k (one output, one input, x = [y]): y_k+i = y_k + u_k + ... + u_k+i-1
 INTEGRATOR = SimpleNamespace(state_matrix=np.eye(1), input_matrix=np.eye(1), output_matrix=np.eye(1))

@@ -190,7 +190,7 @@ def test_a_recorded_soft_bound_comes_from_the_controllers_parameter_events(tmp_p
     """Issue 19, item 1: a run with -p soft_bound_output:=2 -p soft_bound_upper:=0.3 recorded with
     `ros2 bag record -a` was reported with h3 violation 0 (the default scenario has no bound)."""
     from ddpc_experiment.loop.node_parameters import node_parameters
-    from ddpc_experiment.results.table2 import scenario_for
+    from ddpc_experiment.loop.paper import scenario_for
 
     ours = tmp_path / "bounded"
     run = subprocess.run([*CLI, "run", "--controller", "mpc", "--h3-max", "0.3", "--bag", str(ours)],

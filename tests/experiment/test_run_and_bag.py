@@ -14,7 +14,7 @@ from rosbags.highlevel import AnyReader
 
 from ddpc_experiment.bags.report import load_run
 from ddpc_experiment.loop.closed_loop import simulate
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 
 ROOT = Path(__file__).resolve().parents[2]
 CLI = [sys.executable, str(ROOT / "scripts" / "ddpc.py")]

@@ -19,9 +19,9 @@ from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
 from ddpc_experiment.loop.closed_loop import build_blocks
 from ddpc_experiment.loop.node_parameters import node_parameters
+from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.loop.scenario import plant_model
 from ddpc_experiment.loop.scenario_file import scenario_from_dict, scenario_to_dict
-from ddpc_experiment.results.table2 import scenario_for
 from ddpc_experiment.stack.in_process import PLANTS
 from tests.nodes.fake_context import FakeContext
 

@@ -17,7 +17,7 @@ from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.loop.closed_loop import controller_settings_for
 from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 from tests.nodes.stack import fresh_namespace
 
 RATE = 50.0  # the plant samples every 0.1 s

@@ -59,7 +59,7 @@ def test_controller_holds_when_weights_are_not_finite_or_the_model_has_rank_zero
 
 def test_pc_falls_back_to_min_ls_then_hold():
     from ddpc_controller.errors import QpError
-    from ddpc_controller.predictive import SoftOutputBound
+    from ddpc_controller.tracking_qp import SoftOutputBound
 
     class Broken:
         def solve(self, *_):

@@ -9,7 +9,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from ddpc_experiment.bags.bag import CHUNK_SIZE
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.stack.in_process import run_stack_in_process
 from tests.nodes.stack import fresh_namespace
 

@@ -18,7 +18,7 @@ from ddpc_experiment.bags.bag import read_bag
 from ddpc_experiment.bags.report import load_run
 from ddpc_experiment.errors import RunError
 from ddpc_experiment.loop.closed_loop import simulate
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.stack.orchestrator import run_scenario
 from tests.nodes.stack import fresh_namespace
 

@@ -14,7 +14,7 @@ from ddpc_experiment.bags.collector import CollectorNode
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.metrics import compute_metrics
 from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 
 from .stack import fresh_namespace
 

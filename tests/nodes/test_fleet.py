@@ -8,7 +8,7 @@ import time
 import psutil
 import pytest
 
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.stack.fleet import format_result, loop_scenarios, run_fleet
 
 
@@ -104,7 +104,7 @@ def test_a_killed_fleet_leaves_no_container_behind(tmp_path):
     import sys
 
     fleet = f"fleetkill{os.getpid()}"
-    code = ("import sys; from ddpc_experiment.results.table2 import scenario_for; "
+    code = ("import sys; from ddpc_experiment.loop.paper import scenario_for; "
             "from ddpc_experiment.stack.fleet import run_fleet; "
             f"run_fleet(scenario_for('minls'), 2, sys.argv[1], rate=5.0, duration=60.0, fleet={fleet!r})")
     parent = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)])

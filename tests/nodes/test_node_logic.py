@@ -128,7 +128,7 @@ def test_a_collector_holding_the_plant_reads_levels_only_once_every_node_was_fou
 def test_a_collector_with_the_runs_sizes_is_not_sized_by_a_rogue_writer():
     from ddpc_experiment.bags.collector import CollectorNode
     from ddpc_experiment.loop.node_parameters import topic_shapes
-    from ddpc_experiment.results.table2 import scenario_for
+    from ddpc_experiment.loop.paper import scenario_for
 
     ctx = FakeContext([])
     collector = CollectorNode(ctx, 10, shapes=topic_shapes(scenario_for("minls")))

@@ -4,7 +4,7 @@ import pytest
 
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.metrics import compute_metrics
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.stack.in_process import run_stack_in_process
 
 from .stack import fresh_namespace, run_processes

@@ -22,10 +22,10 @@ from rclpy.node import Node  # noqa: E402
 from ddpc_common.parameters import parse_ros_arguments, resolve_parameters, ros_arguments  # noqa: E402
 from ddpc_common.rclpy_runtime import RclpyNodeContext  # noqa: E402
 from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters  # noqa: E402
+from ddpc_experiment.loop.paper import scenario_for  # noqa: E402
 from ddpc_experiment.loop.scenario import plant_model  # noqa: E402
 from ddpc_experiment.loop.scenario_file import load_scenario  # noqa: E402
 from ddpc_experiment.results.robustness import EVENTS  # noqa: E402
-from ddpc_experiment.results.table2 import scenario_for  # noqa: E402
 from ddpc_experiment.stack.fleet import namespaces, params_sections  # noqa: E402
 from ddpc_plant.events import events_from_dicts  # noqa: E402
 

@@ -17,7 +17,8 @@ from ddpc_common.parameters import ros_arguments  # noqa: E402
 from ddpc_experiment.loop.closed_loop import simulate  # noqa: E402
 from ddpc_experiment.loop.metrics import compute_metrics  # noqa: E402
 from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes  # noqa: E402
-from ddpc_experiment.results.table2 import scenario_for, table2_rows  # noqa: E402
+from ddpc_experiment.loop.paper import scenario_for  # noqa: E402
+from ddpc_experiment.results.table2 import table2_rows  # noqa: E402
 from ddpc_experiment.stack.in_process import run_stack_in_process  # noqa: E402
 from tests.nodes.stack import fresh_namespace  # noqa: E402
 

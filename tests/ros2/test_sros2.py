@@ -95,7 +95,7 @@ def test_the_policy_allows_what_each_node_creates_on_rclpy(tmp_path):
     from ddpc_experiment.bags.bag import BagWriter
     from ddpc_experiment.bags.recorder import RecorderNode
     from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
-    from ddpc_experiment.results.table2 import scenario_for
+    from ddpc_experiment.loop.paper import scenario_for
     from ddpc_experiment.stack.in_process import NODES, PLANTS
 
     ensure_init()

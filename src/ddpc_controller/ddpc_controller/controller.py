@@ -19,9 +19,10 @@ from .errors import ControllerParameterError
 from .excitation import Dither, TrainingExcitation
 from .law import ControlLaw, ControlResult
 from .minls import MinNormLeastSquaresController
-from .predictive import PredictiveController, SoftOutputBound
+from .predictive import PredictiveController
 from .qp import BACKENDS
 from .references import PiecewiseConstant, paper_references
+from .tracking_qp import SoftOutputBound
 
 LAWS = ("minls", "mpc")
 REFERENCE_TIMING = ("next", "current")

@@ -31,8 +31,8 @@ from ddpc_estimator.network import NetworkDimensions
 from .controller import AdaptiveController, ControllerSettings
 from .errors import ControllerParameterError
 from .excitation import Dither, TrainingExcitation
-from .predictive import SoftOutputBound
 from .references import PiecewiseConstant, schedule
+from .tracking_qp import SoftOutputBound
 
 PARAMETERS = [
     ParameterSpec("law", "mpc", "Control law after training: minls (eq. 28) or mpc (eq. 32)", choices=("minls", "mpc")),

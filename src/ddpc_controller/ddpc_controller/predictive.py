@@ -29,11 +29,12 @@ from ddpc_estimator.realization import realize, state_vector
 
 from .errors import ControllerParameterError, QpError
 from .law import ControlResult
-from .minls import MinNormLeastSquaresController, check_bounds, check_selection
+from .minls import MinNormLeastSquaresController
 from .qp import DaqpBackend, QpSolution
 from .tracking_qp import QpData, SoftOutputBound, TrackingQp, blocking_matrix, prediction_matrices
+from .validation import check_bounds, check_selection
 
-__all__ = ["PredictiveController", "SoftOutputBound", "blocking_matrix", "prediction_matrices"]
+__all__ = ["PredictiveController", "blocking_matrix", "prediction_matrices"]
 
 
 def _symmetric(matrix: np.ndarray, size: int) -> bool:

@@ -19,7 +19,7 @@ from ddpc_estimator.kalman import FastKalmanFilter, FilterSettings, FullKalmanFi
 from ddpc_estimator.network import NetworkDimensions
 from ddpc_estimator.realization import realize
 from ddpc_experiment.loop.closed_loop import simulate
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 
 SELECTION = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
 

@@ -20,7 +20,7 @@ from ddpc_common.cyclone_participant import to_dds
 from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.node_base import ContextNode
 from ddpc_experiment.loop.closed_loop import simulate
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.stack.in_process import run_stack_in_process
 from ddpc_experiment.stack.orchestrator import run_scenario
 
@@ -216,7 +216,7 @@ def fleet_capacity(loop_counts=(250, 500, 1000), laws=("minls", "mpc"), duration
     A point meets the target when no sample is late and the p99 of levels -> flows after the first sample
     is <= ``latency_limit`` s; ``capacity`` is the largest N that met it (of those tried).
     """
-    from ddpc_experiment.results.table2 import scenario_for
+    from ddpc_experiment.loop.paper import scenario_for
     from ddpc_experiment.stack.fleet import run_fleet
 
     rows = []
@@ -245,7 +245,7 @@ def fleet_soak(loops: int = 1000, duration: float = 600.0, law: str = "mpc") -> 
     (every 10 s), from the first report by which the fleet had taken as many samples as it has loops (its
     start-up over), summarized by :func:`soak_summary`.
     """
-    from ddpc_experiment.results.table2 import scenario_for
+    from ddpc_experiment.loop.paper import scenario_for
     from ddpc_experiment.stack.fleet import run_fleet
 
     with tempfile.TemporaryDirectory(prefix="ddpc-fleet-soak-") as out:

@@ -31,9 +31,9 @@ def scenario_or_none(args, command: str):
 def scenario_from_args(args):
     import dataclasses
 
+    from ddpc_experiment.loop.paper import paper_h3_bound
     from ddpc_experiment.loop.scenario import Scenario
     from ddpc_experiment.loop.scenario_file import load_scenario
-    from ddpc_experiment.results.table2 import paper_h3_bound
 
     scenario = load_scenario(args.config) if args.config else Scenario()
     ctl = scenario.controller

@@ -101,7 +101,8 @@ def cmd_demo(args) -> int:
 
     from ddpc_experiment.bags.report import describe, load_run
     from ddpc_experiment.errors import RunError
-    from ddpc_experiment.results.table2 import format_table, scenario_for, table2_rows
+    from ddpc_experiment.loop.paper import scenario_for
+    from ddpc_experiment.results.table2 import format_table, table2_rows
     from ddpc_experiment.stack.orchestrator import run_scenario
 
     out = Path(args.out)

@@ -14,8 +14,8 @@ import yaml
 
 from ddpc_controller.controller import ControllerSettings
 from ddpc_controller.excitation import SIGNALS, Dither, TrainingExcitation
-from ddpc_controller.predictive import SoftOutputBound
 from ddpc_controller.references import PiecewiseConstant
+from ddpc_controller.tracking_qp import SoftOutputBound
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.scenario import PLANT_MODELS, Scenario, plant_model

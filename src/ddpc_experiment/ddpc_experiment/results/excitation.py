@@ -16,7 +16,7 @@ import numpy as np
 
 from ddpc_controller.excitation import Dither
 from ddpc_experiment.loop.closed_loop import simulate
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 
 # name -> changes to the paper's training (41) and dither
 CASES = {

@@ -14,8 +14,9 @@ import json
 from pathlib import Path
 
 from ddpc_experiment.loop.closed_loop import simulate
+from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.results.conventions import CONVENTIONS, convention_variant
-from ddpc_experiment.results.table2 import scenario_for, table2_rows
+from ddpc_experiment.results.table2 import table2_rows
 
 RELATIVE_TOLERANCE = 1e-6  # the runs are deterministic on one platform; round-off moves them by 1e-13 or so
 FIELDS = ("u2", "e2", "e2_control", "h3_max")

@@ -11,8 +11,8 @@ import dataclasses
 
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.metrics import compute_metrics
+from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.loop.scenario import Scenario
-from ddpc_experiment.results.table2 import scenario_for
 from ddpc_plant.events import events_from_dicts
 
 EVENTS = {

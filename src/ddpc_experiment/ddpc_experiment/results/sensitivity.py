@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 from ddpc_experiment.loop.closed_loop import simulate
-from ddpc_experiment.results.table2 import scenario_for
+from ddpc_experiment.loop.paper import scenario_for
 
 
 def roundoff_sensitivity(perturbations=(0.0, 1e-12, 2e-12, 3e-12, 4e-12, 5e-12), horizons=(5, 20)) -> str:

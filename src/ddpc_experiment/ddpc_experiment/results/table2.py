@@ -5,8 +5,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from ddpc_controller.predictive import SoftOutputBound
 from ddpc_experiment.loop.closed_loop import simulate
+from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.loop.scenario import Scenario
 
 # Table 2: (controller, n_p) -> (Sigma u^2 / N, Sigma e^2 / N)
@@ -18,7 +18,6 @@ PAPER_TABLE2 = {
     ("mpc", 20): (2.737842e-9, 3.454841e-3),
     ("mpc", 25): (2.738486e-9, 3.458818e-3),
 }
-H3_BOUND = 0.3  # m, eq. 44
 
 
 @dataclass
@@ -36,26 +35,6 @@ class Table2Row:
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
-
-
-def paper_h3_bound(upper: float = H3_BOUND) -> SoftOutputBound:
-    """h3 <= ``upper`` (eq. 44) as the constrained run uses it (README, "Soft output constraints").
-
-    Tank 3 has no pump, so the flows reach h3 two samples later (relative
-    degree 2) and y_k+1 is left out; the 1 mm back-off covers the network's
-    two-step prediction error when h3 first comes up to the bound.
-    """
-    return SoftOutputBound(output=2, upper=upper, relative_degree=2, margin=1e-3)
-
-
-def scenario_for(law: str, horizon: int | None = None, constrained: bool = False, base: Scenario | None = None,
-                 qp_backend: str = "daqp") -> Scenario:
-    """The paper scenario with the given controller; h3 <= 0.3 m as a soft bound when ``constrained``."""
-    base = base or Scenario()
-    soft = (paper_h3_bound(H3_BOUND),) if constrained else ()
-    settings = dataclasses.replace(base.controller, law=law, horizon=horizon or 20, control_horizon=None,
-                                   soft_bounds=soft, qp_backend=qp_backend)
-    return dataclasses.replace(base, controller=settings)
 
 
 def table2_rows(base: Scenario | None = None, horizons=(5, 10, 15, 20, 25), qp_backend: str = "daqp",

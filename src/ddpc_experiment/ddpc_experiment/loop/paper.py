@@ -1,0 +1,30 @@
+"""The paper's scenario (section 4) with a given controller: the factory every result and test starts from."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ddpc_controller.tracking_qp import SoftOutputBound
+from ddpc_experiment.loop.scenario import Scenario
+
+H3_BOUND = 0.3  # m, eq. 44
+
+
+def paper_h3_bound(upper: float = H3_BOUND) -> SoftOutputBound:
+    """h3 <= ``upper`` (eq. 44) as the constrained run uses it (README, "Soft output constraints").
+
+    Tank 3 has no pump, so the flows reach h3 two samples later (relative
+    degree 2) and y_k+1 is left out; the 1 mm back-off covers the network's
+    two-step prediction error when h3 first comes up to the bound.
+    """
+    return SoftOutputBound(output=2, upper=upper, relative_degree=2, margin=1e-3)
+
+
+def scenario_for(law: str, horizon: int | None = None, constrained: bool = False, base: Scenario | None = None,
+                 qp_backend: str = "daqp") -> Scenario:
+    """The paper scenario with the given controller; h3 <= 0.3 m as a soft bound when ``constrained``."""
+    base = base or Scenario()
+    soft = (paper_h3_bound(H3_BOUND),) if constrained else ()
+    settings = dataclasses.replace(base.controller, law=law, horizon=horizon or 20, control_horizon=None,
+                                   soft_bounds=soft, qp_backend=qp_backend)
+    return dataclasses.replace(base, controller=settings)
