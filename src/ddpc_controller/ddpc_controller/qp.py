@@ -26,7 +26,9 @@ class QpSolution:
     x: np.ndarray
     status: str
     iterations: int
-    solve_time: float  # s, wall time of the solve call (the residual is checked before a solution is returned)
+    # s, wall time: OSQP's solve() alone (its set-up or update before it is not counted); DAQP's update, with
+    # the factorization of H and A when they changed, and solve (the residual is checked afterwards, not counted)
+    solve_time: float
 
 
 def _fixed_pattern(mask: np.ndarray) -> tuple[sparse.csc_matrix, np.ndarray, np.ndarray]:

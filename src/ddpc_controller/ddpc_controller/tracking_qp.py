@@ -11,16 +11,16 @@ Decision variables z = [v; s]:
 - s: the slacks of the soft bounds, in units of ``SoftOutputBound.scale``
   (eps = scale s, so they are as well conditioned as v). With
   ``slack="per_sample"`` (the default) there is one slack per bound and
-  predicted sample y_k+1 .. y_k+n_p-1; with ``slack="shared"`` one per bound
-  for the whole horizon (the formulation before issue 11).
+  predicted sample from y_k+d on (d = ``relative_degree``); with
+  ``slack="shared"`` one per bound for the whole horizon.
 
 Cost 1/2 z^T P z + q^T z with P = blkdiag(D G D, w2 scale^2 I) and
 q = [D f; w1 scale 1] (G, f of eq. 32, D = diag(upper - lower)); constraints
 l <= A z <= u: the identity rows (0 <= v <= 1, s >= 0), then per bound and
 predicted sample sign (y_k+i - bound) - scale s <= 0.
 
-Why the formulation before issue 11 (one shared slack, rows from y_k+1)
-traded tracking so badly (README, "Soft output constraints", has the figures):
+Why one slack per sample and rows from y_k+d (``shared`` and d = 1, an earlier
+default, traded tracking badly; README, "Soft output constraints", has the figures):
 
 - A shared slack costs w2 eps^2 + w1 eps with eps = max_i sign (y_k+i - bound),
   a worst case over the horizon: once any predicted sample must exceed the

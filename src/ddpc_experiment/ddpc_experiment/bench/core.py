@@ -130,7 +130,8 @@ def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
 
 def _mpc_cycle(dims, states, horizon: int, rounds: int) -> dict:
     """One row of :func:`control_cycle` for MPC with ``horizon``."""
-    law = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)  # the default, DAQP
+    # law: the default configuration (DAQP since issue 11, so the same as exact; kept to time the default)
+    law = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon)
     exact = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon, backend_factory=DaqpBackend)
     always = PredictiveController(dims, SELECTION, [0, 0], [1e-4, 1e-4], horizon=horizon, backend_factory=OsqpBackend)
     times = {key: [] for key in ("realization", "build", "solve", "total", "osqp_update", "osqp_from_scratch", "daqp")}

@@ -1,5 +1,6 @@
-"""A :class:`Scenario` as the parameters of the three nodes, so the node stack runs
-exactly what the in-process loop (closed_loop.py) runs."""
+"""A :class:`Scenario` as the parameters of the three nodes, so the node stack runs what the in-process
+loop (closed_loop.py) runs: tests/experiment/test_scenario_parity.py checks it field by field, and the
+node-stack tests equal the in-process figures to 1e-12."""
 
 from __future__ import annotations
 

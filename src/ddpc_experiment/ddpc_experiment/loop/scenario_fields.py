@@ -1,9 +1,10 @@
 """Which scenario-file field is which node parameter.
 
-A setting is declared once, as the ParameterSpec of the node that uses it
-(type, default, range, unit, meaning); the scenario file's fields are checked
-against those same specs, ``node_parameters`` passes them to the nodes under
-those names, and docs/parameters.md lists the field beside each parameter.
+Each node setting is declared as the ParameterSpec of the node that uses it (type, default, range, unit,
+meaning); this table maps the scenario file's fields onto those specs, the file's values are checked
+against them, and docs/parameters.md lists the field beside each parameter. The scenario dataclasses and
+``node_parameters`` still declare each setting a second and a third time (issue 16 has the count);
+tests/experiment/test_scenario_parity.py checks that every field of the file reaches the nodes.
 """
 
 from __future__ import annotations
