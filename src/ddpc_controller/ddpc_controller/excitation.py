@@ -67,6 +67,7 @@ class TrainingExcitation:
         object.__setattr__(self, "_multisine", [self._multisine_terms(i) for i in range(self.inputs)])
 
     def signal(self, index: int) -> str:
+        """The excitation of input ``index``: cosine, prbs or multisine."""
         return self.signals[index if len(self.signals) > 1 else 0] if self.signals else "cosine"
 
     def _multisine_terms(self, index: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -78,6 +79,7 @@ class TrainingExcitation:
         return harmonics, phases, float(peak)
 
     def active(self, time: float) -> bool:
+        """True for 0 <= ``time`` <= duration (s): training (41) is on."""
         return time <= self.duration + 1e-9
 
     def _value(self, index: int, time: float, even: bool) -> float:
@@ -122,6 +124,7 @@ class Dither:
 
     @property
     def active(self) -> bool:
+        """True if any input is dithered."""
         return any(a > 0 for a in self.amplitudes)
 
     def __call__(self, time: float) -> np.ndarray:

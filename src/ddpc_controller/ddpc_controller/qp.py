@@ -59,6 +59,8 @@ class OsqpBackend:
         self._solver = None
 
     def solve(self, hessian, linear, constraints, lower, upper) -> QpSolution:
+        """min 1/2 z^T H z + f^T z s.t. lower <= A z <= upper; set up at the first call, then updated and
+        warm-started. QpError unless solved and the residuals check."""
         p_values = hessian[self._p_rows, self._p_cols]
         a_values = constraints[self._a_rows, self._a_cols]
         if self._solver is None:
@@ -107,6 +109,7 @@ class DaqpBackend:
         self._hessian = self._constraints = None
 
     def solve(self, hessian, linear, constraints, lower, upper) -> QpSolution:
+        """As OsqpBackend.solve, exactly (an active-set method); the first n rows of A must be the identity."""
         n = self._n
         if not np.array_equal(constraints[:n], np.eye(n)):
             raise QpError("DAQP backend needs the first n constraint rows to be simple bounds (identity)")

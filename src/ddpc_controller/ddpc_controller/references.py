@@ -1,4 +1,4 @@
-"""The references the controller follows: piecewise-constant profiles (42-43).
+"""The references the controller follows: piecewise-constant profiles (eqs. 42-43).
 Times in s, levels in m. The training excitation (41) is in excitation.py.
 """
 

@@ -69,6 +69,7 @@ class SoftOutputBound:
     margin: float = 0.0  # back-off, output unit: the QP bounds y <= upper - margin and y >= lower + margin
 
     def check(self, outputs: int) -> None:
+        """Raise ControllerParameterError unless the bound fits r = ``outputs`` measured outputs."""
         if not (0 <= self.output < outputs):
             raise ControllerParameterError(f"soft bound output index {self.output} is invalid: valid range 0..{outputs - 1}")
         if self.upper is None and self.lower is None:

@@ -18,6 +18,7 @@ def check_selection(selection, outputs: int) -> np.ndarray:
 
 
 def check_bounds(lower, upper, inputs: int) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper), each (m,), finite with lower < upper (eq. 40), else ControllerParameterError."""
     lower = np.broadcast_to(np.asarray(lower, dtype=float), (inputs,)).copy()
     upper = np.broadcast_to(np.asarray(upper, dtype=float), (inputs,)).copy()
     if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(lower < upper)):

@@ -95,6 +95,7 @@ class _KalmanFilter:
         self.reset()
 
     def reset(self, weights: np.ndarray | None = None) -> None:
+        """Restart from ``weights`` (r, n), or x_0 (eq. 9), with the initial covariance."""
         raise NotImplementedError
 
     def _start_vector(self, weights: np.ndarray | None) -> np.ndarray:
@@ -108,6 +109,7 @@ class FullKalmanFilter(_KalmanFilter):
     STORED_COVARIANCE = "covariance"  # the attribute holding what this filter keeps of P (checkpoints)
 
     def reset(self, weights: np.ndarray | None = None) -> None:
+        """Restart from ``weights`` (r, n), or x_0 (eq. 9), with P_0 = initial_covariance I (nr x nr)."""
         nr = self.dims.weight_count
         self.x = self._start_vector(weights)
         self.covariance = self.settings.initial_covariance * np.eye(nr)

@@ -76,6 +76,7 @@ class NetworkDimensions:
         )
 
     def check_weights(self, weights) -> np.ndarray:
+        """``weights`` as a finite (r, n) array X = [A N B b] (eq. 5), else NetworkShapeError naming the shape."""
         weights = np.asarray(weights, dtype=float)
         shape = (self.outputs, self.regressor_size)
         if weights.shape != shape:

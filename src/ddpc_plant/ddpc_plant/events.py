@@ -42,6 +42,8 @@ class PlantEvent:
     input: int = 0  # stuck
 
     def check(self, outputs: int, inputs: int, parameters) -> None:
+        """Raise PlantParameterError unless the event fits a plant of r = ``outputs`` levels, m = ``inputs`` flows
+        and ``parameters`` (its kind, time, indices and values)."""
         where = f"event {self.kind!r}"
         if self.kind not in KINDS:
             raise PlantParameterError(f"event kind {self.kind!r} is invalid: valid is one of {list(KINDS)}")

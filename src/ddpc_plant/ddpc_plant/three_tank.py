@@ -106,6 +106,7 @@ class ThreeTankPlant:
         return levels
 
     def reset(self, levels=None) -> np.ndarray:
+        """Back to ``levels`` (r,), m, or the initial levels; returns them."""
         self.levels = self.initial_levels.copy() if levels is None else self._check_levels(levels)
         return self.levels.copy()
 

@@ -107,6 +107,7 @@ class QuadrupleTankPlant:
         return (inflow - out) / np.asarray(p.tank_areas)
 
     def make_step(self, flows) -> PlantStep:
+        """Apply ``flows`` (2,), m^3/s, clipped to [0, max_flow], for one sample (Euler sub-steps); the new levels."""
         p = self.parameters
         flows = np.asarray(flows, dtype=float)
         if flows.shape != (2,) or not np.all(np.isfinite(flows)):
