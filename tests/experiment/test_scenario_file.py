@@ -77,7 +77,7 @@ def test_the_node_parameters_of_a_scenario_build_the_same_controller(name):
     import numpy as np
 
     from ddpc_common.parameters import RosArguments, resolve_parameters
-    from ddpc_controller.controller_node import settings_from_parameters
+    from ddpc_controller.controller_parameters import settings_from_parameters
     from ddpc_experiment.loop.closed_loop import controller_settings_for
     from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters
     from ddpc_experiment.loop.scenario import plant_model
@@ -124,3 +124,17 @@ def test_the_node_parameters_of_a_scenario_build_the_same_plant(name):
                                 RosArguments(parameters=node_parameters(scenario)["plant"]), f"/{executable}")
     node_class, _ = PLANTS[plant_model(scenario.plant)]
     assert changed and node_class.make_plant(values).parameters == scenario.plant
+
+def test_loading_a_scenario_loads_no_node_and_no_middleware():
+    """Issue 16, item 5: scenario_from_dict imported the four node modules (inside a function) to check the
+    fields; the nodes' parameters now live in middleware-free modules of their packages."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from ddpc_experiment.loop.scenario_file import load_scenario; "
+            f"load_scenario({str(ROOT / 'scenarios' / 'paper.yaml')!r}); "
+            "print(sorted(m for m in sys.modules if m.endswith('_node') or m.split('.')[0] in "
+            "('cyclonedds', 'rclpy') or m in ('ddpc_common.node_base', 'ddpc_common.runtime')))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"

@@ -13,10 +13,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
+from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_experiment.loop.closed_loop import build_blocks
 from ddpc_experiment.loop.node_parameters import node_parameters
 from ddpc_experiment.loop.paper import scenario_for

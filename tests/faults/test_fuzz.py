@@ -5,12 +5,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ddpc_common import contract
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
+from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
+from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
 from tests.nodes.fake_context import FakeContext
 
 LABELS = st.sampled_from(["tank", "pump", "output", "regressor", "field", "controlled_output", "", "x" * 50])

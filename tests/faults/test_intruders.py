@@ -8,12 +8,12 @@ import numpy as np
 
 from ddpc_common import contract
 from ddpc_common.writers import MessageSource, Writer, WriterPolicy
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
+from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
+from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
 from tests.nodes.fake_context import FakeContext
 
 CONTROLLER = Writer("c0", "/controller_node")

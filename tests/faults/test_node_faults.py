@@ -6,11 +6,11 @@ import pytest
 from ddpc_common import contract
 from ddpc_common.errors import ParameterError
 from ddpc_controller.controller import AdaptiveController, ControllerSettings
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
+from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator import NetworkEstimator
-from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
+from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_estimator.network import NetworkDimensions
 from tests.nodes.fake_context import FakeContext
@@ -195,8 +195,8 @@ def test_the_health_limit_is_on_trace_p_for_both_filters():
 
 
 def test_realtime_plant_refuses_stale_and_future_flows():
-    from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
     from ddpc_plant.plant_node import PlantNode
+    from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
 
     ctx = FakeContext(PLANT_PARAMETERS, mode="realtime", wait_for_subscribers=0, start_delay=0.0)
     node = PlantNode(ctx)

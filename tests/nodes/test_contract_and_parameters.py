@@ -15,7 +15,7 @@ from ddpc_common.parameters import (
     parse_ros_arguments,
     resolve_parameters,
 )
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
+from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 
 BIN = Path(sys.executable).parent
 

@@ -7,12 +7,12 @@ import pytest
 
 from ddpc_common import contract
 from ddpc_common.errors import ParameterError
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
+from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
+from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
 
 from .fake_context import FakeContext
 

@@ -69,7 +69,7 @@ def test_every_context_provides_what_a_node_needs():
 
     from ddpc_common import context
     from ddpc_common.cyclone_runtime import CycloneNodeContext
-    from ddpc_plant.plant_node import PARAMETERS
+    from ddpc_plant.plant_parameters import PARAMETERS
 
     from .fake_context import FakeContext
 

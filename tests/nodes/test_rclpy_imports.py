@@ -22,7 +22,7 @@ for name in ("ddpc_common.rclpy_runtime", "ddpc_common.node_main", "ddpc_plant.p
     importlib.import_module(name)
 from ddpc_common import runtime
 from ddpc_common.rclpy_runtime import descriptor
-from ddpc_controller.controller_node import PARAMETERS
+from ddpc_controller.controller_parameters import PARAMETERS
 assert runtime.runtime_name() == "rclpy", runtime.runtime_name()
 assert runtime.module().NAME == "rclpy"
 horizon = descriptor(next(s for s in PARAMETERS if s.name == "horizon"))

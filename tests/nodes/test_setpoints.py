@@ -5,8 +5,8 @@ import logging
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
+from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 
 from .fake_context import FakeContext
 

@@ -125,7 +125,7 @@ tank1:
 def test_params_file_rules_and_precedence_are_rcls(tmp_path, namespace, before, after):
     """Wildcards (``/**``, ``/**/node``, ``/ns/*``), nested namespaces, undeclared names in a ``/**`` section,
     and where ``-p`` before or after the file wins: the Cyclone runtime resolves what rcl and rclpy do."""
-    from ddpc_controller.controller_node import PARAMETERS
+    from ddpc_controller.controller_parameters import PARAMETERS
 
     path = tmp_path / "params.yaml"
     path.write_text(PARAMS_FILE, encoding="utf-8")

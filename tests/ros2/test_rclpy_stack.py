@@ -50,10 +50,10 @@ def test_a_mixed_graph_gives_the_same_metrics():
     """The plant on the Cyclone runtime (its own process), estimator, controller and collector on rclpy."""
     require_rmw_cyclonedds()
     from ddpc_common import runtime
-    from ddpc_controller.controller_node import PARAMETERS as CONTROLLER
     from ddpc_controller.controller_node import ControllerNode
-    from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR
+    from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER
     from ddpc_estimator.estimator_node import EstimatorNode
+    from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR
     from ddpc_experiment.bags.collector import CollectorNode
 
     scenario = scenario_for("mpc", 20)
@@ -266,7 +266,8 @@ def test_the_controller_announces_its_parameters_on_parameter_events():
     from rcl_interfaces.msg import ParameterEvent
 
     from ddpc_common.rclpy_runtime import RclpyNodeContext, ensure_init
-    from ddpc_controller.controller_node import PARAMETERS, ControllerNode
+    from ddpc_controller.controller_node import ControllerNode
+    from ddpc_controller.controller_parameters import PARAMETERS
 
     ensure_init()
     namespace = fresh_namespace()

@@ -19,41 +19,16 @@ import numpy as np
 from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode, RecentValues, configuration
 from ddpc_common.node_main import run_node
-from ddpc_common.parameters import ParameterSpec
 from ddpc_common.shared_parameters import (
-    CLOCK_TOLERANCE,
-    MAX_AHEAD,
-    MODE,
-    NETWORK,
-    SAMPLES,
-    SIGNALS,
     signal_topics,
 )
-from ddpc_common.writers import ROLE_WRITERS, writers_parameter
 
 from .errors import EstimatorParameterError, NetworkShapeError
 from .estimator import EstimatorStep, NetworkEstimator
+from .estimator_parameters import PARAMETERS
 from .kalman import FilterSettings
 from .network import NetworkDimensions
 
-PARAMETERS = [
-    *NETWORK,
-    ParameterSpec("alpha", 0.01, "Q = alpha I, learning rate (eq. 10)", 0.0, 1e12),
-    ParameterSpec("beta", 0.001, "R = beta I (eq. 12)", 1e-300, 1e12),
-    ParameterSpec("initial_covariance", 1e10, "P_0 = p0 I", 1e-300, 1e300),
-    ParameterSpec("initial_weights", "unit", "x_0: unit = eye(nr,1), ones, zeros", choices=("unit", "ones", "zeros")),
-    ParameterSpec("filter", "fast", "fast (Pi kron I_r, O(n^2)) or full (nr x nr)", choices=("fast", "full")),
-    ParameterSpec("max_covariance_trace", 1e20, "Reset the filter when trace(P) exceeds this", 1.0, 1e300),
-    MODE, SAMPLES, MAX_AHEAD,
-    ParameterSpec("checkpoint", "", "File to save the filter state to and resume from ('' : none)"),
-    ParameterSpec("checkpoint_every", 1, "Save the checkpoint every this many samples", 1, 10**9),
-    ParameterSpec("resync_after", 10, "Lockstep: when the levels are this many samples ahead of a sample still "
-                  "missing its levels or flows (lost while the loop went on without us), re-synchronize", 1, 10**6),
-    *SIGNALS,
-    writers_parameter("levels", ROLE_WRITERS["levels"], "the plant"),
-    writers_parameter("flows", ROLE_WRITERS["flows"], "the controller"),
-    CLOCK_TOLERANCE,
-]
 
 class EstimatorNode(DdpcNode):
     def __init__(self, context):

@@ -23,7 +23,7 @@ from mcap.reader import make_reader
 
 from ddpc_common import contract
 from ddpc_common.contract import full_topic
-from ddpc_controller.controller_node import PARAMETERS, settings_from_parameters
+from ddpc_controller.controller_parameters import PARAMETERS, settings_from_parameters
 from ddpc_experiment.bags.bag import TYPESTORE, BagContents, bag_files
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.scenario import Scenario

@@ -8,9 +8,13 @@ import json
 import math
 
 from ddpc_common import contract
+from ddpc_controller import controller_parameters
 from ddpc_controller.references import schedule_table
+from ddpc_estimator import estimator_parameters
 from ddpc_experiment.loop.scenario import Scenario, plant_model
+from ddpc_plant import plant_parameters
 from ddpc_plant.events import event_to_dict
+from ddpc_quadruple_tank import quadruple_tank_parameters
 
 # plant model -> (package, executable) of its node
 PLANT_NODES = {"three_tank": ("ddpc_plant", "plant_node"), "quadruple_tank": ("ddpc_quadruple_tank",
@@ -18,14 +22,10 @@ PLANT_NODES = {"three_tank": ("ddpc_plant", "plant_node"), "quadruple_tank": ("d
 
 
 def node_parameter_specs() -> dict[str, list]:
-    """Every node executable's ParameterSpec list, by executable name (docs/parameters.md is made of these)."""
-    from ddpc_controller import controller_node
-    from ddpc_estimator import estimator_node
-    from ddpc_plant import plant_node
-    from ddpc_quadruple_tank import quadruple_tank_node
-
-    return {"plant_node": plant_node.PARAMETERS, "quadruple_tank_node": quadruple_tank_node.PARAMETERS,
-            "estimator_node": estimator_node.PARAMETERS, "controller_node": controller_node.PARAMETERS}
+    """Every node executable's ParameterSpec list, by executable name (docs/parameters.md is made of these);
+    from the packages' parameter modules, which import no node and no middleware."""
+    return {"plant_node": plant_parameters.PARAMETERS, "quadruple_tank_node": quadruple_tank_parameters.PARAMETERS,
+            "estimator_node": estimator_parameters.PARAMETERS, "controller_node": controller_parameters.PARAMETERS}
 
 
 def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.0) -> dict[str, dict]:

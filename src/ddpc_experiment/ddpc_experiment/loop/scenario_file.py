@@ -18,6 +18,7 @@ from ddpc_controller.references import PiecewiseConstant
 from ddpc_controller.tracking_qp import SoftOutputBound
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
+from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs
 from ddpc_experiment.loop.scenario import PLANT_MODELS, Scenario, plant_model
 from ddpc_experiment.loop.scenario_fields import check_fields
 from ddpc_plant.events import event_to_dict, events_from_dicts
@@ -195,8 +196,6 @@ def scenario_from_dict(data: dict) -> Scenario:
     for section, allowed in SECTIONS.items():
         if allowed is not None and section in data:
             _check_keys(section, data[section], allowed)
-    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs
-
     plant = data.get("plant") or {}
     model = plant.get("model", "three_tank") if isinstance(plant, dict) else None
     if model in PLANT_NODES:

@@ -8,19 +8,19 @@ from __future__ import annotations
 
 import time
 
-from ddpc_quadruple_tank.quadruple_tank_node import PARAMETERS as QUADRUPLE_PARAMETERS
 from ddpc_quadruple_tank.quadruple_tank_node import QuadrupleTankNode
+from ddpc_quadruple_tank.quadruple_tank_parameters import PARAMETERS as QUADRUPLE_PARAMETERS
 
 from ddpc_common import runtime
-from ddpc_controller.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_estimator.estimator_node import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
+from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_experiment.bags.collector import CollectorNode
 from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
 from ddpc_experiment.loop.scenario import plant_model
-from ddpc_plant.plant_node import PARAMETERS as PLANT_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
+from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
 
 NODES = ((EstimatorNode, ESTIMATOR_PARAMETERS, "estimator"), (ControllerNode, CONTROLLER_PARAMETERS, "controller"))
 PLANTS = {"three_tank": (PlantNode, PLANT_PARAMETERS), "quadruple_tank": (QuadrupleTankNode, QUADRUPLE_PARAMETERS)}
