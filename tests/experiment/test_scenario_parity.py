@@ -103,3 +103,34 @@ def test_a_changed_field_builds_the_same_blocks_in_the_nodes(path):
     assert type(estimator.estimator.filter) is type(blocks[1].filter)
     _compare_controllers(controller.controller.settings, blocks[2].settings, scenario)
     assert controller.parameters["samples"] == scenario.samples
+
+
+QUADRUPLE_CHANGES = {"plant.operating_point": "non_minimum_phase", "plant.tank_areas": [3e-3, 3.3e-3, 2.7e-3, 3.1e-3],
+                     "plant.outlet_areas": [7e-6, 6e-6, 7e-6, 6e-6], "plant.max_level": 0.25, "plant.max_flow": 1.1e-4,
+                     "plant.gravity": 9.7, "plant.substeps": 20, "plant.sample_time": 2.0,
+                     "initial_levels": [0.1, 0.1, 0.05, 0.05]}
+
+
+def test_every_quadruple_tank_field_is_changed_here():
+    from ddpc_common.settings import setting_names
+    from ddpc_quadruple_tank.quadruple_tank import QuadrupleTankParameters
+
+    assert {f"plant.{name}" for name in setting_names(QuadrupleTankParameters)} <= set(QUADRUPLE_CHANGES)
+
+
+@pytest.mark.parametrize("path", sorted(QUADRUPLE_CHANGES))
+def test_a_changed_quadruple_tank_field_builds_the_same_plant_in_the_node(path):
+    """Issue 16: tank_areas and outlet_areas were scenario fields the quadruple-tank node never got."""
+    from pathlib import Path
+
+    from ddpc_experiment.loop.scenario_file import load_scenario
+
+    base = load_scenario(str(Path(__file__).resolve().parents[2] / "scenarios" / "quadruple_tank_mp.yaml"))
+    data = copy.deepcopy(scenario_to_dict(base))
+    _set(data, path, QUADRUPLE_CHANGES[path])
+    scenario = scenario_from_dict(data)
+    plant_class, plant_specs = PLANTS[plant_model(scenario.plant)]
+    plant = plant_class(FakeContext(plant_specs, **node_parameters(scenario)["plant"]))
+    blocks = build_blocks(scenario)
+    assert plant.plant.parameters == blocks[0].plant.parameters
+    np.testing.assert_array_equal(plant.plant.levels, blocks[0].plant.levels)

@@ -16,8 +16,6 @@
     - 0.0
     - 0.0
     events: ''
-    integrator: euler
-    substeps: 50
     tank_area: 0.0154
     pipe_area: 5.0e-05
     max_level: 0.6
@@ -27,6 +25,8 @@
     gamma_3: 0.27
     gamma_10: 0.28
     gravity: 9.81
+    integrator: euler
+    substeps: 50
     outputs: 3
     inputs: 2
     output_lags: 5

@@ -18,10 +18,20 @@
     - 0.049
     events: ''
     operating_point: non_minimum_phase
+    tank_areas:
+    - 0.0028
+    - 0.0032
+    - 0.0028
+    - 0.0032
+    outlet_areas:
+    - 7.1e-06
+    - 5.7000000000000005e-06
+    - 7.1e-06
+    - 5.7000000000000005e-06
     max_level: 0.2
     max_flow: 0.0001
-    substeps: 50
     gravity: 9.81
+    substeps: 50
     outputs: 4
     inputs: 2
     output_lags: 5

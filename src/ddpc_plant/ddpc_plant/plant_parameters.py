@@ -4,10 +4,11 @@ no middleware."""
 from __future__ import annotations
 
 from ddpc_common.parameters import ParameterSpec
+from ddpc_common.settings import from_parameters, parameter_specs
 from ddpc_common.shared_parameters import CLOCK_TOLERANCE, MODE, SAMPLE_TIME, SAMPLES, SIGNALS
 from ddpc_common.writers import ROLE_WRITERS, writers_parameter
 
-from .three_tank import GRAVITY, ThreeTankParameters, ThreeTankPlant
+from .three_tank import ThreeTankParameters, ThreeTankPlant
 
 TIMING_PARAMETERS = [  # every simulated plant node
     SAMPLE_TIME, MODE,
@@ -28,24 +29,12 @@ TIMING_PARAMETERS = [  # every simulated plant node
     ParameterSpec("events", "", "Scenario events, a JSON list: noise, bias, parameter, leak, stuck (README, "
                   "'Scenario events'; empty: none)"),
 ]
-PARAMETERS = TIMING_PARAMETERS + [  # the three tanks
+PARAMETERS = TIMING_PARAMETERS + [  # the three tanks: Table 1, declared in ThreeTankParameters
     ParameterSpec("initial_levels", [0.0, 0.0, 0.0], "Initial levels h1, h2, h3", 0.0, 10.0, unit="m"),
-    ParameterSpec("integrator", "euler", "euler (the paper) or rk4 (sub-stepped truth)", choices=("euler", "rk4")),
-    ParameterSpec("substeps", 50, "RK4 sub-steps per sample", 1, 100000),
-    ParameterSpec("tank_area", 0.0154, "S_A, tank cross-section", 1e-9, 1e3, unit="m^2"),
-    ParameterSpec("pipe_area", 5e-5, "S_n, pipe cross-section", 1e-12, 1e3, unit="m^2"),
-    ParameterSpec("max_level", 0.6, "H_max, tank height", 1e-6, 1e3, unit="m"),
-    ParameterSpec("max_flow", 1e-4, "Q_max, largest pump flow", 1e-12, 1e3, unit="m^3/s"),
-    ParameterSpec("gamma_1", 0.22, "Outflow coefficient pipe 1-3", 0.0, 1.0),
-    ParameterSpec("gamma_2", 0.28, "Outflow coefficient tank 2", 0.0, 1.0),
-    ParameterSpec("gamma_3", 0.27, "Outflow coefficient pipe 3-2", 0.0, 1.0),
-    ParameterSpec("gamma_10", 0.28, "Outflow coefficient tank 1 (eq. 39 prints gamma_2)", 0.0, 1.0),
-    ParameterSpec("gravity", GRAVITY, "g, in Torricelli's outflows (eqs. 36-39)", 1e-6, 1e3, unit="m/s^2"),
+    *parameter_specs(ThreeTankParameters),
 ]
 
 
 def plant_from_parameters(values: dict) -> ThreeTankPlant:
-    names = ("tank_area", "pipe_area", "max_level", "max_flow", "gamma_1", "gamma_2", "gamma_3", "gamma_10",
-             "gravity", "integrator", "substeps", "sample_time")
-    params = ThreeTankParameters(**{name: values[name] for name in names})
+    params = from_parameters(ThreeTankParameters, values, sample_time=values["sample_time"])
     return ThreeTankPlant(params, values["initial_levels"])

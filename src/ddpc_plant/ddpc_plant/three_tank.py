@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ddpc_common.settings import setting
+
 from .errors import PlantParameterError
 
 GRAVITY = 9.81  # m/s^2
@@ -35,18 +37,19 @@ class ThreeTankParameters:
     gamma_2 in eq. 39, so the default equals ``gamma_2``.
     """
 
-    tank_area: float = 0.0154  # S_A, m^2
-    pipe_area: float = 5e-5  # S_n, m^2
-    max_level: float = 0.6  # H_max, m
-    max_flow: float = 1e-4  # Q_max, m^3/s
-    gamma_1: float = 0.22  # pipe 1-3 (eq. 36)
-    gamma_2: float = 0.28  # outflow of tank 2 (eq. 38)
-    gamma_3: float = 0.27  # pipe 3-2 (eq. 37)
-    gamma_10: float = 0.28  # outflow of tank 1 (eq. 39, printed as gamma_2)
-    gravity: float = GRAVITY  # m/s^2
-    sample_time: float = 5.0  # Ts, s
-    integrator: str = "euler"
-    substeps: int = 50  # RK4 sub-steps per sample (integrator="rk4" only)
+    tank_area: float = setting(0.0154, "S_A, tank cross-section", unit="m^2", minimum=1e-9, maximum=1e3)
+    pipe_area: float = setting(5e-5, "S_n, pipe cross-section", unit="m^2", minimum=1e-12, maximum=1e3)
+    max_level: float = setting(0.6, "H_max, tank height", unit="m", minimum=1e-6, maximum=1e3)
+    max_flow: float = setting(1e-4, "Q_max, largest pump flow", unit="m^3/s", minimum=1e-12, maximum=1e3)
+    gamma_1: float = setting(0.22, "Outflow coefficient pipe 1-3 (eq. 36)", minimum=0.0, maximum=1.0)
+    gamma_2: float = setting(0.28, "Outflow coefficient tank 2 (eq. 38)", minimum=0.0, maximum=1.0)
+    gamma_3: float = setting(0.27, "Outflow coefficient pipe 3-2 (eq. 37)", minimum=0.0, maximum=1.0)
+    gamma_10: float = setting(0.28, "Outflow coefficient tank 1 (eq. 39 prints gamma_2)", minimum=0.0, maximum=1.0)
+    gravity: float = setting(GRAVITY, "g, in Torricelli's outflows (eqs. 36-39)", unit="m/s^2", minimum=1e-6,
+                             maximum=1e3)
+    sample_time: float = 5.0  # Ts, s (the shared node parameter sample_time)
+    integrator: str = setting("euler", "euler (the paper) or rk4 (sub-stepped truth)", choices=INTEGRATORS)
+    substeps: int = setting(50, "RK4 sub-steps per sample", minimum=1, maximum=100000)
 
     def __post_init__(self) -> None:
         positive = ("tank_area", "pipe_area", "max_level", "max_flow", "gravity", "sample_time")

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ddpc_common.settings import setting
 from ddpc_plant.three_tank import PlantStep
 
 from .errors import QuadrupleTankError
@@ -44,14 +45,18 @@ OPERATING_POINTS = {
 class QuadrupleTankParameters:
     """Johansson's Table I in SI units, and one of his two operating points (Table II)."""
 
-    operating_point: str = "minimum_phase"
-    tank_areas: tuple[float, ...] = (28 * CM2, 32 * CM2, 28 * CM2, 32 * CM2)  # A1..A4, m^2
-    outlet_areas: tuple[float, ...] = (0.071 * CM2, 0.057 * CM2, 0.071 * CM2, 0.057 * CM2)  # a1..a4, m^2
-    max_level: float = 0.20  # m: the tanks are 20 cm high
-    max_flow: float = 1e-4  # m^3/s per pump (saturation of q_i)
-    gravity: float = GRAVITY
-    sample_time: float = 5.0  # s
-    substeps: int = 50  # Euler sub-steps per sample
+    operating_point: str = setting("minimum_phase", "Johansson's P- (minimum_phase) or P+ (non_minimum_phase)",
+                                   choices=tuple(OPERATING_POINTS))
+    tank_areas: tuple[float, ...] = setting((28 * CM2, 32 * CM2, 28 * CM2, 32 * CM2), "A1..A4, tank cross-sections",
+                                            unit="m^2", minimum=1e-9, maximum=1e3)
+    outlet_areas: tuple[float, ...] = setting((0.071 * CM2, 0.057 * CM2, 0.071 * CM2, 0.057 * CM2),
+                                              "a1..a4, outlet cross-sections", unit="m^2", minimum=1e-12, maximum=1e3)
+    max_level: float = setting(0.20, "Tank height (levels are clipped and flagged there)", unit="m", minimum=1e-6,
+                               maximum=1e3)
+    max_flow: float = setting(1e-4, "Largest pump flow", unit="m^3/s", minimum=1e-12, maximum=1e3)
+    gravity: float = setting(GRAVITY, "g, in the outflows a_i sqrt(2 g h_i)", unit="m/s^2", minimum=1e-6, maximum=1e3)
+    sample_time: float = 5.0  # s (the shared node parameter sample_time)
+    substeps: int = setting(50, "Euler sub-steps per sample", minimum=1, maximum=100000)
 
     def __post_init__(self) -> None:
         if self.operating_point not in OPERATING_POINTS:

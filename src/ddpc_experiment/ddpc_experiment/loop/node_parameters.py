@@ -8,10 +8,11 @@ import json
 import math
 
 from ddpc_common import contract
+from ddpc_common.settings import parameter_values
 from ddpc_controller import controller_parameters
 from ddpc_controller.references import schedule_table
 from ddpc_estimator import estimator_parameters
-from ddpc_experiment.loop.scenario import Scenario, plant_model
+from ddpc_experiment.loop.scenario import Scenario
 from ddpc_plant import plant_parameters
 from ddpc_plant.events import event_to_dict
 from ddpc_quadruple_tank import quadruple_tank_parameters
@@ -40,14 +41,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
     timing = {"sample_time": plant.sample_time, "mode": mode, "rate": rate, "samples": samples,
               "initial_levels": list(scenario.initial_levels),
               "events": json.dumps([event_to_dict(event) for event in scenario.events]) if scenario.events else ""}
-    if plant_model(plant) == "three_tank":
-        model = {"integrator": plant.integrator, "substeps": plant.substeps, "tank_area": plant.tank_area,
-                 "pipe_area": plant.pipe_area, "max_level": plant.max_level, "max_flow": plant.max_flow,
-                 "gamma_1": plant.gamma_1, "gamma_2": plant.gamma_2, "gamma_3": plant.gamma_3,
-                 "gamma_10": plant.gamma_10, "gravity": plant.gravity}
-    else:
-        model = {"operating_point": plant.operating_point, "max_level": plant.max_level,
-                 "max_flow": plant.max_flow, "substeps": plant.substeps, "gravity": plant.gravity}
+    model = parameter_values(plant)  # the plant parameters class declares its node parameters (ddpc_common.settings)
     return {
         "plant": {**timing, **model},
         "estimator": {

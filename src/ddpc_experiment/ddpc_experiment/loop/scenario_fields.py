@@ -9,16 +9,19 @@ tests/experiment/test_scenario_parity.py checks that every field of the file rea
 
 from __future__ import annotations
 
+from ddpc_quadruple_tank.quadruple_tank import QuadrupleTankParameters
+
 from ddpc_common.errors import ParameterError
+from ddpc_common.settings import setting_names
 from ddpc_experiment.errors import ScenarioError
+from ddpc_plant.three_tank import ThreeTankParameters
 
 _SAME = {"estimator": ("alpha", "beta", "initial_covariance", "initial_weights", "filter"),
          "controller": ("law", "horizon", "qp_backend", "rank_tolerance", "flow_min", "flow_max", "output_weights",
                         "input_weights", "selection")}
 _TRAINING = ("duration", "amplitude", "offset", "period", "phases", "seed", "hold", "harmonics")
-_PLANTS = {"plant_node": ("tank_area", "pipe_area", "max_level", "max_flow", "gamma_1", "gamma_2", "gamma_3",
-                          "gamma_10", "gravity", "integrator", "substeps", "sample_time"),
-           "quadruple_tank_node": ("operating_point", "max_level", "max_flow", "substeps", "gravity", "sample_time")}
+_PLANTS = {executable: (*setting_names(kind), "sample_time")  # declared by the plant parameter classes
+           for executable, kind in (("plant_node", ThreeTankParameters), ("quadruple_tank_node", QuadrupleTankParameters))}
 
 # scenario field -> (node executable, parameter)
 FIELDS: dict[str, tuple[str, str]] = {
