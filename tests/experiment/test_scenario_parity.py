@@ -112,8 +112,9 @@ QUADRUPLE_CHANGES = {"plant.operating_point": "non_minimum_phase", "plant.tank_a
 
 
 def test_every_quadruple_tank_field_is_changed_here():
-    from ddpc_common.settings import setting_names
     from ddpc_quadruple_tank.quadruple_tank import QuadrupleTankParameters
+
+    from ddpc_common.settings import setting_names
 
     assert {f"plant.{name}" for name in setting_names(QuadrupleTankParameters)} <= set(QUADRUPLE_CHANGES)
 

@@ -19,6 +19,7 @@ import numpy as np
 from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode, RecentValues, configuration
 from ddpc_common.node_main import run_node
+from ddpc_common.settings import from_parameters
 from ddpc_common.shared_parameters import (
     signal_topics,
 )
@@ -36,7 +37,7 @@ class EstimatorNode(DdpcNode):
         p = self.parameters
         with configuration(EstimatorParameterError, NetworkShapeError):
             self.dims = NetworkDimensions(p["outputs"], p["inputs"], p["output_lags"], p["input_lags"])
-            settings = FilterSettings(p["alpha"], p["beta"], p["initial_covariance"], p["initial_weights"])
+            settings = from_parameters(FilterSettings, p)
             self.estimator = NetworkEstimator(self.dims, settings, p["filter"], p["max_covariance_trace"])
         self.next_sample = 0
         self.resync_needed = False

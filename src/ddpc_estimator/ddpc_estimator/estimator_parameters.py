@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ddpc_common.parameters import ParameterSpec
+from ddpc_common.settings import parameter_specs
 from ddpc_common.shared_parameters import (
     CLOCK_TOLERANCE,
     MAX_AHEAD,
@@ -13,12 +14,11 @@ from ddpc_common.shared_parameters import (
 )
 from ddpc_common.writers import ROLE_WRITERS, writers_parameter
 
+from .kalman import FilterSettings
+
 PARAMETERS = [
     *NETWORK,
-    ParameterSpec("alpha", 0.01, "Q = alpha I, learning rate (eq. 10)", 0.0, 1e12),
-    ParameterSpec("beta", 0.001, "R = beta I (eq. 12)", 1e-300, 1e12),
-    ParameterSpec("initial_covariance", 1e10, "P_0 = p0 I", 1e-300, 1e300),
-    ParameterSpec("initial_weights", "unit", "x_0: unit = eye(nr,1), ones, zeros", choices=("unit", "ones", "zeros")),
+    *parameter_specs(FilterSettings),  # alpha, beta, initial_covariance, initial_weights (eqs. 9-12)
     ParameterSpec("filter", "fast", "fast (Pi kron I_r, O(n^2)) or full (nr x nr)", choices=("fast", "full")),
     ParameterSpec("max_covariance_trace", 1e20, "Reset the filter when trace(P) exceeds this", 1.0, 1e300),
     MODE, SAMPLES, MAX_AHEAD,

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ddpc_common.settings import setting
+
 from .errors import EstimatorParameterError, NetworkShapeError
 from .network import NetworkDimensions, unvec, vec
 
@@ -43,10 +45,10 @@ class FilterSettings:
     ``"ones"`` is a vector of ones; ``"zeros"`` is the zero vector.
     """
 
-    alpha: float = 0.01  # Q = alpha I_nr (eq. 10), learning rate
-    beta: float = 0.001  # R = beta I_r (eq. 12)
-    initial_covariance: float = 1e10  # P_0|0 = p0 I_nr
-    initial_weights: str = "unit"
+    alpha: float = setting(0.01, "Q = alpha I, learning rate (eq. 10)", minimum=0.0, maximum=1e12)
+    beta: float = setting(0.001, "R = beta I (eq. 12)", minimum=1e-300, maximum=1e12)
+    initial_covariance: float = setting(1e10, "P_0 = p0 I (eq. 9)", minimum=1e-300, maximum=1e300)
+    initial_weights: str = setting("unit", "x_0: unit = eye(nr,1), ones, zeros (eq. 9)", choices=INITIAL_WEIGHTS)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.alpha) and self.alpha >= 0):

@@ -47,9 +47,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
         "estimator": {
             "outputs": scenario.dims.outputs, "inputs": scenario.dims.inputs,
             "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,
-            "alpha": scenario.estimator.alpha, "beta": scenario.estimator.beta,
-            "initial_covariance": scenario.estimator.initial_covariance,
-            "initial_weights": scenario.estimator.initial_weights, "filter": scenario.filter_implementation,
+            **parameter_values(scenario.estimator), "filter": scenario.filter_implementation,
             "mode": mode, "samples": samples,
         },
         "controller": {

@@ -13,10 +13,11 @@ from ddpc_quadruple_tank.quadruple_tank import QuadrupleTankParameters
 
 from ddpc_common.errors import ParameterError
 from ddpc_common.settings import setting_names
+from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
 from ddpc_plant.three_tank import ThreeTankParameters
 
-_SAME = {"estimator": ("alpha", "beta", "initial_covariance", "initial_weights", "filter"),
+_SAME = {"estimator": (*setting_names(FilterSettings), "filter"),  # FilterSettings declares its node parameters
          "controller": ("law", "horizon", "qp_backend", "rank_tolerance", "flow_min", "flow_max", "output_weights",
                         "input_weights", "selection")}
 _TRAINING = ("duration", "amplitude", "offset", "period", "phases", "seed", "hold", "harmonics")
