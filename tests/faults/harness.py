@@ -11,8 +11,8 @@ import time
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.parameters import ros_arguments
+from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.loop.closed_loop import controller_settings_for
@@ -109,7 +109,7 @@ def publish_garbage(context: CycloneNodeContext):
     """Raw writers for the three input topics, bypassing the contract's encoder."""
     from cyclonedds.pub import DataWriter
 
-    from ddpc_common.cyclone_participant import endpoint_qos, to_dds
+    from ddpc_common.runtime.cyclone_participant import endpoint_qos, to_dds
 
     writers = {spec.name: DataWriter(context._participant, context._topic(spec.name), qos=endpoint_qos())
                for spec in (contract.LEVELS, contract.FLOWS, contract.WEIGHTS)}

@@ -24,8 +24,8 @@ import time
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.node_base import ContextNode
+from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 
 Q_MAX = 1e-4  # m^3/s
 
@@ -50,7 +50,7 @@ class Intruder:
         if self.mode == "bare":
             from cyclonedds.pub import DataWriter
 
-            from ddpc_common.cyclone_participant import endpoint_qos, to_dds
+            from ddpc_common.runtime.cyclone_participant import endpoint_qos, to_dds
 
             writer = DataWriter(self.context._participant, self.context._topic("flows"), qos=endpoint_qos())
             return (lambda k, t, values: writer.write(to_dds(*contract.encode(contract.FLOWS, k, t, values))),

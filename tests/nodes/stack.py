@@ -22,8 +22,8 @@ def fresh_namespace() -> str:
 
 def listener(spec):
     """(context, received data lists, executor) of a node on a fresh namespace that keeps every ``spec`` message."""
-    from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
     from ddpc_common.node_base import ContextNode
+    from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 
     context = CycloneNodeContext("listener", fresh_namespace(), {})
     received = []

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.node_base import ContextNode, DdpcNode
+from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_experiment.bags.collector import CollectorNode
 
 from .stack import BIN, fresh_namespace, listener

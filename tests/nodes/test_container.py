@@ -9,7 +9,7 @@ import time
 import pytest
 import yaml
 
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_experiment.bags.collector import CollectorNode
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.metrics import compute_metrics

@@ -7,9 +7,9 @@ import time
 import pytest
 
 from ddpc_common import contract
-from ddpc_common.cyclone_participant import RosGraph
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext, next_due
 from ddpc_common.node_base import ContextNode
+from ddpc_common.runtime.cyclone_participant import RosGraph
+from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext, next_due
 
 from .stack import fresh_namespace
 

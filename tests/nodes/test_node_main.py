@@ -68,7 +68,7 @@ def test_every_context_provides_what_a_node_needs():
     from pathlib import Path
 
     from ddpc_common import context
-    from ddpc_common.cyclone_runtime import CycloneNodeContext
+    from ddpc_common.runtime.cyclone_runtime import CycloneNodeContext
     from ddpc_plant.plant_parameters import PARAMETERS
 
     from .fake_context import FakeContext
@@ -84,7 +84,7 @@ def test_every_context_provides_what_a_node_needs():
         for name in attributes:
             assert hasattr(instance, name), (type(instance).__name__, name)
     # rclpy does not import here: read the rclpy context's class from its source
-    source = Path(inspect.getfile(context)).with_name("rclpy_runtime.py").read_text(encoding="utf-8")
+    source = (Path(inspect.getfile(context)).parent / "runtime" / "rclpy_runtime.py").read_text(encoding="utf-8")
     (rclpy_context,) = [n for n in ast.parse(source).body if isinstance(n, ast.ClassDef) and n.name == "RclpyNodeContext"]
     defined = {f.name for f in rclpy_context.body if isinstance(f, ast.FunctionDef)}
     assigned = {t.attr for f in rclpy_context.body if isinstance(f, ast.FunctionDef) and f.name == "__init__"
@@ -98,8 +98,8 @@ def test_the_cyclone_runtime_refuses_enforced_ros_security_it_cannot_give():
     import os
     from pathlib import Path
 
-    from ddpc_common.cyclone_runtime import check_security
     from ddpc_common.parameters import parse_ros_arguments
+    from ddpc_common.runtime.cyclone_runtime import check_security
 
     assert check_security({}) is None
     assert "running unsecured" in check_security({"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Permissive"})

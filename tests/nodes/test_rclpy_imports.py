@@ -16,12 +16,12 @@ ROOT = Path(__file__).resolve().parents[2]
 
 PROBE = r"""
 import importlib, sys
-for name in ("ddpc_common.rclpy_runtime", "ddpc_common.node_main", "ddpc_plant.plant_node",
+for name in ("ddpc_common.runtime.rclpy_runtime", "ddpc_common.node_main", "ddpc_plant.plant_node",
              "ddpc_estimator.estimator_node", "ddpc_controller.controller_node", "ddpc_experiment.stack.orchestrator",
              "ddpc_experiment.bags.recorder", "ddpc_experiment.bags.report", "ddpc_experiment.bags.bag", "ddpc_experiment.stack.in_process"):
     importlib.import_module(name)
 from ddpc_common import runtime
-from ddpc_common.rclpy_runtime import descriptor
+from ddpc_common.runtime.rclpy_runtime import descriptor
 from ddpc_controller.controller_parameters import PARAMETERS
 assert runtime.runtime_name() == "rclpy", runtime.runtime_name()
 assert runtime.module().NAME == "rclpy"
@@ -56,7 +56,7 @@ def test_rclpy_runtime_and_every_tool_import_without_cyclonedds():
 
 def test_the_stub_really_blocks_cyclonedds():
     """The check above would pass vacuously if the block did not work: show that it does."""
-    run = subprocess.run([sys.executable, "-c", "import ddpc_common.cyclone_runtime"], env=_env(),
+    run = subprocess.run([sys.executable, "-c", "import ddpc_common.runtime.cyclone_runtime"], env=_env(),
                          capture_output=True, text=True, timeout=60)
     assert run.returncode != 0
     assert "blocked: a ROS 2 machine without PyPI cyclonedds" in run.stderr

@@ -7,10 +7,10 @@ from cyclonedds.topic import Topic
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from ddpc_common import contract
-from ddpc_common.cyclone_participant import DISCOVERY_TOPIC, discovery_qos, participant
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.node_base import ContextNode
-from ddpc_common.ros_types import Gid, NodeEntitiesInfo, ParticipantEntitiesInfo
+from ddpc_common.runtime.cyclone_participant import DISCOVERY_TOPIC, discovery_qos, participant
+from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.runtime.ros_types import Gid, NodeEntitiesInfo, ParticipantEntitiesInfo
 
 from .stack import fresh_namespace
 

@@ -6,10 +6,10 @@ from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_typestore
 
 from ddpc_common import contract
-from ddpc_common.cyclone_participant import dds_topic_name, endpoint_qos, to_dds
-from ddpc_common.dds_config import LOOPBACK_XML, domain_id, effective_config
 from ddpc_common.qos import FLOAT64_MULTI_ARRAY_TYPEHASH
-from ddpc_common.ros_types import Float64MultiArray
+from ddpc_common.runtime.cyclone_participant import dds_topic_name, endpoint_qos, to_dds
+from ddpc_common.runtime.dds_config import LOOPBACK_XML, domain_id, effective_config
+from ddpc_common.runtime.ros_types import Float64MultiArray
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 ROS_TYPE = "std_msgs/msg/Float64MultiArray"
@@ -138,10 +138,10 @@ def test_every_endpoint_carries_the_type_hash_rmw_cyclonedds_cpp_writes():
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
 
-    from ddpc_common import cyclone_participant, cyclone_runtime
-    from ddpc_common.dds_config import domain_id
     from ddpc_common.qos import PARTICIPANT_ENTITIES_INFO_TYPEHASH
-    from ddpc_common.ros_types import ParticipantEntitiesInfo
+    from ddpc_common.runtime import cyclone_participant, cyclone_runtime
+    from ddpc_common.runtime.dds_config import domain_id
+    from ddpc_common.runtime.ros_types import ParticipantEntitiesInfo
 
     context = cyclone_runtime.node_context("wire_probe_node", "/wire_probe")
     context.publisher(contract.LEVELS)

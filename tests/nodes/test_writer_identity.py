@@ -6,9 +6,9 @@ import time
 from cyclonedds.pub import DataWriter
 
 from ddpc_common import contract
-from ddpc_common.cyclone_participant import endpoint_qos, ros_graph, to_dds
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.node_base import DdpcNode
+from ddpc_common.runtime.cyclone_participant import endpoint_qos, ros_graph, to_dds
+from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.writers import GRAPH_GRACE
 
 from .stack import fresh_namespace

@@ -20,7 +20,7 @@ rclpy = require_rclpy()
 from rclpy.node import Node  # noqa: E402
 
 from ddpc_common.parameters import parse_ros_arguments, resolve_parameters, ros_arguments  # noqa: E402
-from ddpc_common.rclpy_runtime import RclpyNodeContext  # noqa: E402
+from ddpc_common.runtime.rclpy_runtime import RclpyNodeContext  # noqa: E402
 from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters  # noqa: E402
 from ddpc_experiment.loop.paper import scenario_for  # noqa: E402
 from ddpc_experiment.loop.scenario import plant_model  # noqa: E402

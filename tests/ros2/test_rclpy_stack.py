@@ -89,7 +89,7 @@ def _node_and_probe(module: str, runtime_name: str, probe_name: str):
     """(namespace, a node process of ``module`` on ``runtime_name`` in a fresh namespace, an rclpy probe node)."""
     from rclpy.node import Node
 
-    from ddpc_common.rclpy_runtime import ensure_init
+    from ddpc_common.runtime.rclpy_runtime import ensure_init
 
     namespace = fresh_namespace()
     process = subprocess.Popen([sys.executable, "-m", module, "--ros-args", "-r", f"__ns:={namespace}"],
@@ -228,7 +228,7 @@ def test_a_node_stopped_by_its_operator_exits_0_and_its_last_line_reaches_rosout
     from rcl_interfaces.msg import Log
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from ddpc_common.rclpy_runtime import ensure_init
+    from ddpc_common.runtime.rclpy_runtime import ensure_init
     from tests.nodes.stopping import assert_stopped_quietly, stop_a_running_plant
 
     ensure_init()
@@ -265,7 +265,7 @@ def test_the_controller_announces_its_parameters_on_parameter_events():
 
     from rcl_interfaces.msg import ParameterEvent
 
-    from ddpc_common.rclpy_runtime import RclpyNodeContext, ensure_init
+    from ddpc_common.runtime.rclpy_runtime import RclpyNodeContext, ensure_init
     from ddpc_controller.controller_node import ControllerNode
     from ddpc_controller.controller_parameters import PARAMETERS
 

@@ -91,7 +91,7 @@ def test_the_policy_allows_what_each_node_creates_on_rclpy(tmp_path):
     from rclpy.node import Node
 
     from ddpc_common import contract, security_policy
-    from ddpc_common.rclpy_runtime import RclpyNodeContext, ensure_init
+    from ddpc_common.runtime.rclpy_runtime import RclpyNodeContext, ensure_init
     from ddpc_experiment.bags.bag import BagWriter
     from ddpc_experiment.bags.recorder import RecorderNode
     from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes

@@ -16,9 +16,9 @@ import numpy as np
 import psutil
 
 from ddpc_common import contract
-from ddpc_common.cyclone_participant import to_dds
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.node_base import ContextNode
+from ddpc_common.runtime.cyclone_participant import to_dds
+from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.stack.in_process import run_stack_in_process
@@ -127,7 +127,7 @@ def memory_soak(samples: int, rate: float) -> dict:
 ECHO = r"""
 import sys
 from ddpc_common import contract
-from ddpc_common.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
 from ddpc_common.node_base import ContextNode
 ns = sys.argv[1]
 ping = contract.TopicSpec("bench_ping", ("x",), "1")

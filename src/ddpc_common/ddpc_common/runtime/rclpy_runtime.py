@@ -27,11 +27,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from . import contract
-from .node_base import NodeExecutor
-from .parameters import ParameterSpec
-from .qos import QUEUE_DEPTH, READER_DEPTH
-from .writers import GRAPH_GRACE, UNKNOWN_NODE_NAMES, MessageSource, Writer
+from .. import contract
+from ..node_base import NodeExecutor
+from ..parameters import ParameterSpec
+from ..qos import QUEUE_DEPTH, READER_DEPTH
+from ..writers import GRAPH_GRACE, UNKNOWN_NODE_NAMES, MessageSource, Writer
 
 NAME = "rclpy"
 

@@ -29,7 +29,12 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from . import contract
+from .. import contract
+from ..errors import RuntimeChoiceError
+from ..node_base import NodeExecutor
+from ..parameters import RosArguments, parse_ros_arguments, resolve_parameters
+from ..qos import READER_DEPTH
+from ..writers import GRAPH_GRACE, MessageSource, Writer
 from .cyclone_participant import (
     dds_topic_name,
     endpoint_qos,
@@ -37,12 +42,7 @@ from .cyclone_participant import (
     ros_graph,
     to_dds,
 )
-from .errors import RuntimeChoiceError
-from .node_base import NodeExecutor
-from .parameters import RosArguments, parse_ros_arguments, resolve_parameters
-from .qos import READER_DEPTH
 from .ros_types import Float64MultiArray
-from .writers import GRAPH_GRACE, MessageSource, Writer
 
 NAME = "cyclonedds"
 

@@ -24,13 +24,13 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from .contract import full_topic
-from .dds_config import domain_id, effective_config
-from .qos import (
+from ..contract import full_topic
+from ..qos import (
     FLOAT64_MULTI_ARRAY_TYPEHASH,
     PARTICIPANT_ENTITIES_INFO_TYPEHASH,
     QUEUE_DEPTH,
 )
+from .dds_config import domain_id, effective_config
 from .ros_types import (
     Float64MultiArray,
     Gid,

@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 import os
 
-from .errors import RuntimeChoiceError
+from ..errors import RuntimeChoiceError
 
 RUNTIMES = ("rclpy", "cyclonedds")
 _MODULES = {"rclpy": ".rclpy_runtime", "cyclonedds": ".cyclone_runtime"}
