@@ -55,8 +55,10 @@ def load_run(bag, config: str | None = None, namespace: str | None = None) -> Lo
     store = SampleStore(scenario.samples)
     shapes = topic_shapes(scenario)
     rejected = contents.rejected
+    # every topic of the run's sizes; a bag with no record cannot say the lags, so its weights' width is open
+    checked = set(shapes) if recorded else set(shapes) - {"weights"}
     for topic, message, _ in contents.messages:
-        if topic in ("levels", "flows", "reference") and message.values.shape != shapes[topic]:
+        if topic in checked and message.values.shape != shapes[topic]:
             rejected += 1  # not of this run's sizes (another loop, or a rogue writer)
             continue
         store.add(topic, message)

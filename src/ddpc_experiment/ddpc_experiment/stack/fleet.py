@@ -38,7 +38,7 @@ from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, t
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.scenario_file import scenario_to_yaml
 from ddpc_experiment.stack import processes
-from ddpc_experiment.stack.orchestrator import node_environment, stop_processes
+from ddpc_experiment.stack.orchestrator import node_environment
 
 KINDS = ("plant", "estimator", "controller")
 
@@ -291,7 +291,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
         for recorder in recorders.values():
             recorder.drain(executor)
     finally:
-        stop_processes({str(i): w.process for i, w in enumerate(pool) if w.process is not None})
+        processes.stop({str(i): w.process for i, w in enumerate(pool) if w.process is not None})
         for recorder in recorders.values():
             recorder.bag.close()
         executor.shutdown()
@@ -311,7 +311,7 @@ def _stop_stranded(pool: list[Worker], stats: list[LoopStats], report) -> None:
         worker.stopped = True
         if report:
             report(f"{worker.kind} worker ({len(worker.loops)} loops) stopped: none of its loops can finish")
-    stop_processes({str(i): w.process for i, w in enumerate(stranded)})
+    processes.stop({str(i): w.process for i, w in enumerate(stranded)})
 
 
 def _launch(worker: Worker, env: dict) -> None:

@@ -166,7 +166,7 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
             raise RunError(f"node(s) exited with errors: {failed}")
     finally:
         progress.close()
-        stop_processes(procs)
+        processes.stop(procs)  # each node and what it started (ros2 run's node)
         for handle in logs.values():
             handle.close()
         bag.close()
@@ -198,8 +198,3 @@ def _start_nodes(scenario, params: dict, namespace: str, runtime_name: str, log_
         logs[executable] = open(os.path.join(log_dir, f"{executable}.log"), "w", encoding="utf-8")
         procs[executable] = processes.start(node_command(package, executable, args, runtime_name),
                                             logs[executable], env)
-
-
-def stop_processes(procs: dict[str, subprocess.Popen], grace: float = 5.0) -> None:
-    """Stop every node process and what it started (``ros2 run``'s node): :func:`processes.stop`."""
-    processes.stop(procs, grace)
