@@ -20,6 +20,7 @@
             <topic>/parameter_events</topic>
             <topic>levels</topic>
             <topic>plant/diagnostics</topic>
+            <topic>/diagnostics</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>/parameter_events</topic>
@@ -46,6 +47,7 @@
             <topic>/parameter_events</topic>
             <topic>levels</topic>
             <topic>plant/diagnostics</topic>
+            <topic>/diagnostics</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>/parameter_events</topic>
@@ -72,6 +74,7 @@
             <topic>/parameter_events</topic>
             <topic>weights</topic>
             <topic>estimator/diagnostics</topic>
+            <topic>/diagnostics</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>/parameter_events</topic>
@@ -100,6 +103,7 @@
             <topic>flows</topic>
             <topic>reference</topic>
             <topic>controller/diagnostics</topic>
+            <topic>/diagnostics</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>/parameter_events</topic>
@@ -139,6 +143,7 @@
             <topic>plant/diagnostics</topic>
             <topic>estimator/diagnostics</topic>
             <topic>controller/diagnostics</topic>
+            <topic>/diagnostics</topic>
           </topics>
           <services reply="ALLOW" request="ALLOW">
             <service>~/describe_parameters</service>
@@ -166,6 +171,7 @@
             <topic>plant/diagnostics</topic>
             <topic>estimator/diagnostics</topic>
             <topic>controller/diagnostics</topic>
+            <topic>/diagnostics</topic>
           </topics>
           <services reply="ALLOW" request="ALLOW">
             <service>~/describe_parameters</service>

@@ -6,7 +6,7 @@ as the Cyclone runtime gives them.
 
 import numpy as np
 
-from ddpc_common import contract
+from ddpc_common import contract, health
 from ddpc_common.writers import MessageSource, Writer, WriterPolicy
 from ddpc_controller.controller_node import ControllerNode
 from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
@@ -134,6 +134,9 @@ def test_the_controller_refuses_a_second_estimator_and_holds_on_a_conflict():
     diagnostics = dict(zip(contract.CONTROLLER_FIELDS, ctx.last("controller/diagnostics").values))
     assert diagnostics["status"] == contract.STATUS_CODES["conflict"] and diagnostics["rejected_conflict"] == 1
     np.testing.assert_allclose(ctx.last("flows").values, [1e-4, 1e-4])  # held, without waiting for weights
+    status, _ = ctx.health[-1]  # /diagnostics: the safe action on a conflict is an ERROR
+    assert status.level == health.ERROR and "safe mode" in status.message and status.hardware_id == "controller"
+    assert {key for key, _ in status.values} == set(contract.CONTROLLER_FIELDS)
 
 
 def test_on_a_runtime_that_cannot_attribute_messages_an_unexpected_writer_means_the_safe_action():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ddpc_common import contract
+from ddpc_common import contract, health
 from ddpc_common.errors import ParameterError
 from ddpc_controller.controller import AdaptiveController, ControllerSettings
 from ddpc_controller.controller_node import ControllerNode
@@ -95,6 +95,9 @@ def test_watchdog_holds_then_resumes_when_weights_return():
     ctx.deliver(contract.LEVELS, 5, 25.0, LEVELS)  # 2 samples behind: watchdog
     diag = _diag(ctx, "controller/diagnostics", contract.CONTROLLER_FIELDS)
     assert ctx.last("flows").sample == 5 and LAW[diag["law"]] == "hold" and diag["watchdog"] == 1.0
+    status, _ = ctx.health[-1]  # /diagnostics: the loop runs, degraded
+    assert status.level == health.WARN and "watchdog" in status.message and ("watchdog", "1") in status.values
+    assert ctx.health[2][0].level == health.OK and ctx.health[2][0].message == "ok"
     ctx.deliver(contract.LEVELS, 6, 30.0, LEVELS)  # engaged: acts at once
     assert ctx.last("flows").sample == 6
     ctx.deliver(contract.WEIGHTS, 6, 30.0, weights)  # the estimator is back
@@ -103,6 +106,7 @@ def test_watchdog_holds_then_resumes_when_weights_return():
     ctx.deliver(contract.WEIGHTS, 7, 35.0, weights)
     diag = _diag(ctx, "controller/diagnostics", contract.CONTROLLER_FIELDS)
     assert ctx.last("flows").sample == 7 and diag["watchdog"] == 0.0 and LAW[diag["law"]] == "training"
+    assert ctx.health[-1][0].level == health.OK and ctx.health[-1][0].name == "/fake"
 
 
 def test_watchdog_shuts_the_pumps_near_h_max():

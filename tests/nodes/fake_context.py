@@ -31,6 +31,14 @@ class FakeContext:
 
         return publish
 
+    def health_publisher(self):
+        self.health = []  # (health.Health, time s), every status published
+
+        def publish(status, time_s):
+            self.health.append((status, time_s))
+
+        return publish
+
     def subscription(self, spec, callback, keep_all=False):
         self.callbacks[spec.name] = callback
 

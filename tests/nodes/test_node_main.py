@@ -76,8 +76,8 @@ def test_every_context_provides_what_a_node_needs():
     methods = {name for name, value in vars(context.NodeContext).items()
                if callable(value) and not name.startswith("_")}
     attributes = set(context.NodeContext.__annotations__)
-    assert methods == {"publisher", "subscription", "timer", "subscriber_count", "publisher_count", "writers",
-                       "shutdown", "acknowledged", "close"}
+    assert methods == {"publisher", "health_publisher", "subscription", "timer", "subscriber_count", "publisher_count",
+                       "writers", "shutdown", "acknowledged", "close"}
     for instance in (CycloneNodeContext("probe", "/ctx", {}), FakeContext(PARAMETERS)):
         for name in methods:
             assert callable(getattr(instance, name)), (type(instance).__name__, name)

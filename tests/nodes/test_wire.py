@@ -176,3 +176,23 @@ def test_every_endpoint_carries_the_type_hash_rmw_cyclonedds_cpp_writes():
         assert _type_hash_as_rmw_reads_it(user_data) == expected[topic], (role, topic)
         assert user_data == f"typehash={expected[topic]};".encode(), "byte for byte what rmw_cyclonedds_cpp writes"
     context.close()
+
+
+def test_diagnostics_bytes_equal_the_ros2_serializer():
+    """/diagnostics as the Cyclone runtime writes it is diagnostic_msgs/msg/DiagnosticArray to the byte."""
+    from ddpc_common.runtime.ros_types import DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time
+
+    ours = DiagnosticArray(Header(Time(12, 500_000_000), ""), [DiagnosticStatus(
+        1, "/tank1/controller_node", "fallback: QP failed", "controller",
+        [KeyValue("law", "2"), KeyValue("watchdog", "0")])]).serialize()
+    t = TYPESTORE.types
+    theirs = t["diagnostic_msgs/msg/DiagnosticArray"](
+        header=t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](sec=12, nanosec=500_000_000),
+                                        frame_id=""),
+        status=[t["diagnostic_msgs/msg/DiagnosticStatus"](
+            level=1, name="/tank1/controller_node", message="fallback: QP failed", hardware_id="controller",
+            values=[t["diagnostic_msgs/msg/KeyValue"](key="law", value="2"),
+                    t["diagnostic_msgs/msg/KeyValue"](key="watchdog", value="0")])])
+    assert ours == bytes(TYPESTORE.serialize_cdr(theirs, "diagnostic_msgs/msg/DiagnosticArray"))
+    decoded = TYPESTORE.deserialize_cdr(ours, "diagnostic_msgs/msg/DiagnosticArray")
+    assert decoded.status[0].level == 1 and decoded.status[0].values[1].key == "watchdog"

@@ -289,3 +289,41 @@ def test_the_controller_announces_its_parameters_on_parameter_events():
     node.destroy_node()
     listener.destroy_node()
     assert declared["horizon"].integer_value == 12 and declared["soft_bound_output"].integer_value == 2
+
+
+def test_every_node_reports_its_health_on_diagnostics():
+    """/diagnostics (diagnostic_msgs/DiagnosticArray) from the three nodes on rclpy: one status per node, OK in a
+    nominal run, with the node's diagnostics fields as key-value pairs (what rqt_robot_monitor shows)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from ddpc_common.runtime.rclpy_runtime import ensure_init
+
+    ensure_init()
+    listener = rclpy.create_node("diagnostics_listener")
+    statuses = {}
+    listener.create_subscription(DiagnosticArray, "/diagnostics",
+                                 lambda msg: statuses.update({s.name: s for s in msg.status}), 100)
+    namespace = fresh_namespace()
+    scenario = dataclasses.replace(scenario_for("minls"), duration=100.0)
+    import threading
+
+    done = threading.Event()
+    spinner = threading.Thread(target=lambda: [rclpy.spin_once(listener, timeout_sec=0.05)
+                                               for _ in iter(done.is_set, True)])
+    spinner.start()
+    try:
+        collector = run_stack_in_process(scenario, namespace, mode="realtime", rate=50.0)
+        import time
+
+        time.sleep(0.5)
+    finally:
+        done.set()
+        spinner.join()
+        listener.destroy_node()
+    assert collector.complete()
+    ours = {name: status for name, status in statuses.items() if name.startswith(namespace)}
+    assert set(ours) == {f"{namespace}/plant_node", f"{namespace}/estimator_node", f"{namespace}/controller_node"}
+    for status in ours.values():
+        assert status.level == b"\x00" and status.message == "ok", (status.name, status.message)
+    keys = {kv.key for kv in ours[f"{namespace}/controller_node"].values}
+    assert {"law", "status", "fallback", "watchdog"} <= keys and ours[f"{namespace}/plant_node"].hardware_id == "plant"

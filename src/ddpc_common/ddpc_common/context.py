@@ -28,6 +28,10 @@ class NodeContext(Protocol):
 
     def publisher(self, spec: TopicSpec) -> Publish: ...
 
+    def health_publisher(self) -> Callable[[object, float], None]:
+        """publish(health.Health, time in s): the node's status on /diagnostics (diagnostic_msgs/DiagnosticArray)."""
+        ...
+
     def subscription(self, spec: TopicSpec, callback: MessageCallback, keep_all: bool = False) -> None: ...
 
     def timer(self, period: float, callback: Callable[[], None], phase: float = 0.0) -> None:

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from . import contract
+from . import contract, health
 from .errors import ParameterError
 from .writers import UNKNOWN, WriterPolicy
 
@@ -75,6 +75,18 @@ class DdpcNode:
         self._guarded: list[contract.TopicSpec] = []
         self._writer_counts: dict[str, int] = {}  # topic -> matched writers at the last check
         self._unsettled: set[str] = set()  # topics with writers whose ROS node was not known at the last check
+        self._publish_health = None  # /diagnostics (health.py), made at the first status: tools publish none
+
+    def publish_health(self, time_s: float, kind: str, fields, values, problems=()) -> None:
+        """The node's status on /diagnostics (health.py): its diagnostics ``fields`` and ``values``, the
+        node's own ``problems`` ([(level, text)]) and the guards' (a conflict: ERROR; unexpected writers: WARN)."""
+        guards = [(health.ERROR, f"safe mode: {self.safe_mode}")] if self.safe_mode else []
+        if self.policy.reported:
+            guards.append((health.WARN, f"{len(self.policy.reported)} unexpected writer(s)"))
+        name = f"{self.context.namespace.rstrip('/')}/{self.context.name}"
+        if self._publish_health is None:
+            self._publish_health = self.context.health_publisher()
+        self._publish_health(health.health(name, kind, fields, values, [*problems, *guards]), time_s)
 
     def guard_writers(self, topics: dict[contract.TopicSpec, str]) -> None:
         """Accept each topic only from the writers its ``*_writers`` parameter names, and watch discovery."""

@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
+from . import health
+
 # What rclpy (Jazzy) creates on every node: topics published, and ~/ services (start_parameter_services and
 # start_type_description_service default to true; the logger services are off by default)
 RCLPY_PUBLISHES = ("/rosout", "/parameter_events")
@@ -20,6 +22,7 @@ RCLPY_SERVICES = ("~/describe_parameters", "~/get_parameter_types", "~/get_param
                   "~/set_parameters", "~/set_parameters_atomically", "~/get_type_description")
 
 DIAGNOSTICS = ("plant/diagnostics", "estimator/diagnostics", "controller/diagnostics")
+HEALTH = health.TOPIC  # /diagnostics: diagnostic_msgs/DiagnosticArray, every ddpc node (health.py)
 
 
 @dataclass(frozen=True)
@@ -32,15 +35,16 @@ class Enclave:
 
 
 ENCLAVES = (
-    Enclave("plant_node", ("plant_node",), ("levels", "plant/diagnostics"), ("flows",), "the three-tank plant"),
-    Enclave("quadruple_tank_node", ("quadruple_tank_node",), ("levels", "plant/diagnostics"), ("flows",),
+    Enclave("plant_node", ("plant_node",), ("levels", "plant/diagnostics", HEALTH), ("flows",),
+            "the three-tank plant"),
+    Enclave("quadruple_tank_node", ("quadruple_tank_node",), ("levels", "plant/diagnostics", HEALTH), ("flows",),
             "the quadruple-tank plant"),
-    Enclave("estimator_node", ("estimator_node",), ("weights", "estimator/diagnostics"), ("levels", "flows"),
+    Enclave("estimator_node", ("estimator_node",), ("weights", "estimator/diagnostics", HEALTH), ("levels", "flows"),
             "the estimator"),
-    Enclave("controller_node", ("controller_node",), ("flows", "reference", "controller/diagnostics"),
+    Enclave("controller_node", ("controller_node",), ("flows", "reference", "controller/diagnostics", HEALTH),
             ("levels", "weights", "plant/diagnostics", "setpoint"), "the controller"),
     Enclave("recorder", ("ddpc_recorder", "ddpc_echo"), (),
-            ("levels", "flows", "weights", "reference", "setpoint", *DIAGNOSTICS),
+            ("levels", "flows", "weights", "reference", "setpoint", *DIAGNOSTICS, HEALTH),
             "ddpc.py run's and record's recorder, ddpc.py echo: read every topic, write none"),
     Enclave("operator", ("ddpc_setpoint", "operator"), ("setpoint",), ("reference", "controller/diagnostics"),
             "whoever may change setpoints: ddpc.py setpoint, or an rclpy node of yours named 'operator'"),

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ddpc_common import contract
+from ddpc_common import contract, health
 from ddpc_common.node_base import DdpcNode, RecentValues, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.shared_parameters import (
@@ -227,12 +227,17 @@ class ControllerNode(DdpcNode):
     def _publish(self, sample: int, time_s: float, result) -> None:
         self.publish_flows(sample, time_s, result.flows)
         self.publish_reference(sample, time_s, self.controller.reference(time_s))
-        self.publish_diagnostics(sample, time_s, [
+        values = [
             contract.LAW_CODES[result.law], contract.STATUS_CODES.get(result.status, -1),
             -1 if result.rank is None else result.rank, result.iterations, result.solve_time, result.slack,
             float(result.saturated), float(bool(result.fallback_reason)), float(self.stale),
             *self.rejected_counts(),
-        ])
+        ]
+        self.publish_diagnostics(sample, time_s, values)
+        problems = [(health.WARN, f"fallback: {result.fallback_reason}")] if result.fallback_reason else []
+        if self.stale:
+            problems.append((health.WARN, "watchdog: the weights are late, the safe action holds"))
+        self.publish_health(time_s, "controller", contract.CONTROLLER_FIELDS, values, problems)
 
 
 def main(args=None):

@@ -16,7 +16,7 @@ import zipfile
 
 import numpy as np
 
-from ddpc_common import contract
+from ddpc_common import contract, health
 from ddpc_common.node_base import DdpcNode, RecentValues, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.settings import from_parameters
@@ -229,9 +229,11 @@ class EstimatorNode(DdpcNode):
 
     def _publish(self, sample: int, time_s: float, step) -> None:
         self.publish_weights(sample, time_s, step.weights)
-        self.publish_diagnostics(sample, time_s, [*step.innovation, step.covariance_trace, float(step.updated),
-                                                  float(self.estimator.resets), float(self.estimator.warmup),
-                                                  *self.rejected_counts()])
+        values = [*step.innovation, step.covariance_trace, float(step.updated), float(self.estimator.resets),
+                  float(self.estimator.warmup), *self.rejected_counts()]
+        self.publish_diagnostics(sample, time_s, values)
+        problems = [(health.WARN, "warming up: the regressor refills after a gap")] if self.estimator.warmup else []
+        self.publish_health(time_s, "estimator", contract.estimator_fields(self.dims.outputs), values, problems)
 
 
 def main(args=None):

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from ddpc_common import contract
+from ddpc_common import contract, health
 from ddpc_common.node_base import DdpcNode, RecentValues, configuration
 from ddpc_common.node_main import run_node
 from ddpc_common.shared_parameters import signal_topics
@@ -121,8 +121,14 @@ class SimulatedPlantNode(DdpcNode):
                                           f"at H_max = {self.plant.parameters.max_level} m (level clipped)")
         if step.empty:
             self.warn_limited("empty", f"sample {self.sample}: tank(s) {[i + 1 for i in step.empty]} ran empty")
-        self.publish_diagnostics(self.sample, self.time, [*step.applied_flows, float(step.flows_saturated), *overflow,
-                                                          *empty, *timing, *self.rejected_counts()])
+        values = [*step.applied_flows, float(step.flows_saturated), *overflow, *empty, *timing, *self.rejected_counts()]
+        self.publish_diagnostics(self.sample, self.time, values)
+        problems = [(health.WARN, f"tank(s) {[i + 1 for i in step.overflow]} overflow")] if step.overflow else []
+        if step.empty:
+            problems.append((health.WARN, f"tank(s) {[i + 1 for i in step.empty]} empty"))
+        if timing[0] > 0:
+            problems.append((health.WARN, f"flows {timing[0]:g} sample(s) late: the last ones held"))
+        self.publish_health(self.time, "plant", contract.plant_fields(self.outputs, self.inputs), values, problems)
         self.sample += 1
         self.measured = self.events.measure(self.time)
         samples = self.parameters["samples"]

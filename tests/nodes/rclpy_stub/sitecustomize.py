@@ -34,5 +34,6 @@ class _StubModule(types.ModuleType):
 
 sys.meta_path.insert(0, _Blocked())
 for module in ("rclpy", "rclpy.node", "rclpy.duration", "rclpy.executors", "rclpy.parameter", "rclpy.qos", "rclpy.signals",
-               "rclpy.exceptions", "rcl_interfaces", "rcl_interfaces.msg", "std_msgs", "std_msgs.msg"):
+               "rclpy.exceptions", "rcl_interfaces", "rcl_interfaces.msg", "std_msgs", "std_msgs.msg",
+               "diagnostic_msgs", "diagnostic_msgs.msg"):
     sys.modules[module] = _StubModule(module)

@@ -50,13 +50,15 @@ def to_dds(dims, data_offset, data) -> Float64MultiArray:
     )
 
 
-def endpoint_qos(keep_all: bool = False, depth: int = QUEUE_DEPTH) -> Qos:
-    """The QoS of every ddpc endpoint; ``keep_all`` for readers that must not drop (recorders)."""
+def endpoint_qos(keep_all: bool = False, depth: int = QUEUE_DEPTH,
+                 typehash: str = FLOAT64_MULTI_ARRAY_TYPEHASH) -> Qos:
+    """The QoS of every ddpc endpoint; ``keep_all`` for readers that must not drop (recorders); ``typehash``
+    the endpoint's message type (Float64MultiArray, or DiagnosticArray on /diagnostics)."""
     return Qos(
         Policy.Reliability.Reliable(duration(milliseconds=100)),
         Policy.Durability.Volatile,
         Policy.History.KeepAll if keep_all else Policy.History.KeepLast(depth),
-        Policy.Userdata(f"typehash={FLOAT64_MULTI_ARRAY_TYPEHASH};".encode()),
+        Policy.Userdata(f"typehash={typehash};".encode()),
         Policy.DataRepresentation(use_cdrv0_representation=True),
     )
 

@@ -29,11 +29,11 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from .. import contract
+from .. import contract, health
 from ..errors import RuntimeChoiceError
 from ..node_base import NodeExecutor
 from ..parameters import RosArguments, parse_ros_arguments, resolve_parameters
-from ..qos import READER_DEPTH
+from ..qos import DIAGNOSTIC_ARRAY_TYPEHASH, READER_DEPTH
 from ..writers import GRAPH_GRACE, MessageSource, Writer
 from .cyclone_participant import (
     dds_topic_name,
@@ -42,7 +42,7 @@ from .cyclone_participant import (
     ros_graph,
     to_dds,
 )
-from .ros_types import Float64MultiArray
+from .ros_types import DiagnosticArray, DiagnosticStatus, Float64MultiArray, Header, KeyValue, Time
 
 NAME = "cyclonedds"
 
@@ -65,6 +65,22 @@ def next_due(due: float, period: float, now: float) -> float:
     return following
 
 
+HEALTH_PERIOD = 1.0  # s: a node's status goes to /diagnostics at most this often unless its level changes
+_diagnostics: list = []  # the process's /diagnostics writer, once made
+
+
+def diagnostics_writer(context) -> DataWriter:
+    """The process's writer of /diagnostics, alive as long as the process; in the ROS graph under every node
+    that publishes through it (``CycloneNodeContext.shared_writers``), none of which deletes it."""
+    if not _diagnostics:
+        topic = Topic(context._participant, dds_topic_name("", health.TOPIC.lstrip("/")), DiagnosticArray)
+        _diagnostics.append(DataWriter(context._participant, topic, qos=endpoint_qos(
+            typehash=DIAGNOSTIC_ARRAY_TYPEHASH)))
+    context.shared_writers.append(_diagnostics[0])
+    context._publish_graph()
+    return _diagnostics[0]
+
+
 class CycloneNodeContext:
     """What a ddpc node sees of its runtime: publishers, subscriptions, timers, logger, parameters."""
 
@@ -79,6 +95,7 @@ class CycloneNodeContext:
         self._graph = ros_graph()
         self._topics: dict[str, Topic] = {}
         self.data_writers: dict[str, DataWriter] = {}
+        self.shared_writers: list[DataWriter] = []  # the process's, not this node's to delete (/diagnostics)
         self.readers: list[tuple[DataReader, ReadCondition, object]] = []
         self._reader_topics: dict[str, DataReader] = {}
         self.timers: list[list] = []  # [period, next_due, callback]
@@ -92,7 +109,8 @@ class CycloneNodeContext:
         self._publish_graph()
 
     def _publish_graph(self) -> None:
-        self._graph.update(id(self), self.namespace, self.name, [r for r, _, _ in self.readers], self.data_writers.values())
+        self._graph.update(id(self), self.namespace, self.name, [r for r, _, _ in self.readers],
+                           [*self.data_writers.values(), *self.shared_writers])
 
     def _topic(self, name: str) -> Topic:
         if name not in self._topics:
@@ -107,6 +125,25 @@ class CycloneNodeContext:
 
         def publish(sample: int, time_s: float, values) -> None:
             writer.write(to_dds(*contract.encode(spec, sample, time_s, values)))
+
+        return publish
+
+    def health_publisher(self):
+        """publish(health.Health, time s) on /diagnostics, through the process's one writer of it
+        (diagnostics_writer: a container of a thousand nodes needs no thousand writers); at most one status a
+        second per node, and at once when its level changes."""
+        writer = diagnostics_writer(self)
+        last = {"at": -math.inf, "level": None}
+
+        def publish(status, time_s: float) -> None:
+            now = time.monotonic()
+            if status.level == last["level"] and now - last["at"] < HEALTH_PERIOD:
+                return
+            last.update(at=now, level=status.level)
+            stamp = Time(int(time_s // 1), int(round((time_s % 1) * 1e9)) % 1_000_000_000)
+            writer.write(DiagnosticArray(Header(stamp, ""), [DiagnosticStatus(
+                status.level, status.name, status.message, status.hardware_id,
+                [KeyValue(key, value) for key, value in status.values])]))
 
         return publish
 
@@ -186,7 +223,7 @@ class CycloneNodeContext:
             reader.__del__()
         for writer in self.data_writers.values():
             writer.__del__()
-        self.readers, self.data_writers, self._reader_topics = [], {}, {}
+        self.readers, self.data_writers, self._reader_topics, self.shared_writers = [], {}, {}, []
         self.timers = []
 
     def shutdown(self) -> None:

@@ -18,6 +18,7 @@ import os
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -27,13 +28,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from .. import contract
+from .. import contract, health
 from ..node_base import NodeExecutor
 from ..parameters import ParameterSpec
 from ..qos import QUEUE_DEPTH, READER_DEPTH
 from ..writers import GRAPH_GRACE, UNKNOWN_NODE_NAMES, MessageSource, Writer
 
 NAME = "rclpy"
+HEALTH_PERIOD = 1.0  # s, as the Cyclone runtime's
 
 
 def _qos(depth: int | None) -> QoSProfile:
@@ -125,6 +127,26 @@ class RclpyNodeContext:
             msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride) for label, size, stride in dims]
             msg.layout.data_offset = offset
             msg.data = data
+            pub.publish(msg)
+
+        return publish
+
+    def health_publisher(self):
+        """publish(health.Health, time s) on /diagnostics (diagnostic_msgs/DiagnosticArray), at most one status a
+        second unless its level changes."""
+        pub = self.node.create_publisher(DiagnosticArray, health.TOPIC, _qos(QUEUE_DEPTH))
+        last = {"at": -float("inf"), "level": None}
+
+        def publish(status, time_s: float) -> None:
+            now = time.monotonic()
+            if status.level == last["level"] and now - last["at"] < HEALTH_PERIOD:
+                return
+            last.update(at=now, level=status.level)
+            msg = DiagnosticArray()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = int(time_s // 1), int(round((time_s % 1) * 1e9)) % 10**9
+            msg.status = [DiagnosticStatus(level=bytes([status.level]), name=status.name, message=status.message,
+                                           hardware_id=status.hardware_id,
+                                           values=[KeyValue(key=k, value=v) for k, v in status.values])]
             pub.publish(msg)
 
         return publish
