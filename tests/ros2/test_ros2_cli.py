@@ -120,3 +120,23 @@ def test_ros2_param_dump_of_a_controller_loads_back(tmp_path):
     output, _ = second.communicate(timeout=30)
     assert still_running and "invalid parameter" not in output, output
     assert "MPC (eq. 32), n_p = 12" in output  # the dumped horizon is the one in force
+
+
+def test_ros2_topic_echo_decodes_a_cyclone_runtime_nodes_diagnostics():
+    """/diagnostics from the Cyclone runtime is the real diagnostic_msgs/msg/DiagnosticArray (issue 17, item 5)."""
+    from .ros2_env import require_rmw_cyclonedds
+
+    require_ros2_cli()
+    require_rmw_cyclonedds()
+    plant = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-r", "__ns:=/health_probe",
+                              "-p", "mode:=realtime", "-p", "rate:=20.0", "-p", "wait_for_subscribers:=0",
+                              "-p", "samples:=400"], env=env("cyclonedds"))
+    try:
+        result = run(["ros2", "topic", "echo", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "--once",
+                      "--no-daemon"], timeout=60)
+    finally:
+        plant.terminate()
+        plant.wait(timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert "name: /health_probe/plant_node" in result.stdout and "hardware_id: plant" in result.stdout
+    assert "key: applied_1" in result.stdout and "message: ok" in result.stdout
