@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SAMPLE_TIME = 2.0  # s, not the paper's 5 s
 SAMPLES = 120
 FIRST, SECOND, CHANGE = [0.5, 0.4], [0.3, 0.6], 60  # setpoints, and the sample the second holds from
+LATER = 80  # a setpoint announced for this sample before SECOND, so SECOND (the newest) replaces it
 
 
 class LinearPlant(DdpcNode):
@@ -92,7 +93,8 @@ def test_a_users_plant_closes_the_loop_and_follows_a_setpoint_topic():
             executor.spin_once(0.05)  # the controller's and the collector's readers
         send_setpoint(CHANGE, CHANGE * SAMPLE_TIME, [2.0, 0.5])  # out of [setpoint_min, setpoint_max]: rejected
         send_setpoint(CHANGE, CHANGE * SAMPLE_TIME, [0.1])  # wrong size: rejected
-        send_setpoint(CHANGE, CHANGE * SAMPLE_TIME, SECOND)
+        send_setpoint(LATER, LATER * SAMPLE_TIME, [0.45, 0.45])  # announced for later, then replaced:
+        send_setpoint(CHANGE, CHANGE * SAMPLE_TIME, SECOND)  # the newest setpoint wins from its sample on
         while not collector.complete() and time.monotonic() < deadline:  # levels 0..N, the rest 0..N-1
             executor.spin_once(0.05)
         codes = [process.wait(timeout=60) for process in (estimator, controller)]
@@ -108,6 +110,7 @@ def test_a_users_plant_closes_the_loop_and_follows_a_setpoint_topic():
     assert levels.shape == (SAMPLES + 1, 2) and references.shape == (SAMPLES, 2)
     np.testing.assert_array_equal(references[CHANGE - 1], FIRST)
     np.testing.assert_array_equal(references[CHANGE], SECOND)  # the setpoint holds from its sample on
+    np.testing.assert_array_equal(references[LATER:], [SECOND] * (SAMPLES - LATER))  # the newer one won
     np.testing.assert_allclose(levels[CHANGE - 5: CHANGE].mean(axis=0), FIRST, atol=0.03)
     np.testing.assert_allclose(levels[SAMPLES - 5:].mean(axis=0), SECOND, atol=0.03)
     diagnostics = dict(zip(contract.CONTROLLER_FIELDS, collector.store.last["controller/diagnostics"].values))
