@@ -268,8 +268,35 @@ def _flatten(parameters: dict, prefix: str = "") -> dict:
 def node_name_matches(pattern: str, full_name: str) -> bool:
     """rclpy's rule for a params-file node name: a leading ``/`` is implied, ``/*`` is one namespace part
     or the name, ``/**`` any number of them (``/**``, ``/**/controller_node``, ``/tank1/*``)."""
-    pattern = pattern if pattern.startswith("/") else "/" + pattern
-    return re.fullmatch(pattern.replace("/*", r"(/\w+)"), full_name) is not None
+    return _matcher(pattern if pattern.startswith("/") else "/" + pattern).fullmatch(full_name) is not None
+
+
+@functools.lru_cache(maxsize=4096)
+def _matcher(pattern: str) -> re.Pattern:
+    return re.compile(pattern.replace("/*", r"(/\w+)"))
+
+
+@dataclass(frozen=True)
+class _FileIndex:
+    """A params file's sections, by node name (leading ``/``), each at its first appearance in the file."""
+
+    exact: dict  # node name -> (position, {parameter: value}) for names without a wildcard
+    wildcards: tuple  # (position, node name, {parameter: value}) for names with one
+
+
+@functools.lru_cache(maxsize=16)
+def _file_index(path: str, modified: float) -> _FileIndex:
+    """Parsed and indexed once per version of the file: a container of a thousand nodes reads a params file
+    of three thousand sections, and each node then looks up its own in O(1) plus the wildcard sections."""
+    positions: dict[str, int] = {}
+    merged: dict[str, dict] = {}
+    for node, parameters in _sections(_params_yaml(path, modified), path):
+        node = node if node.startswith("/") else "/" + node
+        positions.setdefault(node, len(positions))
+        merged.setdefault(node, {}).update(parameters)
+    exact = {node: (positions[node], values) for node, values in merged.items() if "*" not in node}
+    wildcards = tuple((positions[node], node, values) for node, values in merged.items() if "*" in node)
+    return _FileIndex(exact, wildcards)
 
 
 def _rcl_overrides(args: RosArguments, full_name: str) -> list[tuple[str, object, str]]:
@@ -283,21 +310,28 @@ def _rcl_overrides(args: RosArguments, full_name: str) -> list[tuple[str, object
                                + [("param", "/**", name) for name in args.parameters]
                                + [("param", node, name) for node, values in args.node_parameters.items()
                                   for name in values])
-    table: dict[str, dict] = {}  # node name -> {parameter: (value, where)}, in first-appearance order
-    for source in sources:
+    first: dict[str, tuple[int, int]] = {}  # matching node name -> (source, position) of its first appearance
+    merged: dict[str, dict] = {}  # matching node name -> {parameter: (value, where)}, in source order
+    for number, source in enumerate(sources):
         if source[0] == "file":
             path = source[1]
-            for node, parameters in _sections(_params_yaml(path, os.path.getmtime(path)), path):
-                entry = table.setdefault(node if node.startswith("/") else "/" + node, {})
-                entry.update({name: (value, f"params file {path}") for name, value in parameters.items()})
+            index = _file_index(path, os.path.getmtime(path))
+            found = [(index.exact[full_name][0], full_name, index.exact[full_name][1])] if full_name in index.exact \
+                else []
+            found += [entry for entry in index.wildcards if node_name_matches(entry[1], full_name)]
+            for position, node, values in found:
+                first.setdefault(node, (number, position))
+                merged.setdefault(node, {}).update({name: (value, f"params file {path}") for name, value in values.items()})
         else:
             _, node, name = source
-            value = args.parameters[name] if node == "/**" else args.node_parameters[node][name]
-            table.setdefault(node if node.startswith("/") else "/" + node, {})[name] = (value, "-p")
+            node = node if node.startswith("/") else "/" + node
+            if node_name_matches(node, full_name):
+                value = args.parameters[name] if node == "/**" else args.node_parameters[source[1]][name]
+                first.setdefault(node, (number, 0))
+                merged.setdefault(node, {})[name] = (value, "-p")
     result = {}
-    for node, parameters in table.items():
-        if node_name_matches(node, full_name):
-            result.update(parameters)
+    for node in sorted(merged, key=first.__getitem__):
+        result.update(merged[node])
     return [(name, value, where) for name, (value, where) in result.items()]
 
 
