@@ -83,7 +83,7 @@ def _controller(**parameters):
 
 
 def test_watchdog_holds_then_resumes_when_weights_return():
-    ctx, node = _controller(watchdog_samples=2)
+    ctx, node = _controller(watchdog_samples=2, health_period=1e-9)  # a /diagnostics status every sample
     weights = np.zeros((3, 26))
     for k in range(3):  # normal samples
         ctx.deliver(contract.WEIGHTS, k, 5.0 * k, weights)
@@ -214,3 +214,22 @@ def test_realtime_plant_refuses_stale_and_future_flows():
     assert node.rejected["stale"] == 1 and node.rejected["sample"] == 1
     tick()
     np.testing.assert_allclose(ctx.last("plant/diagnostics").values[:2], [5e-5, 5e-5])
+
+
+def test_health_goes_out_once_a_period_and_at_once_on_a_change_and_never_with_period_zero():
+    ctx, node = _controller(watchdog_samples=2, health_period=3600.0)
+    weights = np.zeros((3, 26))
+    for k in range(5):  # nominal: one status for the five samples
+        ctx.deliver(contract.WEIGHTS, k, 5.0 * k, weights)
+        ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
+    assert [s.level for s, _ in ctx.health] == [health.OK]
+    for k in (5, 6, 7):  # the estimator goes silent: the watchdog's WARN goes out at once
+        ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
+    held = [contract.decode(contract.CONTROLLER_DIAGNOSTICS, *m) for m in ctx.sent["controller/diagnostics"]]
+    first_hold = next(d.time for d in held if LAW[d.values[0]] == "hold")
+    assert [s.level for s, _ in ctx.health] == [health.OK, health.WARN] and ctx.health[-1][1] == first_hold
+    quiet, _ = _controller(health_period=0.0)
+    for k in range(3):
+        quiet.deliver(contract.WEIGHTS, k, 5.0 * k, weights)
+        quiet.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
+    assert not hasattr(quiet, "health")  # no /diagnostics publisher was even made

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import math
 import signal
 import threading
 import time
@@ -76,6 +77,7 @@ class DdpcNode:
         self._writer_counts: dict[str, int] = {}  # topic -> matched writers at the last check
         self._unsettled: set[str] = set()  # topics with writers whose ROS node was not known at the last check
         self._publish_health = None  # /diagnostics (health.py), made at the first status: tools publish none
+        self._health_sent = (-math.inf, None)  # (monotonic time, level) of the last status published
 
     def publish_health(self, time_s: float, kind: str, fields, values, problems=()) -> None:
         """The node's status on /diagnostics (health.py): its diagnostics ``fields`` and ``values``, the
@@ -83,10 +85,15 @@ class DdpcNode:
         guards = [(health.ERROR, f"safe mode: {self.safe_mode}")] if self.safe_mode else []
         if self.policy.reported:
             guards.append((health.WARN, f"{len(self.policy.reported)} unexpected writer(s)"))
-        name = f"{self.context.namespace.rstrip('/')}/{self.context.name}"
+        status = health.health(f"{self.context.namespace.rstrip('/')}/{self.context.name}", kind, fields, values,
+                               [*problems, *guards])
+        period, now = self.parameters.get("health_period", 1.0), time.monotonic()
+        if not period or (status.level == self._health_sent[1] and now - self._health_sent[0] < period):
+            return  # health_period: at most one status a period, unless the level changed
         if self._publish_health is None:
             self._publish_health = self.context.health_publisher()
-        self._publish_health(health.health(name, kind, fields, values, [*problems, *guards]), time_s)
+        self._publish_health(status, time_s)
+        self._health_sent = (now, status.level)
 
     def guard_writers(self, topics: dict[contract.TopicSpec, str]) -> None:
         """Accept each topic only from the writers its ``*_writers`` parameter names, and watch discovery."""

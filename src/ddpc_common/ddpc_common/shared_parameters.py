@@ -19,6 +19,10 @@ SAMPLE_TIME = ParameterSpec("sample_time", 5.0, "Ts, the sampling period", 1e-3,
 MODE = ParameterSpec("mode", "lockstep", "Timing: lockstep (each sample completes before the next) or realtime",
                      choices=("lockstep", "realtime"))
 SAMPLES = ParameterSpec("samples", 0, "Stop after this many samples (0: run until stopped)", 0, 2**31)
+HEALTH_PERIOD = ParameterSpec(
+    "health_period", 1.0, "The node's status goes to /diagnostics at most this often, and at once when its level "
+    "changes (0: never); a fleet of a thousand nodes per process pays about 0.15 ms of CPU per status", 0.0, 3600.0,
+    unit="s")
 MAX_AHEAD = ParameterSpec("max_ahead", 1000, "Reject samples more than this ahead of the one expected", 1, 10**9)
 
 OUTPUTS = ParameterSpec("outputs", 3, "r, measured outputs on the levels topic (the paper: 3 tanks)", 1, 1000)

@@ -10,6 +10,7 @@ from ddpc_common.errors import ParameterError
 from ddpc_common.parameters import ParameterSpec
 from ddpc_common.shared_parameters import (
     CLOCK_TOLERANCE,
+    HEALTH_PERIOD,
     MAX_AHEAD,
     NETWORK,
     SAMPLE_TIME,
@@ -96,6 +97,7 @@ PARAMETERS = [
     writers_parameter("weights", ROLE_WRITERS["weights"], "the estimator"),
     writers_parameter("setpoint", ROLE_WRITERS["setpoint"], "operators and tools"),
     CLOCK_TOLERANCE,
+    HEALTH_PERIOD,
 ]
 
 

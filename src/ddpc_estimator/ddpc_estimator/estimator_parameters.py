@@ -6,6 +6,7 @@ from ddpc_common.parameters import ParameterSpec
 from ddpc_common.settings import parameter_specs
 from ddpc_common.shared_parameters import (
     CLOCK_TOLERANCE,
+    HEALTH_PERIOD,
     MAX_AHEAD,
     MODE,
     NETWORK,
@@ -30,4 +31,5 @@ PARAMETERS = [
     writers_parameter("levels", ROLE_WRITERS["levels"], "the plant"),
     writers_parameter("flows", ROLE_WRITERS["flows"], "the controller"),
     CLOCK_TOLERANCE,
+    HEALTH_PERIOD,
 ]

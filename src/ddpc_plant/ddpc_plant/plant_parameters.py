@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from ddpc_common.parameters import ParameterSpec
 from ddpc_common.settings import from_parameters, parameter_specs
-from ddpc_common.shared_parameters import CLOCK_TOLERANCE, MODE, SAMPLE_TIME, SAMPLES, SIGNALS
+from ddpc_common.shared_parameters import CLOCK_TOLERANCE, HEALTH_PERIOD, MODE, SAMPLE_TIME, SAMPLES, SIGNALS
 from ddpc_common.writers import ROLE_WRITERS, writers_parameter
 
 from .three_tank import ThreeTankParameters, ThreeTankPlant
@@ -24,6 +24,7 @@ TIMING_PARAMETERS = [  # every simulated plant node
     *SIGNALS,
     writers_parameter("flows", ROLE_WRITERS["flows"], "the controller"),
     CLOCK_TOLERANCE,
+    HEALTH_PERIOD,
     ParameterSpec("pumps_off_level", -1.0, "Safe action (conflict on flows): inputs off when a level is at or above "
                   "this, else hold the flows applied before (-1: 90 % of max_level)", -1.0, 1e3, unit="m"),
     ParameterSpec("events", "", "Scenario events, a JSON list: noise, bias, parameter, leak, stuck (README, "

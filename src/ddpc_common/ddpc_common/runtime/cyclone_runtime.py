@@ -65,7 +65,6 @@ def next_due(due: float, period: float, now: float) -> float:
     return following
 
 
-HEALTH_PERIOD = 1.0  # s: a node's status goes to /diagnostics at most this often unless its level changes
 _diagnostics: list = []  # the process's /diagnostics writer, once made
 
 
@@ -130,16 +129,10 @@ class CycloneNodeContext:
 
     def health_publisher(self):
         """publish(health.Health, time s) on /diagnostics, through the process's one writer of it
-        (diagnostics_writer: a container of a thousand nodes needs no thousand writers); at most one status a
-        second per node, and at once when its level changes."""
+        (diagnostics_writer: a container of a thousand nodes needs no thousand writers)."""
         writer = diagnostics_writer(self)
-        last = {"at": -math.inf, "level": None}
 
         def publish(status, time_s: float) -> None:
-            now = time.monotonic()
-            if status.level == last["level"] and now - last["at"] < HEALTH_PERIOD:
-                return
-            last.update(at=now, level=status.level)
             stamp = Time(int(time_s // 1), int(round((time_s % 1) * 1e9)) % 1_000_000_000)
             writer.write(DiagnosticArray(Header(stamp, ""), [DiagnosticStatus(
                 status.level, status.name, status.message, status.hardware_id,

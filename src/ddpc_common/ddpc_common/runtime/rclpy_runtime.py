@@ -35,7 +35,6 @@ from ..qos import QUEUE_DEPTH, READER_DEPTH
 from ..writers import GRAPH_GRACE, UNKNOWN_NODE_NAMES, MessageSource, Writer
 
 NAME = "rclpy"
-HEALTH_PERIOD = 1.0  # s, as the Cyclone runtime's
 
 
 def _qos(depth: int | None) -> QoSProfile:
@@ -132,16 +131,10 @@ class RclpyNodeContext:
         return publish
 
     def health_publisher(self):
-        """publish(health.Health, time s) on /diagnostics (diagnostic_msgs/DiagnosticArray), at most one status a
-        second unless its level changes."""
+        """publish(health.Health, time s) on /diagnostics (diagnostic_msgs/DiagnosticArray)."""
         pub = self.node.create_publisher(DiagnosticArray, health.TOPIC, _qos(QUEUE_DEPTH))
-        last = {"at": -float("inf"), "level": None}
 
         def publish(status, time_s: float) -> None:
-            now = time.monotonic()
-            if status.level == last["level"] and now - last["at"] < HEALTH_PERIOD:
-                return
-            last.update(at=now, level=status.level)
             msg = DiagnosticArray()
             msg.header.stamp.sec, msg.header.stamp.nanosec = int(time_s // 1), int(round((time_s % 1) * 1e9)) % 10**9
             msg.status = [DiagnosticStatus(level=bytes([status.level]), name=status.name, message=status.message,

@@ -108,6 +108,9 @@ class LoopMonitor(DdpcNode):
             self.stats.watchdog_samples.append(message.sample)
 
 
+FLEET_HEALTH_PERIOD = 10.0  # s, each node's /diagnostics status in a fleet (README, "Fleet")
+
+
 def loop_scenarios(base: Scenario, loops: int, spread: float = 0.05, seed: int = 0) -> list[Scenario]:
     """The scenario of each loop: ``base`` with initial levels uniform in [0, spread] m, seeded per loop."""
     out = []
@@ -131,6 +134,8 @@ def params_sections(scenarios, spaces, rate: float, recorded: set[int], checkpoi
         params["plant"]["start_delay"] = 1.0
         params["plant"]["phase"] = index / len(scenarios)  # spread the loops' samples over the period
         params["estimator"]["checkpoint"] = str(checkpoints / f"loop{index:04d}.npz")
+        for kind in params:  # a status every 10 s (and at once on a change): /diagnostics costs CPU per status
+            params[kind]["health_period"] = FLEET_HEALTH_PERIOD
         plant_executable = PLANT_NODES[plant_model(scenario.plant)][1]
         for kind, executable in (("plant", plant_executable), ("estimator", "estimator_node"),
                                  ("controller", "controller_node")):
