@@ -221,6 +221,7 @@ class BagContents:
     namespace: str
     messages: list  # (topic relative to the namespace, ArrayMessage, log time in ns), by log time per file
     rejected: int  # messages on ddpc topics that break the contract (not in ``messages``)
+    parameter_events: list  # the CDR payloads on /parameter_events (rcl_interfaces/msg/ParameterEvent), in order
 
 
 def read_bag(bag: str | os.PathLike, namespace: str | None = None) -> BagContents:
@@ -228,7 +229,7 @@ def read_bag(bag: str | os.PathLike, namespace: str | None = None) -> BagContent
     against the contract. ``namespace`` picks the loop; by default the bag's ddpc record says, or the
     one namespace that has a levels topic."""
     specs = {spec.name: spec for spec in contract.ALL_TOPICS}
-    scenario_yaml, recorded_namespace, messages, rejected = "", None, [], 0
+    scenario_yaml, recorded_namespace, messages, rejected, events = "", None, [], 0, []
     files = bag_files(bag)
     for path in files:
         with open(path, "rb") as handle:
@@ -245,6 +246,9 @@ def read_bag(bag: str | os.PathLike, namespace: str | None = None) -> BagContent
             prefix = full_topic(namespace, "")
             handle.seek(0)
             for schema, channel, message in make_reader(handle).iter_messages(log_time_order=True):
+                if channel.topic == "/parameter_events":  # what report reads of a ros2 bag record -a bag
+                    events.append(message.data)
+                    continue
                 topic = channel.topic[len(prefix):] if channel.topic.startswith(prefix) else None
                 if topic not in specs or schema is None or schema.name != SCHEMA_NAME:
                     continue
@@ -253,4 +257,4 @@ def read_bag(bag: str | os.PathLike, namespace: str | None = None) -> BagContent
                                      message.log_time))
                 except contract.ContractError:
                     rejected += 1
-    return BagContents(scenario_yaml, namespace or "", messages, rejected)
+    return BagContents(scenario_yaml, namespace or "", messages, rejected, events)

@@ -19,12 +19,11 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
-from mcap.reader import make_reader
 
 from ddpc_common import contract
 from ddpc_common.contract import full_topic
 from ddpc_controller.controller_parameters import PARAMETERS, settings_from_parameters
-from ddpc_experiment.bags.bag import TYPESTORE, BagContents, bag_files
+from ddpc_experiment.bags.bag import TYPESTORE, BagContents
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.scenario import Scenario
 
@@ -34,22 +33,19 @@ VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "stri
 LAWS = {code: name for name, code in contract.LAW_CODES.items() if name in ("minls", "mpc")}
 
 
-def parameter_events(bag, node: str) -> dict:
+def parameter_events(contents: BagContents, node: str) -> dict:
     """The parameters node ``node`` (fully qualified) declared or changed, from the bag's /parameter_events
     (last value wins); {} when the bag has none of that node's."""
     values: dict = {}
-    for path in bag_files(bag):
-        with open(path, "rb") as handle:
-            for _, channel, message in make_reader(handle).iter_messages(topics=["/parameter_events"],
-                                                                         log_time_order=True):
-                event = TYPESTORE.deserialize_cdr(message.data, PARAMETER_EVENT)
-                if event.node != node:
-                    continue
-                for parameter in (*event.new_parameters, *event.changed_parameters):
-                    kind = parameter.value.type
-                    if kind in VALUE_FIELDS:
-                        value = getattr(parameter.value, VALUE_FIELDS[kind])
-                        values[parameter.name] = value.tolist() if isinstance(value, np.ndarray) else value
+    for data in contents.parameter_events:
+        event = TYPESTORE.deserialize_cdr(data, PARAMETER_EVENT)
+        if event.node != node:
+            continue
+        for parameter in (*event.new_parameters, *event.changed_parameters):
+            kind = parameter.value.type
+            if kind in VALUE_FIELDS:
+                value = getattr(parameter.value, VALUE_FIELDS[kind])
+                values[parameter.name] = value.tolist() if isinstance(value, np.ndarray) else value
     return values
 
 
@@ -75,8 +71,8 @@ class BagFacts:
         return lines
 
 
-def bag_facts(contents: BagContents, bag, planned: int | None) -> BagFacts:
-    """Read what ``contents`` (of ``bag``) says about its run."""
+def bag_facts(contents: BagContents, planned: int | None) -> BagFacts:
+    """What ``contents`` (a bag's) says about its run."""
     levels = {m.sample: m.time for topic, m, _ in contents.messages if topic == "levels"}
     flows = {m.sample for topic, m, _ in contents.messages if topic == "flows"}
     laws = [int(m.values[contract.CONTROLLER_FIELDS.index("law")]) for topic, m, _ in contents.messages
@@ -93,7 +89,7 @@ def bag_facts(contents: BagContents, bag, planned: int | None) -> BagFacts:
     counted = [code for code in laws if code in LAWS]
     law = LAWS[max(set(counted), key=counted.count)] if counted else None
     node = full_topic(contents.namespace, "controller_node")
-    parameters = parameter_events(bag, node)
+    parameters = parameter_events(contents, node)
     facts = BagFacts(max(samples, 0), planned, sample_time, law, parameters, cut_at,
                      [k for k in range(max(samples, 0)) if k not in flows])
     return facts

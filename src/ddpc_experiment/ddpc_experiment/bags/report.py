@@ -46,7 +46,7 @@ def load_run(bag, config: str | None = None, namespace: str | None = None) -> Lo
         base, source = configured, config
     else:
         base, source = Scenario(), "paper (default)"
-    facts = bag_facts(contents, bag, base.samples if recorded else None)
+    facts = bag_facts(contents, base.samples if recorded else None)
     where = f" in namespace {contents.namespace}" if contents.namespace else ""
     if facts.samples < 1:
         raise ScenarioError(f"{bag}: the bag holds no complete sample of a ddpc loop{where} (levels 0 and 1 "
