@@ -196,3 +196,12 @@ def test_diagnostics_bytes_equal_the_ros2_serializer():
     assert ours == bytes(TYPESTORE.serialize_cdr(theirs, "diagnostic_msgs/msg/DiagnosticArray"))
     decoded = TYPESTORE.deserialize_cdr(ours, "diagnostic_msgs/msg/DiagnosticArray")
     assert decoded.status[0].level == 1 and decoded.status[0].values[1].key == "watchdog"
+
+
+def test_a_diagnostics_stamp_carries_into_the_seconds():
+    """A time whose fraction rounds up to a whole second is (sec + 1, 0), not (sec, 0)."""
+    from ddpc_common import health
+
+    assert health.stamp(12.5) == (12, 500_000_000)
+    assert health.stamp(0.9999999999) == (1, 0)
+    assert health.stamp(1605.0) == (1605, 0)

@@ -25,11 +25,21 @@ class Health:
     values: tuple[tuple[str, str], ...]  # key-value pairs: the node's diagnostics fields and its state
 
 
+def level_of(problems) -> int:
+    """The worst level of ``problems`` ([(level, text)]), OK for none."""
+    return max((problem_level for problem_level, _ in problems), default=OK)
+
+
+def stamp(time_s: float) -> tuple[int, int]:
+    """(sec, nanosec) of a header stamp for ``time_s`` s (builtin_interfaces/Time)."""
+    return divmod(int(round(time_s * 1e9)), 1_000_000_000)
+
+
 def health(name: str, hardware_id: str, fields, values, problems) -> Health:
     """The status of node ``name`` from its diagnostics ``fields`` and ``values`` and its ``problems``
     ([(level, text)]): the worst level, the problems' texts, every field as a key-value pair."""
     problems = list(problems)
-    level = max((problem_level for problem_level, _ in problems), default=OK)
+    level = level_of(problems)
     message = "; ".join(text for _, text in problems) or "ok"
     pairs = tuple((field, f"{float(value):g}") for field, value in zip(fields, values))
     return Health(level, name, message, hardware_id, pairs)

@@ -85,11 +85,12 @@ class DdpcNode:
         guards = [(health.ERROR, f"safe mode: {self.safe_mode}")] if self.safe_mode else []
         if self.policy.reported:
             guards.append((health.WARN, f"{len(self.policy.reported)} unexpected writer(s)"))
+        problems = [*problems, *guards]
+        level, period, now = health.level_of(problems), self.parameters.get("health_period", 1.0), time.monotonic()
+        if not period or (level == self._health_sent[1] and now - self._health_sent[0] < period):
+            return  # health_period: at most one status a period, unless the level changed; nothing built
         status = health.health(f"{self.context.namespace.rstrip('/')}/{self.context.name}", kind, fields, values,
-                               [*problems, *guards])
-        period, now = self.parameters.get("health_period", 1.0), time.monotonic()
-        if not period or (status.level == self._health_sent[1] and now - self._health_sent[0] < period):
-            return  # health_period: at most one status a period, unless the level changed
+                               problems)
         if self._publish_health is None:
             self._publish_health = self.context.health_publisher()
         self._publish_health(status, time_s)

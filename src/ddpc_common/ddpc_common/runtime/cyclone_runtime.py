@@ -133,8 +133,7 @@ class CycloneNodeContext:
         writer = diagnostics_writer(self)
 
         def publish(status, time_s: float) -> None:
-            stamp = Time(int(time_s // 1), int(round((time_s % 1) * 1e9)) % 1_000_000_000)
-            writer.write(DiagnosticArray(Header(stamp, ""), [DiagnosticStatus(
+            writer.write(DiagnosticArray(Header(Time(*health.stamp(time_s)), ""), [DiagnosticStatus(
                 status.level, status.name, status.message, status.hardware_id,
                 [KeyValue(key, value) for key, value in status.values])]))
 

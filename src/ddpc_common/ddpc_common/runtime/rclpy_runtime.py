@@ -136,7 +136,7 @@ class RclpyNodeContext:
 
         def publish(status, time_s: float) -> None:
             msg = DiagnosticArray()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = int(time_s // 1), int(round((time_s % 1) * 1e9)) % 10**9
+            msg.header.stamp.sec, msg.header.stamp.nanosec = health.stamp(time_s)
             msg.status = [DiagnosticStatus(level=bytes([status.level]), name=status.name, message=status.message,
                                            hardware_id=status.hardware_id,
                                            values=[KeyValue(key=k, value=v) for k, v in status.values])]
