@@ -42,6 +42,8 @@ class ParameterSpec:
     maximum: float | None = None
     choices: tuple = ()
     unit: str = ""  # SI unit of the value ("" for counts, names and dimensionless numbers)
+    live: bool = False  # writable while the node runs (ros2 param set, ddpc param set, a scenario's operations)
+    element: type = float  # a list's items: float (DOUBLE_ARRAY) or str (STRING_ARRAY)
 
     @property
     def text(self) -> str:
@@ -61,9 +63,11 @@ class ParameterSpec:
             return str(int(value)) if self.kind is int else f"{value:g}"
 
         low, high = bound(self.minimum, "-inf"), bound(self.maximum, "inf")
-        what = {bool: "true or false", int: "an integer", float: "a number", str: "a string", list: "a list of numbers"}
+        what = {bool: "true or false", int: "an integer", float: "a number", str: "a string",
+                list: "a list of strings" if self.element is str else "a list of numbers"}
         text = what[self.kind]
-        return f"{text} in [{low}, {high}]" if self.kind in (int, float, list) else text
+        numeric = self.kind in (int, float) or (self.kind is list and self.element is float)
+        return f"{text} in [{low}, {high}]" if numeric else text
 
     def coerce(self, value):
         """Convert and check ``value``; raise :class:`ParameterError` naming the range."""
@@ -91,15 +95,20 @@ class ParameterSpec:
                     raise bad from None
             if not isinstance(value, (list, tuple)):
                 raise bad
-            try:
-                value = [float(v) for v in value]
-            except (TypeError, ValueError):
-                raise bad from None
-            if any(math.isnan(v) for v in value):
-                raise bad
+            if self.element is str:
+                if not all(isinstance(v, str) for v in value):
+                    raise bad
+                value = list(value)
+            else:
+                try:
+                    value = [float(v) for v in value]
+                except (TypeError, ValueError):
+                    raise bad from None
+                if any(math.isnan(v) for v in value):
+                    raise bad
         else:
             value = str(value)
-        numbers = value if kind is list else [value] if kind in (int, float) else []
+        numbers = value if kind is list and self.element is float else [value] if kind in (int, float) else []
         for number in numbers:
             if (self.minimum is not None and number < self.minimum) or (
                     self.maximum is not None and number > self.maximum):
