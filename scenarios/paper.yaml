@@ -30,7 +30,7 @@ training:                   # eq. 41
   offset: 8.0e-5
   period: 100.0             # s
   inside_duration: false    # false: training runs first, then `duration` of control
-  signal: cosine            # cosine (eq. 41), prbs or multisine; or a list, one per input
+  signals: []               # cosine (eq. 41), prbs or multisine: one for all inputs or one per input ([]: cosine)
   phases: []                # cosine: phase of each input, rad ([]: all 0, Q1 = Q2 as in eq. 41)
   seed: 0                   # prbs levels and multisine phases
   hold: 10.0                # prbs: each level holds this long, s
@@ -39,22 +39,22 @@ references:                 # eqs. 42-43: value i holds for ends[i-1] < t <= end
   profiles:                 # one per controlled output (selection order): h1, h2
     - {ends: [400.0, 700.0, 1500.0], values: [0.15, 0.3, 0.15]}
     - {ends: [400.0, 700.0, 1000.0, 1500.0], values: [0.2, 0.4, 0.2, 0.05]}
-  timing: next              # the laws aim at z_ref(t_k+1) (eq. 23) or z_ref(t_k): current
-  preview: false            # MPC: true uses the schedule at every predicted sample (false: held, eq. 30)
-controller:
+controller:                 # the controller node's parameters of the same names (docs/parameters.md)
   law: mpc                  # minls (eq. 28) or mpc (eq. 32)
   horizon: 20               # n_p
-  control_horizon: null     # n_c, null: n_p - 1
+  control_horizon: 0        # n_c, 0: n_p - 1
   qp_backend: daqp          # daqp (exact active set) or osqp
   rank_tolerance: 1.0e-9    # min-LS: relative singular value cut-off
   flow_min: [0.0, 0.0]      # eq. 40, m^3/s
   flow_max: [1.0e-4, 1.0e-4]
   output_weights: []        # diagonal of Q^PC (eq. 32), one per controlled output ([]: all 1)
   input_weights: []         # diagonal of R^PC (eq. 32), one per input ([]: all 1)
-  dither: {amplitude: [], hold: 10.0, seed: 0}   # PRBS +- amplitude added during control ([]: none)
-  soft_bounds: []           # e.g. [{output: 2, upper: 0.3, relative_degree: 2, margin: 0.001}] for h3 <= 0.3 m
-                            # (eq. 44, as --h3-max sets it); also lower, quadratic_weight (1e4 per m^2),
-                            # linear_weight (1e2 per m), slack (per_sample or shared), scale (0.1 m per slack unit)
+  reference_timing: next    # the laws aim at z_ref(t_k+1) (eq. 23) or z_ref(t_k): current
+  reference_preview: false  # MPC: true uses the schedule at every predicted sample (false: held, eq. 30)
+  dither: {amplitudes: [], hold: 10.0, seed: 0}   # PRBS +- amplitude added during control ([]: none)
+  soft_bounds: {}           # named bounds, e.g. {h3: {output: 2, upper: 0.3, relative_degree: 2, margin: 0.001}}
+                            # for h3 <= 0.3 m (eq. 44, as --h3-max sets it); also lower, quadratic_weight (1e4 per
+                            # m^2), linear_weight (1e2 per m), slack (per_sample or shared), scale (0.1 m per slack unit)
 metrics:                    # Table 2
   samples: all              # all samples or only control (after training)
   error_alignment: next     # e_i = z_i+1 - z_ref(t_i+1) (next) or z_i - z_ref(t_i) (same)

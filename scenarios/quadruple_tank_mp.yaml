@@ -29,17 +29,17 @@ references:                 # steps of h1 and h2 around the operating point, m
   profiles:                 # one per controlled output (selection order): h1, h2
     - {ends: [600.0, 1400.0, 2400.0], values: [0.125, 0.135, 0.125]}
     - {ends: [1000.0, 1800.0, 2400.0], values: [0.128, 0.118, 0.128]}
-  timing: next
 controller:
   law: mpc
   horizon: 20
-  control_horizon: null
+  control_horizon: 0        # 0: n_p - 1
+  reference_timing: next
   selection: [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]]   # z = [h1, h2]
   flow_min: [0.0, 0.0]
   flow_max: [3.0e-5, 3.0e-5]
   qp_backend: daqp
   rank_tolerance: 1.0e-9
-  soft_bounds: []
+  soft_bounds: {}
 metrics:
   samples: all
   error_alignment: next

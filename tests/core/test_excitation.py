@@ -69,8 +69,9 @@ def test_dither_is_added_during_control_only_and_kept_within_the_bounds():
                                                          controller.history.inputs, [0.15, 0.2]).flows
     assert np.all(np.array(flows) >= 0.0) and np.all(np.array(flows) <= 1e-4)
     assert {round(v, 12) for v in offsets[:, 0]} <= {-1e-5, 1e-5, 0.0} and np.std(offsets[:, 0]) > 0
+    assert ControllerSettings(dither=Dither((1e-5,))).dither.amplitudes == (1e-5, 1e-5)  # one value for all
     with pytest.raises(ControllerParameterError, match="one per input"):
-        ControllerSettings(dither=Dither((1e-5,)))
+        ControllerSettings(dither=Dither((1e-5, 1e-5, 1e-5)))
 
 
 def test_a_schedule_table_gives_the_same_references_as_eqs_42_43_at_every_time():
@@ -86,7 +87,7 @@ def test_a_schedule_table_gives_the_same_references_as_eqs_42_43_at_every_time()
 
 def test_the_previewed_references_are_the_schedule_at_each_predicted_sample():
     dims = NetworkDimensions(3, 2, 1, 1)
-    controller = AdaptiveController(dims, ControllerSettings(horizon=4, preview=True), 5.0)
+    controller = AdaptiveController(dims, ControllerSettings(horizon=4, reference_preview=True), 5.0)
     rows = controller.horizon_reference(395.0)  # y_k .. y_k+3 at 395, 400, 405, 410 s; the step is after 400 s
     np.testing.assert_array_equal(rows, [[0.15, 0.2], [0.15, 0.2], [0.3, 0.4], [0.3, 0.4]])
     np.testing.assert_array_equal(rows[1], controller.target_reference(395.0))  # row 1: the held target

@@ -73,6 +73,6 @@ def test_reference_preview_tracks_better_than_the_held_reference_of_eq_30(backen
 
     held = scenario_for("mpc", 20)
     held = dataclasses.replace(held, controller=dataclasses.replace(held.controller, qp_backend=backend))
-    previewed = dataclasses.replace(held, controller=dataclasses.replace(held.controller, preview=True))
+    previewed = dataclasses.replace(held, controller=dataclasses.replace(held.controller, reference_preview=True))
     e2_held, e2_preview = simulate(held)[1].e2, simulate(previewed)[1].e2
     assert e2_preview < 0.7 * e2_held  # 2.45e-3 and 2.39e-3 against 3.75e-3: far beyond the round-off spread

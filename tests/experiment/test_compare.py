@@ -94,9 +94,9 @@ def test_the_true_model_nmpc_reproduces_the_issue_figures():
 
     scenario = dataclasses.replace(Scenario(), training_inside=True)
     ctl = scenario.controller
-    held = _row("nmpc", _with(scenario, preview=False), nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower,
-                                                                    ctl.upper), "")
+    held = _row("nmpc", _with(scenario, reference_preview=False),
+                nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.flow_min, ctl.flow_max, ctl.horizon), "")
     assert held.e2 == pytest.approx(3.904e-3, rel=0.01)
-    previewed = _row("nmpc", _with(scenario, preview=True), nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower,
-                                                                        ctl.upper), "")
+    previewed = _row("nmpc", _with(scenario, reference_preview=True),
+                     nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.flow_min, ctl.flow_max, ctl.horizon), "")
     assert previewed.e2 == pytest.approx(2.444e-3, rel=0.02)

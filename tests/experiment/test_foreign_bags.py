@@ -173,7 +173,9 @@ def _parameter_event(node: str, parameters: dict) -> bytes:
                       byte_array_value=np.zeros(0, np.uint8), bool_array_value=np.zeros(0, bool),
                       integer_array_value=np.zeros(0, np.int64), double_array_value=np.zeros(0),
                       string_array_value=[])
-        if isinstance(value, (list, tuple)):
+        if isinstance(value, (list, tuple)) and value and all(isinstance(v, str) for v in value):
+            fields.update(type=9, string_array_value=list(value))
+        elif isinstance(value, (list, tuple)):
             fields.update(type=8, double_array_value=np.asarray(value, dtype=float))
         else:
             kind, key = kinds[type(value)]
@@ -187,7 +189,7 @@ def _parameter_event(node: str, parameters: dict) -> bytes:
 
 
 def test_a_recorded_soft_bound_comes_from_the_controllers_parameter_events(tmp_path):
-    """Issue 19, item 1: a run with -p soft_bound_output:=2 -p soft_bound_upper:=0.3 recorded with
+    """Issue 19, item 1: a run with an h3 soft bound (soft_bounds.h3.upper:=0.3) recorded with
     `ros2 bag record -a` was reported with h3 violation 0 (the default scenario has no bound)."""
     from ddpc_experiment.loop.node_parameters import node_parameters
     from ddpc_experiment.loop.paper import scenario_for

@@ -31,13 +31,13 @@ def test_round_trip_through_yaml():
     ({"controller": {"horizn": 5}}, ["controller.horizn", "horizon"]),
     ({"controller": {"law": "pid"}}, ["law", "pid", "minls"]),
     ({"estimator": {"beta": 0}}, ["estimator.beta", "[1e-300, 1e+12]", "estimator_node beta"]),
-    ({"controller": {"flow_max": [1e-4]}}, ["controller.flow_max", "2 numbers"]),
+    ({"controller": {"flow_max": [1e-4]}}, ["flow_max", "m = 2 values"]),
     ({"initial_levels": [0.7, 0, 0]}, ["initial_levels", "0.6"]),
     ({"network": {"output_lags": 2.5}}, ["network.output_lags", "integer"]),
-    ({"controller": {"soft_bounds": [{"output": 2, "uper": 0.3}]}}, ["soft_bounds[0].uper"]),
+    ({"controller": {"soft_bounds": {"h3": {"output": 2, "uper": 0.3}}}}, ["controller.soft_bounds.h3.uper"]),
     # the nodes' own ranges, from their parameter specs
     ({"controller": {"horizon": 1}}, ["controller.horizon", "[2, 500]", "controller_node horizon"]),
-    ({"training": {"harmonics": 0}}, ["training.harmonics", "controller_node training_harmonics"]),
+    ({"training": {"harmonics": 0}}, ["training.harmonics", "controller_node training.harmonics"]),
     ({"plant": {"gamma_1": 2.0}}, ["plant.gamma_1", "[0, 1]", "plant_node gamma_1"]),
     ({"plant": {"model": "quadruple_tank", "operating_point": "p3"}}, ["plant.operating_point", "minimum_phase"]),
 ])
@@ -86,7 +86,7 @@ def test_the_node_parameters_of_a_scenario_build_the_same_controller(name):
     scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
         scenario.controller, training=dataclasses.replace(scenario.controller.training, signals=("prbs", "multisine")),
         dither=dataclasses.replace(scenario.controller.dither, amplitudes=(1e-6, 2e-6)), input_weights=(0.5, 0.25),
-        preview=True))
+        reference_preview=True))
     specs = node_parameter_specs()
     parameters = node_parameters(scenario)
     resolved = {role: resolve_parameters(specs[executable], RosArguments(parameters=parameters[role]), f"/{role}")

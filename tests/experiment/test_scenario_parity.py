@@ -25,7 +25,7 @@ from ddpc_experiment.loop.scenario_file import scenario_from_dict, scenario_to_d
 from ddpc_experiment.stack.in_process import PLANTS
 from tests.nodes.fake_context import FakeContext
 
-BOUND = "controller.soft_bounds.0"
+BOUND = "controller.soft_bounds.h3"
 # scenario-file path -> a valid value other than the paper's (a path per field of the file)
 CHANGES = {
     "plant.tank_area": 0.02, "plant.pipe_area": 4e-5, "plant.max_level": 0.7, "plant.max_flow": 1.2e-4,
@@ -36,16 +36,16 @@ CHANGES = {
     "estimator.alpha": 0.02, "estimator.beta": 0.002, "estimator.initial_covariance": 1e9,
     "estimator.initial_weights": "ones", "estimator.filter": "full",
     "training.duration": 50.0, "training.amplitude": 1e-5, "training.offset": 7e-5, "training.period": 60.0,
-    "training.inside_duration": True, "training.signal": "prbs", "training.phases": [0.0, 1.0],
+    "training.inside_duration": True, "training.signals": ["prbs"], "training.phases": [0.0, 1.0],
     "training.seed": 3, "training.hold": 7.0, "training.harmonics": 4,
-    "references.timing": "current", "references.preview": True,
+    "controller.reference_timing": "current", "controller.reference_preview": True,
     "references.profiles": [{"ends": [300.0, 1500.0], "values": [0.1, 0.2]},
                             {"ends": [500.0, 1500.0], "values": [0.25, 0.1]}],
     "controller.law": "minls", "controller.horizon": 15, "controller.control_horizon": 5,
     "controller.qp_backend": "osqp", "controller.rank_tolerance": 1e-8, "controller.flow_min": [1e-6, 2e-6],
     "controller.flow_max": [9e-5, 8e-5], "controller.selection": [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
     "controller.output_weights": [2.0, 3.0], "controller.input_weights": [0.5, 0.25],
-    "controller.dither.amplitude": [1e-6, 2e-6], "controller.dither.hold": 5.0, "controller.dither.seed": 2,
+    "controller.dither.amplitudes": [1e-6, 2e-6], "controller.dither.hold": 5.0, "controller.dither.seed": 2,
     f"{BOUND}.output": 1, f"{BOUND}.upper": 0.35, f"{BOUND}.lower": 0.05, f"{BOUND}.quadratic_weight": 500.0,
     f"{BOUND}.linear_weight": 20.0, f"{BOUND}.slack": "shared", f"{BOUND}.scale": 0.05,
     f"{BOUND}.relative_degree": 1, f"{BOUND}.margin": 0.002,
@@ -75,8 +75,6 @@ def test_every_field_of_the_scenario_file_is_changed_here():
             path = f"{prefix}{key}"
             if isinstance(value, dict):
                 yield from leaves(value, f"{path}.")
-            elif key == "soft_bounds":
-                yield from (f"{path}.0.{name}" for name in value[0])
             else:
                 yield path
     fields = set(leaves(scenario_to_dict(scenario_for("mpc", 20, True))))
@@ -135,3 +133,41 @@ def test_a_changed_quadruple_tank_field_builds_the_same_plant_in_the_node(path):
     blocks = build_blocks(scenario)
     assert plant.plant.parameters == blocks[0].plant.parameters
     np.testing.assert_array_equal(plant.plant.levels, blocks[0].plant.levels)
+
+
+def test_two_named_soft_bounds_reach_the_node_as_parameter_groups():
+    """Issue 16, item 2: soft_bounds.<name>.* groups, so a node has as many bounds as the scenario."""
+    data = scenario_to_dict(scenario_for("mpc", 20, True))
+    data["controller"]["soft_bounds"]["h1_low"] = {"output": 0, "lower": 0.05, "quadratic_weight": 300.0}
+    scenario = scenario_from_dict(data)
+    params = node_parameters(scenario)["controller"]
+    assert params["soft_bound_names"] == ["h3", "h1_low"] and params["soft_bounds.h1_low.lower"] == 0.05
+    controller = ControllerNode(FakeContext(CONTROLLER_PARAMETERS, **params))
+    assert controller.controller.settings.soft_bounds == scenario.controller.soft_bounds
+    assert [b.name for b in controller.controller.settings.soft_bounds] == ["h3", "h1_low"]
+    assert controller.controller.settings.soft_bounds[1].has_lower and \
+        not controller.controller.settings.soft_bounds[1].has_upper
+
+
+def test_the_previous_releases_scenario_keys_still_load_with_a_warning(caplog):
+    """training.signal, controller.dither.amplitude, references.timing/preview and a list of soft bounds: the
+    same scenario as the new keys, each named in a warning."""
+    new = scenario_to_dict(scenario_for("mpc", 20, True))
+    new["training"]["signals"] = ["prbs"]
+    new["controller"].update(reference_timing="current", reference_preview=True)
+    new["controller"]["dither"]["amplitudes"] = [1e-6, 1e-6]
+    old = copy.deepcopy(new)
+    old["training"]["signal"] = old["training"].pop("signals")[0]
+    old["controller"]["dither"]["amplitude"] = old["controller"]["dither"].pop("amplitudes")[0]
+    old["references"]["timing"] = old["controller"].pop("reference_timing")
+    old["references"]["preview"] = old["controller"].pop("reference_preview")
+    old["controller"]["soft_bounds"] = [dict(old["controller"]["soft_bounds"]["h3"])]
+    with caplog.at_level("WARNING", logger="ddpc.scenario"):
+        migrated = scenario_from_dict(old)
+    expected = scenario_from_dict(new)
+    bound = dataclasses.replace(expected.controller.soft_bounds[0], name="bound")  # a list names its bound so
+    assert migrated == dataclasses.replace(expected, controller=dataclasses.replace(expected.controller,
+                                                                                    soft_bounds=(bound,)))
+    for key in ("training.signal", "controller.dither.amplitude", "references.timing", "references.preview",
+                "soft_bounds' as a list"):
+        assert key in caplog.text, key

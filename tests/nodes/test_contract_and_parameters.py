@@ -123,7 +123,7 @@ def test_the_parameter_document_is_rendered_from_the_node_specs():
         "docs/parameters.md is stale: run scripts/ddpc.py docs"
     assert "| `sample_time` | `5.0` | a number in [0.001, 3600] | s | Ts, the sampling period | " \
         "`plant.sample_time` |" in document
-    assert "| `horizon` | `20` | an integer in [2, 500] | – | n_p, prediction horizon (samples) | " \
+    assert "| `horizon` | `20` | an integer in [2, 500] | samples | n_p, prediction horizon | " \
         "`controller.horizon` |" in document
     assert "| `samples` | `0` | an integer in [0, 2147483648] |" in document
 
@@ -213,3 +213,34 @@ def test_a_params_file_is_read_once_for_all_the_nodes_of_a_container(tmp_path, m
         values = resolve_parameters(CONTROLLER_PARAMETERS, args, f"/fleet/loop{i:04d}/controller_node")
         assert (values["horizon"], values["samples"]) == (2 + i % 50, 7)
     assert len(walked) == 1  # one walk of the file's sections for all 300 nodes
+
+
+def test_the_previous_releases_flat_controller_parameters_still_work_with_a_warning(caplog):
+    """training_*, dither_*, soft_bound_*: mapped onto training.*, dither.* and soft_bounds.legacy.*, each
+    warned about; a dotted name set as well wins."""
+    from ddpc_controller.controller_parameters import LEGACY_BOUND, settings_from_parameters
+
+    old = {"training_duration": 50.0, "training_signal": "prbs,multisine", "dither_amplitude": [1e-6],
+           "soft_bound_output": 2, "soft_bound_upper": 0.3, "soft_bound_weights": [500.0, 20.0],
+           "soft_bound_relative_degree": 2}
+    new = {"training.duration": 50.0, "training.signals": ["prbs", "multisine"], "dither.amplitudes": [1e-6],
+           "soft_bound_names": [LEGACY_BOUND], f"soft_bounds.{LEGACY_BOUND}.output": 2,
+           f"soft_bounds.{LEGACY_BOUND}.upper": 0.3, f"soft_bounds.{LEGACY_BOUND}.quadratic_weight": 500.0,
+           f"soft_bounds.{LEGACY_BOUND}.linear_weight": 20.0, f"soft_bounds.{LEGACY_BOUND}.relative_degree": 2}
+    with caplog.at_level("WARNING"):
+        from_old = resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters=old), "/controller_node")
+    assert from_old == resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters=new), "/controller_node")
+    assert settings_from_parameters(from_old).soft_bounds[0].quadratic_weight == 500.0
+    for name in old:
+        assert f"parameter '{name}' is deprecated" in caplog.text, name
+    both = resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters={"training_duration": 50.0,
+                                                                              "training.duration": 70.0}), "/c")
+    assert both["training.duration"] == 70.0
+    assert resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters={"soft_bound_output": -1}),
+                              "/c")["soft_bound_names"] == []
+
+
+def test_a_soft_bound_group_name_must_be_a_parameter_name_token():
+    for names, words in ((["h 3"], "valid is a letter"), (["h3", "h3"], "twice")):
+        with pytest.raises(ParameterError, match=words):
+            resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters={"soft_bound_names": names}), "/c")

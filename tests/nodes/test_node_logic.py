@@ -157,9 +157,9 @@ def test_a_plant_in_other_units_passes_with_its_labels_and_ranges_configured():
 @pytest.mark.parametrize("parameters, words", [
     ({"output_range": [1.0, 1.0]}, ["output_range", "min < max"]),
     ({"reference_values": [0.1, 0.2, 0.3]}, ["reference_values", "2 x 4"]),
-    ({"dither_amplitude": [1e-6, 1e-6, 1e-6]}, ["dither_amplitude", "m = 2"]),
+    ({"dither.amplitudes": [1e-6, 1e-6, 1e-6]}, ["dither.amplitudes", "m = 2"]),
     ({"input_weights": [1.0, 1.0, 1.0]}, ["input_weights", "2 values"]),
-    ({"training_signal": "chirp"}, ["training signals", "prbs"]),
+    ({"training.signals": ["chirp"]}, ["training signals", "prbs"]),
 ])
 def test_controller_configuration_errors_name_the_parameter_and_what_is_valid(parameters, words):
     with pytest.raises(ParameterError) as caught:

@@ -19,8 +19,10 @@ rclpy = require_rclpy()
 
 from rclpy.node import Node  # noqa: E402
 
-from ddpc_common.parameters import parse_ros_arguments, resolve_parameters, ros_arguments  # noqa: E402
+from ddpc_common.parameters import declared as declared_specs  # noqa: E402
+from ddpc_common.parameters import documented, parse_ros_arguments, resolve_parameters, ros_arguments  # noqa: E402
 from ddpc_common.runtime.rclpy_runtime import RclpyNodeContext  # noqa: E402
+from ddpc_controller.tracking_qp import SoftOutputBound  # noqa: E402
 from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters  # noqa: E402
 from ddpc_experiment.loop.paper import scenario_for  # noqa: E402
 from ddpc_experiment.loop.scenario import plant_model  # noqa: E402
@@ -40,7 +42,11 @@ def _scenarios():
     preview = scenario_for("mpc", 20)
     cases["mpc preview, every event"] = dataclasses.replace(
         preview, events=events_from_dicts(ALL_EVENTS),
-        controller=dataclasses.replace(preview.controller, preview=True))
+        controller=dataclasses.replace(preview.controller, reference_preview=True))
+    two = scenario_for("mpc", 20, True)  # parameter groups and string lists
+    cases["two soft bounds, prbs and multisine"] = dataclasses.replace(two, controller=dataclasses.replace(
+        two.controller, soft_bounds=(*two.controller.soft_bounds, SoftOutputBound(0, lower=0.05, name="h1_low")),
+        training=dataclasses.replace(two.controller.training, signals=("prbs", "multisine"))))
     return cases
 
 
@@ -140,7 +146,8 @@ def test_a_parameter_dump_loads_back_on_both_runtimes(tmp_path, executable):
     """Issue 19, item 5: `ros2 param dump` then `--params-file` stopped the controller (`output_weights = None`).
     The dump is written as ros2param writes it (every declared parameter's value under the node's name);
     loaded back it gives the same values on rclpy and on the Cyclone runtime, and every list is declared
-    a double array (an empty one included, which rclpy would call a byte array)."""
+    a double array, or a string array for a list of names (an empty one included, which rclpy would call a
+    byte array)."""
     from rcl_interfaces.msg import ParameterType
 
     specs = node_parameter_specs()[executable]
@@ -150,11 +157,13 @@ def test_a_parameter_dump_loads_back_on_both_runtimes(tmp_path, executable):
         node = Node(executable, namespace="/dump", context=context)
         declared = RclpyNodeContext(node, specs).parameters
         dump = {}
-        for spec in specs:
+        for spec in declared_specs(specs, dict(declared)):  # a soft bound group's too
             value = node.get_parameter(spec.name).value
             dump[spec.name] = list(value) if spec.kind is list else value
             if spec.kind is list:
-                assert node.describe_parameter(spec.name).type == ParameterType.PARAMETER_DOUBLE_ARRAY, spec.name
+                array = ParameterType.PARAMETER_STRING_ARRAY if spec.element is str else \
+                    ParameterType.PARAMETER_DOUBLE_ARRAY
+                assert node.describe_parameter(spec.name).type == array, spec.name
         node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
@@ -170,9 +179,22 @@ def test_the_installed_params_files_mean_the_same_to_rcl(name):
     CONFIG = ROOT / "src" / "ddpc_experiment" / "config"  # noqa: N806 (the files colcon installs)
     specs = node_parameter_specs()
     for executable in ("plant_node", "quadruple_tank_node", "estimator_node", "controller_node"):
-        realtime = ["-p", "mode:=realtime"] if any(s.name == "mode" for s in specs[executable]) else []
+        realtime = ["-p", "mode:=realtime"] if any(s.name == "mode" for s in documented(specs[executable])) else []
         argv = ["--ros-args", "--params-file", str(CONFIG / name), *realtime]  # an unknown -p: refused on Cyclone
         on_rcl = _declared_on_rcl(argv, executable, "/tank3", specs[executable])
         assert on_rcl == resolve_parameters(specs[executable], parse_ros_arguments(argv), f"/tank3/{executable}")
         if "mode" in on_rcl:
             assert on_rcl["mode"] == "realtime"
+
+
+def test_the_previous_releases_flat_names_mean_the_same_on_rcl():
+    """Deprecated flat names (issue 16, item 2): rclpy declares the dotted successors with their values."""
+    from ddpc_controller.controller_parameters import PARAMETERS
+
+    argv = ["--ros-args", "-p", "training_duration:=50.0", "-p", "soft_bound_output:=2", "-p",
+            "soft_bound_upper:=0.3", "-p", "training_signal:=prbs", "-p", "dither_amplitude:=[1.0e-6]"]
+    on_rcl = _declared_on_rcl(argv, "controller_node", "", PARAMETERS)
+    assert on_rcl == resolve_parameters(PARAMETERS, parse_ros_arguments(argv), "/controller_node")
+    assert on_rcl["training.duration"] == 50.0 and on_rcl["soft_bounds.legacy.upper"] == 0.3
+    assert on_rcl["training.signals"] == ["prbs"] and on_rcl["dither.amplitudes"] == [1e-6]
+    assert "training_duration" not in on_rcl

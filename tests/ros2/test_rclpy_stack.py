@@ -276,19 +276,22 @@ def test_the_controller_announces_its_parameters_on_parameter_events():
     listener.create_subscription(ParameterEvent, "/parameter_events", events.append, 100)
     time.sleep(0.5)  # discovery of the listener before the node declares
     node = rclpy.create_node("controller_node", namespace=namespace, parameter_overrides=[
-        rclpy.parameter.Parameter("horizon", value=12), rclpy.parameter.Parameter("soft_bound_output", value=2),
-        rclpy.parameter.Parameter("soft_bound_upper", value=0.3)])
+        rclpy.parameter.Parameter("horizon", value=12), rclpy.parameter.Parameter("soft_bound_names", value=["h3"]),
+        rclpy.parameter.Parameter("soft_bounds.h3.output", value=2),
+        rclpy.parameter.Parameter("soft_bounds.h3.upper", value=0.3)])
     ControllerNode(RclpyNodeContext(node, PARAMETERS))
     deadline = time.monotonic() + 10
     declared = {}
-    while time.monotonic() < deadline and "soft_bound_output" not in declared:
+    while time.monotonic() < deadline and "soft_bounds.h3.upper" not in declared:
         rclpy.spin_once(listener, timeout_sec=0.1)
         for event in events:
             if event.node == f"{namespace}/controller_node":
                 declared.update({p.name: p.value for p in event.new_parameters})
     node.destroy_node()
     listener.destroy_node()
-    assert declared["horizon"].integer_value == 12 and declared["soft_bound_output"].integer_value == 2
+    assert declared["horizon"].integer_value == 12 and declared["soft_bounds.h3.output"].integer_value == 2
+    assert list(declared["soft_bound_names"].string_array_value) == ["h3"]
+    assert declared["soft_bounds.h3.upper"].double_value == 0.3
 
 
 def test_every_node_reports_its_health_on_diagnostics():

@@ -17,15 +17,17 @@ import threading
 import time
 
 from .errors import ParameterError, RuntimeChoiceError
-from .parameters import EXIT_BAD_PARAMETER
+from .parameters import EXIT_BAD_PARAMETER, deprecated, documented
 from .runtime import module
 
 
 def print_help(default_name: str, specs) -> None:
     print(f"usage: {default_name} [--ros-args -p name:=value ... -r __ns:=/ns -r __node:=name "
           f"--params-file file.yaml]\n\nparameters (read at start-up):")
-    for spec in specs:
+    for spec in documented(specs):
         print(f"  {spec.name} (default {spec.default!r}; {spec.valid_range()}): {spec.text}")
+    for item in deprecated(specs):
+        print(f"  {item.spec.name}: deprecated, use {item.instead}")
 
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h

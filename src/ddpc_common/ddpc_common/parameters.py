@@ -5,11 +5,13 @@ validated the same way on both runtimes.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import math
 import os
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import yaml
@@ -116,6 +118,104 @@ class ParameterSpec:
         if self.choices and value not in self.choices:
             raise bad
         return value
+
+
+NAME_TOKEN = re.compile(r"[A-Za-z][A-Za-z0-9_]*$")
+
+
+@dataclass(frozen=True)
+class ParameterGroup:
+    """Parameters declared once per name in the string-list parameter ``names``, after it (as an rclpy node
+    declares what depends on a parameter it has read, nav2's ``plugins`` style): ``soft_bound_names: ['h3']``
+    gives ``soft_bounds.h3.upper`` and the rest of ``template`` (whose names are relative: ``upper``) under
+    ``prefix`` (a params file nests them: ``soft_bounds: {h3: {upper: 0.3}}``)."""
+
+    names: str
+    prefix: str
+    template: tuple[ParameterSpec, ...]
+
+    def specs(self, values: dict) -> list[ParameterSpec]:
+        for name in values[self.names]:
+            if not NAME_TOKEN.match(name):
+                raise ParameterError(f"parameter '{self.names}' has the name {name!r}: valid is a letter, then "
+                                     "letters, digits or _ (it becomes part of parameter names)")
+        if len(set(values[self.names])) != len(values[self.names]):
+            raise ParameterError(f"parameter '{self.names}' = {values[self.names]} names one group twice")
+        return [dataclasses.replace(spec, name=f"{self.prefix}.{name}.{spec.name}")
+                for name in values[self.names] for spec in self.template]
+
+
+@dataclass(frozen=True)
+class Renamed:
+    """A deprecated parameter, still taken for one release: ``spec`` is its old declaration, ``convert``
+    maps its (checked) value onto the new parameters, {new name: value}. A new name set as well wins."""
+
+    spec: ParameterSpec
+    convert: Callable[[object], dict]
+    instead: str  # what to write instead, for the warning
+
+    def warning(self) -> str:
+        return (f"parameter '{self.spec.name}' is deprecated and will be removed in the next release: "
+                f"use {self.instead}")
+
+
+def declared(items, values: dict | None = None):
+    """The ParameterSpecs of ``items`` in declaration order: a ParameterGroup's from the values already
+    resolved (``values``, filled by the caller as it goes); Renamed items are not declared."""
+    values = {} if values is None else values
+    for item in items:
+        if isinstance(item, ParameterGroup):
+            yield from item.specs(values)
+        elif isinstance(item, ParameterSpec):
+            yield item
+
+
+def renamed_overrides(items, overrides: dict, logger=LOG) -> dict:
+    """{new name: value} from the deprecated names ``overrides`` holds (each warned about once), for new
+    names ``overrides`` does not set itself."""
+    result = {}
+    for item in items:
+        if isinstance(item, Renamed) and item.spec.name in overrides:
+            logger.warning(item.warning())
+            for name, value in item.convert(item.spec.coerce(overrides[item.spec.name])).items():
+                if name not in overrides:
+                    result[name] = value
+    return result
+
+
+def documented(items) -> list[ParameterSpec]:
+    """Every parameter ``items`` may declare, a group's as ``<names>.<name>.<field>`` (for --help, the docs
+    and checks; the deprecated names left out)."""
+    specs = []
+    for item in items:
+        if isinstance(item, ParameterGroup):
+            specs += [dataclasses.replace(spec, name=f"{item.prefix}.<name>.{spec.name}") for spec in item.template]
+        elif isinstance(item, ParameterSpec):
+            specs.append(item)
+    return specs
+
+
+def nested(values: dict) -> dict:
+    """Dotted parameter names as the nested mappings of a ``ros__parameters`` section (what :func:`_flatten`
+    reads back): ``{"training.duration": 100.0}`` -> ``{"training": {"duration": 100.0}}``."""
+    result: dict = {}
+    for name, value in values.items():
+        *parents, leaf = name.split(".")
+        node = result
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ParameterError(f"parameter '{name}' nests under '{part}', which is itself a parameter")
+        node[leaf] = value
+    return result
+
+
+def deprecated(items) -> list[Renamed]:
+    return [item for item in items if isinstance(item, Renamed)]
+
+
+def deprecated_names(items) -> set[str]:
+    return {item.spec.name for item in items if isinstance(item, Renamed)}
 
 
 @dataclass
@@ -344,19 +444,29 @@ def _rcl_overrides(args: RosArguments, full_name: str) -> list[tuple[str, object
     return [(name, value, where) for name, (value, where) in result.items()]
 
 
-def resolve_parameters(specs: list[ParameterSpec], args: RosArguments, full_name: str) -> dict:
+def resolve_parameters(items, args: RosArguments, full_name: str, logger=LOG) -> dict:
     """Defaults, then the params files and ``-p`` overrides in rcl's order, each checked against its spec.
 
-    As rcl, a params file may hold parameters the node does not declare (a ``/**`` section shared by
-    several nodes): they are ignored, logged at DEBUG. An unknown ``-p`` is refused (rclpy ignores it
-    silently; a misspelt name would otherwise pass unnoticed)."""
-    by_name = {spec.name: spec for spec in specs}
-    values = {spec.name: (list(spec.default) if spec.kind is list else spec.default) for spec in specs}
-    for name, value, where in _rcl_overrides(args, full_name):
-        if name not in by_name:
-            if where == "-p":
-                raise ParameterError(f"unknown parameter '{name}': valid names are {sorted(by_name)}")
-            LOG.debug("%s: %s sets '%s', which %s does not declare: ignored", full_name, where, name, full_name)
+    ``items`` are ParameterSpecs, ParameterGroups (declared from the values before them) and Renamed
+    (deprecated names, mapped onto the new ones with a warning). As rcl, a params file may hold parameters
+    the node does not declare (a ``/**`` section shared by several nodes): they are ignored, logged at
+    DEBUG. An unknown ``-p`` is refused (rclpy ignores it silently; a misspelt name would otherwise pass
+    unnoticed)."""
+    items = list(items)
+    overrides = {name: (value, where) for name, value, where in _rcl_overrides(args, full_name)}
+    for name, value in renamed_overrides(items, {k: v for k, (v, _) in overrides.items()}, logger).items():
+        overrides[name] = (value, "a deprecated parameter")
+    values: dict = {}
+    for spec in declared(items, values):
+        if spec.name in overrides:
+            values[spec.name] = spec.coerce(overrides[spec.name][0])
+        else:
+            values[spec.name] = list(spec.default) if spec.kind is list else spec.default
+    old = deprecated_names(items)
+    for name, (_, where) in overrides.items():
+        if name in values or name in old:
             continue
-        values[name] = by_name[name].coerce(value)
+        if where == "-p":
+            raise ParameterError(f"unknown parameter '{name}': valid names are {sorted(values)}")
+        LOG.debug("%s: %s sets '%s', which %s does not declare: ignored", full_name, where, name, full_name)
     return values

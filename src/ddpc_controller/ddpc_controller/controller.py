@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ddpc_common.settings import setting
 from ddpc_common.validation import check_choice
 from ddpc_estimator.network import NetworkDimensions, RegressorHistory
 
@@ -30,43 +31,68 @@ REFERENCE_TIMING = ("next", "current")
 
 @dataclass
 class ControllerSettings:
-    """Everything a controller needs; defaults are the paper's section 4."""
+    """Everything a controller needs; defaults are the paper's section 4.
 
-    law: str = "mpc"
-    horizon: int = 20  # n_p
-    control_horizon: int | None = None  # n_c, default n_p - 1
-    selection: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))  # L: z = [h1, h2]
-    lower: tuple[float, ...] = (0.0, 0.0)  # m^3/s (40)
-    upper: tuple[float, ...] = (1e-4, 1e-4)  # m^3/s (40)
+    The fields made with ``setting`` are also the controller node's parameters of the same name, declared
+    here once (ddpc_common.settings); ``training`` and ``dither`` are declared as ``training.<field>`` and
+    ``dither.<field>``, each soft bound as ``soft_bounds.<name>.<field>``. ``live`` ones may change while
+    the node runs.
+    """
+
+    law: str = setting("mpc", "Control law after training: minls (eq. 28) or mpc (eq. 32)", choices=LAWS, live=True)
+    horizon: int = setting(20, "n_p, prediction horizon", unit="samples", minimum=2, maximum=500, live=True)
+    control_horizon: int = setting(0, "n_c, free moves (0: n_p - 1)", unit="samples", minimum=0, maximum=499,
+                                   live=True)
+    qp_backend: str = setting("daqp", "QP solver: daqp (exact dual active set, qp.py) or osqp; README, \"QP cost\"",
+                              choices=tuple(BACKENDS), live=True)
+    rank_tolerance: float = setting(1e-9, "min-LS: singular values below this times sigma_max count as 0",
+                                    minimum=0.0, maximum=0.999, live=True)
+    selection: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))  # L (eq. 22): z = [h1, h2]
+    flow_min: tuple[float, ...] = setting((0.0, 0.0), "Lower bound of each input (eq. 40)", unit="input unit",
+                                          minimum=-1e12, maximum=1e12, live=True)
+    flow_max: tuple[float, ...] = setting((1e-4, 1e-4), "Upper bound of each input (eq. 40)", unit="input unit",
+                                          minimum=-1e12, maximum=1e12, live=True)
     soft_bounds: tuple[SoftOutputBound, ...] = ()
-    output_weights: tuple[float, ...] = ()  # diagonal of Q^PC (32), one per controlled output; (): all 1
-    input_weights: tuple[float, ...] = ()  # diagonal of R^PC (32), one per input; (): all 1
+    output_weights: tuple[float, ...] = setting((), "Diagonal of Q^PC (eq. 32): one per controlled output, or one "
+                                                "for all ([]: all 1)", minimum=0.0, maximum=1e12, live=True)
+    input_weights: tuple[float, ...] = setting((), "Diagonal of R^PC (eq. 32) on the absolute input: one per input, "
+                                               "or one for all ([]: all 1, the paper; lower it for inputs of order 1)",
+                                               minimum=0.0, maximum=1e12, live=True)
     references: tuple[PiecewiseConstant, ...] = field(default_factory=paper_references)
     training: TrainingExcitation = field(default_factory=TrainingExcitation)
     dither: Dither = field(default_factory=Dither)  # added to the law's inputs during control (none by default)
-    # Which reference the law aims at from sample k: "next" uses z_ref(t_{k+1}) as in eq. 23, "current" z_ref(t_k).
-    reference_timing: str = "next"
-    # MPC only: False holds the target over the horizon (eq. 30, the paper); True uses the schedule (and the
-    # setpoints already announced) at every predicted sample, z_ref(t_k+i), as time-varying references
-    preview: bool = False
-    rank_tolerance: float = 1e-9
-    qp_backend: str = "daqp"  # exact dual active set (qp.py), or "osqp"; README, "QP cost"
+    reference_timing: str = setting("next", "Aim at z_ref(t_k+1) (next, eq. 23) or z_ref(t_k) (current)",
+                                    choices=REFERENCE_TIMING)
+    reference_preview: bool = setting(False, "MPC: use the schedule (and setpoints announced ahead) at every "
+                                      "predicted sample, z_ref(t_k+i), instead of holding the target over the "
+                                      "horizon (eq. 30, the paper)", live=True)
 
     def __post_init__(self) -> None:
         for name, choices in (("law", LAWS), ("reference_timing", REFERENCE_TIMING), ("qp_backend", BACKENDS)):
             check_choice(name, getattr(self, name), choices, ControllerParameterError)
-        if self.dither.active and len(self.dither.amplitudes) != len(self.lower):
-            raise ControllerParameterError(f"dither amplitudes={list(self.dither.amplitudes)} are invalid: valid is "
-                                           f"m = {len(self.lower)} values, one per input")
-        for name, size in (("output_weights", len(self.selection)), ("input_weights", len(self.lower))):
-            weights = getattr(self, name)
+        inputs, controlled = len(self.flow_min), len(self.selection)
+        if len(self.flow_max) != inputs:
+            raise ControllerParameterError(f"flow_max={list(self.flow_max)} is invalid: valid is m = {inputs} values "
+                                           "(as flow_min), one bound per input")
+        self.dither = self.dither.for_inputs(inputs)
+        if self.dither.amplitudes and len(self.dither.amplitudes) != inputs:
+            raise ControllerParameterError(f"dither.amplitudes={list(self.dither.amplitudes)} are invalid: valid is "
+                                           f"none, one value for all, or m = {inputs} values, one per input")
+        for name, size in (("output_weights", controlled), ("input_weights", inputs)):
+            weights = tuple(getattr(self, name))
+            if len(weights) == 1:  # one value for all
+                weights = weights * size
             if weights and (len(weights) != size or any(not (np.isfinite(w) and w >= 0) for w in weights)):
-                raise ControllerParameterError(f"{name}={list(weights)} are invalid: valid is none or {size} finite "
-                                               "values >= 0")
-        if len(self.references) != len(self.selection):
+                raise ControllerParameterError(f"{name}={list(weights)} are invalid: valid is none, one value for "
+                                               f"all, or {size} values (finite, >= 0)")
+            setattr(self, name, weights)
+        if len(self.references) != controlled:
             raise ControllerParameterError(
-                f"{len(self.references)} reference profiles given for {len(self.selection)} controlled outputs"
+                f"{len(self.references)} reference profiles given for {controlled} controlled outputs"
             )
+        if len({bound.name for bound in self.soft_bounds}) != len(self.soft_bounds):
+            raise ControllerParameterError(f"soft bound names {[b.name for b in self.soft_bounds]} are invalid: "
+                                           "valid is one name per bound")
 
 
 class AdaptiveController:
@@ -76,12 +102,13 @@ class AdaptiveController:
         self.dims = dims
         self.settings = settings
         self.sample_time = sample_time
-        common = dict(selection=settings.selection, lower=settings.lower, upper=settings.upper)
+        common = dict(selection=settings.selection, lower=settings.flow_min, upper=settings.flow_max)
         self.law: ControlLaw
         if settings.law == "minls":
             self.law = MinNormLeastSquaresController(dims, rank_tolerance=settings.rank_tolerance, **common)
         else:
-            self.law = PredictiveController(dims, horizon=settings.horizon, control_horizon=settings.control_horizon,
+            self.law = PredictiveController(dims, horizon=settings.horizon,
+                                            control_horizon=settings.control_horizon or None,
                                             soft_bounds=settings.soft_bounds,
                                             backend_factory=BACKENDS[settings.qp_backend],
                                             rank_tolerance=settings.rank_tolerance,
@@ -135,12 +162,12 @@ class AdaptiveController:
         if training.active(time):
             flows = training(time)
             if training.signals and set(training.signals) != {"cosine"}:  # (41) itself stays exactly as printed
-                flows = np.clip(flows, self.settings.lower, self.settings.upper)
+                flows = np.clip(flows, self.settings.flow_min, self.settings.flow_max)
             result = ControlResult(flows=flows, law="training")
         elif not np.all(np.isfinite(weights)):
             result = self._hold("the weights are not finite")
         else:
-            preview = self.settings.preview and self.settings.law == "mpc"
+            preview = self.settings.reference_preview and self.settings.law == "mpc"
             target = self.horizon_reference(time) if preview else self.target_reference(time)
             result = self.law.make_step(weights, self.history.outputs, self.history.inputs, target)
             if result.rank == 0:
@@ -149,8 +176,8 @@ class AdaptiveController:
             elif not np.all(np.isfinite(result.flows)):
                 result = self._hold("the control law returned non-finite flows")
             elif self.settings.dither.active:
-                result.flows = np.clip(result.flows + self.settings.dither(time), self.settings.lower,
-                                       self.settings.upper)
+                result.flows = np.clip(result.flows + self.settings.dither(time), self.settings.flow_min,
+                                       self.settings.flow_max)
         self.history.push_input(result.flows)
         self.last_flows = result.flows.copy()
         return result
@@ -160,7 +187,7 @@ class AdaptiveController:
 
     def hold_step(self, levels, flows, law: str = "hold", status: str = "hold", reason: str = "") -> ControlResult:
         """Apply ``flows`` without the law (watchdog, warm-up), keeping the history consistent."""
-        flows = np.clip(np.asarray(flows, dtype=float), self.settings.lower, self.settings.upper)
+        flows = np.clip(np.asarray(flows, dtype=float), self.settings.flow_min, self.settings.flow_max)
         self.history.push_output(levels)
         self.history.push_input(flows)
         self.last_flows = flows.copy()

@@ -66,8 +66,8 @@ class ControllerNode(DdpcNode):
         law = "min-LS (eq. 28)" if p["law"] == "minls" else (
             f"MPC (eq. 32), n_p = {p['horizon']}, n_c = {p['control_horizon'] or p['horizon'] - 1}, "
             f"QP {p['qp_backend']}")
-        bound = (f", soft bound on output {p['soft_bound_output']}" if p["soft_bound_output"] >= 0 else "")
-        return f"law {law}{bound}, training {p['training_duration']:g} s"
+        bounds = "".join(f", soft bound {b.name} on output {b.output}" for b in self.controller.settings.soft_bounds)
+        return f"law {law}{bounds}, training {p['training.duration']:g} s"
 
     def summary(self) -> str:
         return f"{self.next_sample} samples; {super().summary()}"
@@ -201,7 +201,7 @@ class ControllerNode(DdpcNode):
         self.processed["levels"].add(k, levels.values)
         high = bool(np.any(levels.values >= self.parameters["pumps_off_level"]))
         if high:
-            result = self.controller.hold_step(levels.values, self.controller.settings.lower, law="pumps_off",
+            result = self.controller.hold_step(levels.values, self.controller.settings.flow_min, law="pumps_off",
                                                status=status, reason=f"{reason} and a level near H_max")
         else:
             result = self.controller.hold_step(levels.values, self.controller.last_flows, status=status,

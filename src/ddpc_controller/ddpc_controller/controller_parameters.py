@@ -4,10 +4,12 @@ without loading the node."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from ddpc_common.errors import ParameterError
-from ddpc_common.parameters import ParameterSpec
+from ddpc_common.parameters import ParameterGroup, ParameterSpec, Renamed
+from ddpc_common.settings import from_parameters, parameter_specs
 from ddpc_common.shared_parameters import (
     CLOCK_TOLERANCE,
     HEALTH_PERIOD,
@@ -24,44 +26,52 @@ from .excitation import Dither, TrainingExcitation
 from .references import PiecewiseConstant, schedule
 from .tracking_qp import SoftOutputBound
 
+_SOFT_BOUND = "soft_bounds"  # the groups' prefix: soft_bounds.<name>.upper
+SOFT_BOUND_NAMES = "soft_bound_names"
+# the flat names of the release before the dotted ones: still taken, with a warning, for one release
+_TRAINING_FLAT = ("duration", "amplitude", "offset", "period", "phases", "seed", "hold", "harmonics")
+_DITHER_FLAT = {"dither_amplitude": "dither.amplitudes", "dither_hold": "dither.hold", "dither_seed": "dither.seed"}
+_BOUND_FLAT = ("upper", "lower", "slack", "relative_degree", "margin", "scale")
+LEGACY_BOUND = "legacy"  # the group name of the one soft bound the flat soft_bound_* names set
+
+
+def _renamed(old: str, spec: ParameterSpec, new: str) -> Renamed:
+    """``old``, declared as ``spec`` was, now ``new``."""
+    return Renamed(dataclasses.replace(spec, name=old), lambda value: {new: value}, f"'{new}'")
+
+
+def _deprecated() -> list[Renamed]:
+    """The flat parameters of the previous release, each mapped onto its dotted successor."""
+    training = {spec.name: spec for spec in parameter_specs(TrainingExcitation, "training.")}
+    bound = {spec.name: spec for spec in parameter_specs(SoftOutputBound)}
+    dither = {spec.name: spec for spec in parameter_specs(Dither, "dither.")}
+    group = f"{_SOFT_BOUND}.{LEGACY_BOUND}"
+    items = [_renamed(f"training_{name}", training[f"training.{name}"], f"training.{name}") for name in _TRAINING_FLAT]
+    items.append(Renamed(ParameterSpec("training_signal", "cosine", "Training excitation, comma-separated"),
+                         lambda text: {"training.signals": [s.strip() for s in text.split(",") if s.strip()]},
+                         "'training.signals' (a list of names)"))
+    items += [_renamed(old, dither[new], new) for old, new in _DITHER_FLAT.items()]
+    items.append(Renamed(ParameterSpec("soft_bound_output", -1, "Output index with a soft bound, -1: none", -1, 999),
+                         lambda output: {SOFT_BOUND_NAMES: [LEGACY_BOUND], f"{group}.output": output} if output >= 0
+                         else {}, f"'{SOFT_BOUND_NAMES}: [<name>]' and '{_SOFT_BOUND}.<name>.output'"))
+    items += [_renamed(f"soft_bound_{name}", bound[name], f"{group}.{name}") for name in _BOUND_FLAT]
+    items.append(Renamed(ParameterSpec("soft_bound_weights", [1e4, 1e2], "[w2, w1]", 0.0, 1e12),
+                         lambda w: {f"{group}.quadratic_weight": w[0], f"{group}.linear_weight": w[1]} if len(w) == 2
+                         else {}, f"'{group}.quadratic_weight' and '.linear_weight'"))
+    return items
+
+
 PARAMETERS = [
-    ParameterSpec("law", "mpc", "Control law after training: minls (eq. 28) or mpc (eq. 32)", choices=("minls", "mpc")),
-    ParameterSpec("horizon", 20, "n_p, prediction horizon (samples)", 2, 500),
-    ParameterSpec("control_horizon", 0, "n_c, free moves (0: n_p - 1)", 0, 499),
-    ParameterSpec("qp_backend", "daqp", "QP solver: daqp (exact, the default) or osqp", choices=("daqp", "osqp")),
-    ParameterSpec("rank_tolerance", 1e-9, "min-LS: singular values below this times sigma_max count as 0", 0.0, 0.999),
+    *parameter_specs(ControllerSettings, exclude=("reference_timing", "reference_preview")),
     *NETWORK,
     ParameterSpec("selection", [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
                   "L (eq. 22), l x r row-major: which outputs are controlled (paper: h1, h2)", -1e6, 1e6),
-    ParameterSpec("output_weights", [1.0], "Diagonal of Q^PC (eq. 32): one per controlled output, or one for all",
-                  0.0, 1e12),
-    ParameterSpec("input_weights", [1.0], "Diagonal of R^PC (eq. 32) on the absolute input: one per input, or one "
-                  "for all (1: the paper; lower it for inputs of order 1)", 0.0, 1e12),
     SAMPLE_TIME,
-    ParameterSpec("flow_min", [0.0, 0.0], "Lower bound of each input (eq. 40)", -1e12, 1e12, unit="input unit"),
-    ParameterSpec("flow_max", [1e-4, 1e-4], "Upper bound of each input (eq. 40)", -1e12, 1e12, unit="input unit"),
-    ParameterSpec("training_duration", 100.0, "Training phase 0 <= t <= this (eq. 41)", 0.0, 1e9, unit="s"),
-    ParameterSpec("training_signal", "cosine", "Training excitation: cosine (eq. 41), prbs or multisine; one for "
-                  "all inputs or one per input, comma-separated"),
-    ParameterSpec("training_amplitude", 2e-5, "Excitation amplitude (eq. 41)", 0.0, 1e12, unit="input unit"),
-    ParameterSpec("training_offset", 8e-5, "Excitation offset (eq. 41)", -1e12, 1e12, unit="input unit"),
-    ParameterSpec("training_period", 100.0, "Cosine period (eq. 41), multisine fundamental period", 1e-3, 1e9,
-                  unit="s"),
-    ParameterSpec("training_phases", [0.0], "Phase of each input's cosine, or one for all (0: Q1 = Q2 as in eq. 41)",
-                  -1e3, 1e3, unit="rad"),
-    ParameterSpec("training_seed", 0, "Seed of the PRBS levels and the multisine phases", 0, 2**31),
-    ParameterSpec("training_hold", 10.0, "PRBS: each level holds this long", 1e-3, 1e9, unit="s"),
-    ParameterSpec("training_harmonics", 3, "Multisine: sines per input (input i takes harmonics i+1, i+1+m, ...)",
-                  1, 1000),
-    ParameterSpec("dither_amplitude", [0.0], "During control, add a PRBS of +- this to each input (0: none; one "
-                  "value for all inputs or one per input)", 0.0, 1e12, unit="input unit"),
-    ParameterSpec("dither_hold", 10.0, "Dither: each level holds this long", 1e-3, 1e9, unit="s"),
-    ParameterSpec("dither_seed", 0, "Seed of the dither", 0, 2**31),
-    ParameterSpec("reference_delay", -1.0, "The schedule's times count from here (-1: training_duration + "
+    *parameter_specs(TrainingExcitation, "training."),
+    *parameter_specs(Dither, "dither."),
+    ParameterSpec("reference_delay", -1.0, "The schedule's times count from here (-1: training.duration + "
                   "sample_time, the paper's start after training)", -1.0, 1e9, unit="s"),
-    ParameterSpec("reference_timing", "next", "Aim at z_ref(t_k+1) (next, eq. 23) or z_ref(t_k)", choices=("next", "current")),
-    ParameterSpec("reference_preview", False, "MPC: use the schedule (and setpoints announced ahead) at every "
-                  "predicted sample instead of holding the target over the horizon (eq. 30)"),
+    *parameter_specs(ControllerSettings, include=("reference_timing", "reference_preview")),
     ParameterSpec("reference_ends", [400.0, 700.0, 1000.0, 1500.0],
                   "Schedule: row i of reference_values holds for ends[i-1] < t <= ends[i] (eqs. 42-43)", 0.0, 1e9,
                   unit="s"),
@@ -71,22 +81,12 @@ PARAMETERS = [
     ParameterSpec("reference_initial", [], "l constant references instead of the schedule ([]: the "
                   "schedule); the setpoint topic changes them at run time", -1e12, 1e12, unit="output unit"),
     ParameterSpec("setpoint_min", -math.inf, "Setpoints below this are rejected (range); an output that L takes "
-                  "alone is also held to output_range", -math.inf, math.inf, unit="output unit"),
+                  "alone is also held to output_range", -math.inf, math.inf, unit="output unit", live=True),
     ParameterSpec("setpoint_max", math.inf, "Setpoints above this are rejected (range); an output that L takes "
-                  "alone is also held to output_range", -math.inf, math.inf, unit="output unit"),
-    ParameterSpec("soft_bound_output", -1, "Output index (0..r-1) with a soft bound, -1: none (eq. 44: 2)", -1, 999),
-    ParameterSpec("soft_bound_upper", math.inf, "Soft upper bound (inf: none)", -1e12, math.inf, unit="output unit"),
-    ParameterSpec("soft_bound_lower", -math.inf, "Soft lower bound (-inf: none)", -math.inf, 1e12, unit="output unit"),
-    ParameterSpec("soft_bound_weights", [1e4, 1e2], "Slack penalty [w2 per output unit^2, w1 per output unit]",
-                  0.0, 1e12),
-    ParameterSpec("soft_bound_slack", "per_sample", "One slack per predicted sample (per_sample) or one for the "
-                  "horizon (shared)", choices=("per_sample", "shared")),
-    ParameterSpec("soft_bound_relative_degree", 1, "The bound applies from y_k+d on: d = samples before the inputs "
-                  "reach the output (three tanks, h3: 2)", 1, 10**6),
-    ParameterSpec("soft_bound_margin", 0.0, "Back-off: the QP keeps the prediction this far inside the bound", 0.0,
-                  1e12, unit="output unit"),
-    ParameterSpec("soft_bound_scale", 0.1, "Slack unit of the scaled QP (eps = scale s)", 1e-12, 1e12,
-                  unit="output unit"),
+                  "alone is also held to output_range", -math.inf, math.inf, unit="output unit", live=True),
+    ParameterSpec(SOFT_BOUND_NAMES, [], "Names of the soft output bounds (eq. 44), each set by soft_bounds.<name>.*",
+                  element=str),
+    ParameterGroup(SOFT_BOUND_NAMES, _SOFT_BOUND, tuple(parameter_specs(SoftOutputBound))),
     SAMPLES,
     ParameterSpec("watchdog_samples", 3, "Safe action when the weights are this many samples behind the levels", 1, 10**6),
     ParameterSpec("pumps_off_level", 0.55, "Watchdog: inputs to flow_min when an output is at or above this", -1e12,
@@ -98,6 +98,7 @@ PARAMETERS = [
     writers_parameter("setpoint", ROLE_WRITERS["setpoint"], "operators and tools"),
     CLOCK_TOLERANCE,
     HEALTH_PERIOD,
+    *_deprecated(),
 ]
 
 
@@ -113,7 +114,7 @@ def _selection(p: dict) -> tuple[tuple[float, ...], ...]:
 def reference_delay(p: dict) -> float:
     """Where the schedule's clock starts, s (the default: one sample after training)."""
     delay = p["reference_delay"]
-    return p["training_duration"] + p["sample_time"] if delay < 0 else delay
+    return p["training.duration"] + p["sample_time"] if delay < 0 else delay
 
 
 def _references(p: dict, controlled: int) -> tuple[PiecewiseConstant, ...]:
@@ -132,60 +133,18 @@ def _references(p: dict, controlled: int) -> tuple[PiecewiseConstant, ...]:
     return schedule([end + delay for end in ends], values)
 
 
-def _per_input(p: dict, name: str) -> tuple[float, ...]:
-    """A per-input list parameter: [] (none), one value for all inputs, or m values."""
-    values, inputs = p[name], p["inputs"]
-    if len(values) not in (0, 1, inputs):
-        raise ParameterError(f"parameter '{name}' = {values} is invalid: valid is [], one value, or m = {inputs} "
-                             "values, one per input")
-    return tuple(values) * inputs if len(values) == 1 else tuple(values)
-
-
-def _weights(p: dict, name: str, size: int, what: str) -> tuple[float, ...]:
-    """A weight diagonal: [] or one value (the same for all), or ``size`` values."""
-    values = p[name]
-    if len(values) not in (0, 1, size):
-        raise ParameterError(f"parameter '{name}' = {values} is invalid: valid is one value (for all) or {size} "
-                             f"values, one per {what}")
-    return tuple(values) * size if len(values) == 1 else tuple(values)
-
-
-def _phases(p: dict) -> tuple[float, ...]:
-    """The cosine phases: () for all 0 (the paper's eq. 41), else one per input (one value: for all)."""
-    phases = p["training_phases"]
-    if all(phase == 0.0 for phase in phases):
-        return ()
-    return tuple(phases) * p["inputs"] if len(phases) == 1 else tuple(phases)
+def soft_bounds(p: dict) -> tuple[SoftOutputBound, ...]:
+    """The soft bounds from their parameter groups, ``soft_bounds.<name>.<field>``."""
+    return tuple(from_parameters(SoftOutputBound, p, f"{_SOFT_BOUND}.{name}.", name=name) for name in p[SOFT_BOUND_NAMES])
 
 
 def settings_from_parameters(p: dict) -> ControllerSettings:
-    selection = _selection(p)
-    references = _references(p, len(selection))
-    soft = ()
-    if p["soft_bound_output"] >= 0:
-        upper = p["soft_bound_upper"] if math.isfinite(p["soft_bound_upper"]) else None
-        lower = p["soft_bound_lower"] if math.isfinite(p["soft_bound_lower"]) else None
-        if len(p["soft_bound_weights"]) != 2:
-            raise ParameterError("parameter 'soft_bound_weights' is invalid: valid is [w2, w1]")
-        soft = (SoftOutputBound(p["soft_bound_output"], upper, lower, *p["soft_bound_weights"],
-                                slack=p["soft_bound_slack"], scale=p["soft_bound_scale"],
-                                relative_degree=p["soft_bound_relative_degree"], margin=p["soft_bound_margin"]),)
     for name in ("flow_min", "flow_max"):
         if len(p[name]) != p["inputs"]:
             raise ParameterError(f"parameter '{name}' = {p[name]} is invalid: valid is m = {p['inputs']} values, "
                                  "one bound per input")
-    signals = tuple(s.strip() for s in p["training_signal"].split(",")) if p["training_signal"] else ()
-    if signals == ("cosine",):
-        signals = ()  # the same cosine (eq. 41) on every input: TrainingExcitation's default
-    return ControllerSettings(
-        law=p["law"], selection=selection, horizon=p["horizon"], control_horizon=p["control_horizon"] or None,
-        lower=tuple(p["flow_min"]), upper=tuple(p["flow_max"]), soft_bounds=soft, references=references,
-        training=TrainingExcitation(p["training_duration"], p["training_amplitude"], p["training_offset"],
-                                    p["training_period"], p["inputs"], _phases(p), signals,
-                                    p["training_seed"], p["training_hold"], p["training_harmonics"]),
-        dither=Dither(_per_input(p, "dither_amplitude"), p["dither_hold"], p["dither_seed"]),
-        output_weights=_weights(p, "output_weights", len(selection), "controlled output"),
-        input_weights=_weights(p, "input_weights", p["inputs"], "input"),
-        reference_timing=p["reference_timing"], rank_tolerance=p["rank_tolerance"], qp_backend=p["qp_backend"],
-        preview=p["reference_preview"],
-    )
+    selection = _selection(p)
+    training = from_parameters(TrainingExcitation, p, "training.", inputs=p["inputs"])
+    return from_parameters(ControllerSettings, p, selection=selection, soft_bounds=soft_bounds(p),
+                           references=_references(p, len(selection)), training=training,
+                           dither=from_parameters(Dither, p, "dither."))

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ddpc_common.settings import setting
+
 from .errors import ControllerParameterError
 
 SIGNALS = ("cosine", "prbs", "multisine")
@@ -36,18 +38,27 @@ def _binary_levels(seed: int, index: int, count: int) -> np.ndarray:
 class TrainingExcitation:
     """u(t) for 0 <= t <= duration (see the module docstring); ``__call__`` gives the (m,) inputs."""
 
-    duration: float = 100.0  # s
-    amplitude: float = 2e-5  # m^3/s
-    offset: float = 8e-5  # m^3/s
-    period: float = 100.0  # s, cosine period and multisine fundamental period
-    inputs: int = 2
-    phases: tuple[float, ...] = ()  # rad, cosine only (empty: all 0, the paper's Q1 = Q2)
-    signals: tuple[str, ...] = ()  # one per input, or one for all (empty: cosine)
-    seed: int = 0
-    hold: float = 10.0  # s, PRBS: each level holds this long
-    harmonics: int = 3  # multisine: sines per input
+    duration: float = setting(100.0, "Training phase 0 <= t <= this (eq. 41)", unit="s", minimum=0.0, maximum=1e9)
+    amplitude: float = setting(2e-5, "Excitation amplitude (eq. 41)", unit="input unit", minimum=0.0, maximum=1e12)
+    offset: float = setting(8e-5, "Excitation offset (eq. 41)", unit="input unit", minimum=-1e12, maximum=1e12)
+    period: float = setting(100.0, "Cosine period (eq. 41), multisine fundamental period", unit="s", minimum=1e-3,
+                            maximum=1e9)
+    inputs: int = 2  # m, the node's `inputs`
+    phases: tuple[float, ...] = setting((), "Phase of each input's cosine, or one for all ([] or all 0: the paper's "
+                                        "Q1 = Q2, eq. 41)", unit="rad", minimum=-1e3, maximum=1e3)
+    signals: tuple[str, ...] = setting((), f"Excitation of each input, one of {list(SIGNALS)}: one for all inputs "
+                                       "or one per input ([]: cosine, eq. 41)", element=str)
+    seed: int = setting(0, "Seed of the PRBS levels and the multisine phases", minimum=0, maximum=2**31)
+    hold: float = setting(10.0, "PRBS: each level holds this long", unit="s", minimum=1e-3, maximum=1e9)
+    harmonics: int = setting(3, "Multisine: sines per input (input i takes harmonics i+1, i+1+m, ...)", minimum=1,
+                             maximum=1000)
 
     def __post_init__(self) -> None:
+        # one phase for all inputs, and all 0 (the paper's) as none; the paper's cosine on every input as none
+        phases = tuple(self.phases) * self.inputs if len(self.phases) == 1 else tuple(self.phases)
+        object.__setattr__(self, "phases", () if all(p == 0.0 for p in phases) else phases)
+        signals = tuple(self.signals)
+        object.__setattr__(self, "signals", () if all(s == "cosine" for s in signals) else signals)
         if not (math.isfinite(self.duration) and self.duration >= 0):
             raise ControllerParameterError(f"training duration={self.duration!r} is invalid: finite and >= 0 s")
         if not (math.isfinite(self.period) and self.period > 0):
@@ -107,13 +118,16 @@ class Dither:
     """A small PRBS added to the law's inputs during control: +- amplitude_i, held ``hold`` s.
 
     It keeps the inputs' difference excited after training, at the cost of
-    tracking (README, "Excitation"). ``amplitudes`` is one value per input;
-    all zeros (the default) is no dither.
+    tracking (README, "Excitation"). ``amplitudes`` is one value per input
+    (:meth:`for_inputs` spreads one value over all); none or all zeros (the
+    default) is no dither.
     """
 
-    amplitudes: tuple[float, ...] = ()
-    hold: float = 10.0  # s
-    seed: int = 0
+    amplitudes: tuple[float, ...] = setting((), "During control, add a PRBS of +- this to each input ([] or 0: "
+                                            "none; one value for all inputs or one per input)", unit="input unit",
+                                            minimum=0.0, maximum=1e12)
+    hold: float = setting(10.0, "Dither: each level holds this long", unit="s", minimum=1e-3, maximum=1e9)
+    seed: int = setting(0, "Seed of the dither", minimum=0, maximum=2**31)
 
     def __post_init__(self) -> None:
         if any(not (math.isfinite(a) and a >= 0) for a in self.amplitudes):
@@ -121,6 +135,12 @@ class Dither:
                                            "values >= 0, one per input")
         if not (math.isfinite(self.hold) and self.hold > 0):
             raise ControllerParameterError(f"dither hold={self.hold!r} is invalid: finite and > 0 s")
+
+    def for_inputs(self, inputs: int) -> Dither:
+        """This dither with one amplitude per input (a single value taken for all ``inputs``)."""
+        if len(self.amplitudes) == 1 and inputs > 1:
+            return Dither(self.amplitudes * inputs, self.hold, self.seed)
+        return self
 
     @property
     def active(self) -> bool:

@@ -49,7 +49,7 @@ class PredictiveController:
     to the min-LS law (eq. 28) and reports why in ``fallback_reason``.
     """
 
-    def __init__(self, dims: NetworkDimensions, selection, lower, upper, horizon: int = 20,
+    def __init__(self, dims: NetworkDimensions, selection, lower, upper, horizon: int,
                  control_horizon: int | None = None, output_weight=None, input_weight=None,
                  soft_bounds: tuple[SoftOutputBound, ...] = (), backend_factory=DaqpBackend,
                  rank_tolerance: float = 1e-9):

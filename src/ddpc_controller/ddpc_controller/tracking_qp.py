@@ -37,10 +37,13 @@ default, traded tracking badly; README, "Soft output constraints", has the figur
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
+from ddpc_common.settings import setting
 
 from .errors import ControllerParameterError
 
@@ -53,32 +56,50 @@ class SoftOutputBound:
 
     The violation eps >= 0 costs 1/2 w2 eps^2 + w1 eps, per predicted sample
     (``slack="per_sample"``) or once for the horizon's worst (``"shared"``).
+    A node declares each field as ``soft_bounds.<name>.<field>``; an infinite
+    ``upper`` or ``lower`` is no bound on that side.
     """
 
-    output: int
-    upper: float | None = None
-    lower: float | None = None
-    quadratic_weight: float = 1e4  # w2, per m^2 (Q^PC = I weighs errors per m^2)
-    linear_weight: float = 1e2  # w1, per m
-    slack: str = "per_sample"
-    scale: float = 0.1  # m per slack unit: eps = scale s
+    output: int = setting(0, "Output index y[output] (0..r-1) the bound applies to (eq. 44: h3 is 2)", minimum=0,
+                          maximum=999)
+    upper: float = setting(math.inf, "Soft upper bound (inf: none)", unit="output unit", minimum=-1e12,
+                           maximum=math.inf, live=True)
+    lower: float = setting(-math.inf, "Soft lower bound (-inf: none)", unit="output unit", minimum=-math.inf,
+                           maximum=1e12, live=True)
+    quadratic_weight: float = setting(1e4, "w2, slack penalty per output unit^2 (Q^PC = I weighs errors per m^2)",
+                                      minimum=0.0, maximum=1e12, live=True)
+    linear_weight: float = setting(1e2, "w1, slack penalty per output unit", minimum=0.0, maximum=1e12, live=True)
+    slack: str = setting("per_sample", "One slack per predicted sample (per_sample) or one for the horizon (shared)",
+                         choices=SLACKS)
+    scale: float = setting(0.1, "Slack unit of the scaled QP (eps = scale s)", unit="output unit", minimum=1e-12,
+                           maximum=1e12)
     # The bound applies to y_k+relative_degree .. y_k+n_p-1: an output that the inputs reach only after d samples
     # (h3 of the three tanks: d = 2) has y_k+1 .. y_k+d-1 fixed by the present state, and rows for them would only
     # feed the noise of their estimated input gains to the QP (bang-bang moves, see the module docstring).
-    relative_degree: int = 1
-    margin: float = 0.0  # back-off, output unit: the QP bounds y <= upper - margin and y >= lower + margin
+    relative_degree: int = setting(1, "The bound applies from y_k+d on: d = samples before the inputs reach the "
+                                   "output (three tanks, h3: 2)", minimum=1, maximum=10**6)
+    margin: float = setting(0.0, "Back-off: the QP keeps the prediction this far inside the bound", unit="output unit",
+                            minimum=0.0, maximum=1e12, live=True)
+    name: str = "bound"  # the node parameters' group: soft_bounds.<name>.upper
+
+    @property
+    def has_upper(self) -> bool:
+        return self.upper < math.inf
+
+    @property
+    def has_lower(self) -> bool:
+        return self.lower > -math.inf
 
     def check(self, outputs: int) -> None:
         """Raise ControllerParameterError unless the bound fits r = ``outputs`` measured outputs."""
         if not (0 <= self.output < outputs):
             raise ControllerParameterError(f"soft bound output index {self.output} is invalid: valid range 0..{outputs - 1}")
-        if self.upper is None and self.lower is None:
+        if not (self.has_upper or self.has_lower):
             raise ControllerParameterError("soft bound needs an upper or a lower value")
         for name in ("upper", "lower"):
-            value = getattr(self, name)
-            if value is not None and not np.isfinite(value):
-                raise ControllerParameterError(f"soft bound {name}={value!r} must be finite")
-        if self.upper is not None and self.lower is not None and self.lower >= self.upper:
+            if np.isnan(getattr(self, name)):
+                raise ControllerParameterError(f"soft bound {name}=nan is invalid: valid is a number (inf: none)")
+        if self.has_upper and self.has_lower and self.lower >= self.upper:
             raise ControllerParameterError(f"soft bound lower={self.lower} must be < upper={self.upper}")
         if not (self.quadratic_weight > 0 and self.linear_weight >= 0):
             raise ControllerParameterError("soft bound weights need quadratic_weight > 0 and linear_weight >= 0")
@@ -91,7 +112,7 @@ class SoftOutputBound:
                                            "an integer >= 1")
         if not (np.isfinite(self.margin) and self.margin >= 0):
             raise ControllerParameterError(f"soft bound margin={self.margin!r} is invalid: valid is a finite value >= 0")
-        if self.upper is not None and self.lower is not None and self.lower + self.margin >= self.upper - self.margin:
+        if self.has_upper and self.has_lower and self.lower + self.margin >= self.upper - self.margin:
             raise ControllerParameterError(f"soft bound margin={self.margin} leaves no room between lower={self.lower} "
                                            f"and upper={self.upper}")
 
@@ -198,9 +219,9 @@ class TrackingQp:
         """(output, sign, bound value with its margin, bound) per soft bound side: sign +1 upper, -1 lower."""
         rows = []
         for bound in soft_bounds:
-            if bound.upper is not None:
+            if bound.has_upper:
                 rows.append((bound.output, 1.0, bound.upper - bound.margin, bound))
-            if bound.lower is not None:
+            if bound.has_lower:
                 rows.append((bound.output, -1.0, bound.lower + bound.margin, bound))
         return rows
 

@@ -41,13 +41,6 @@
     control_horizon: 0
     qp_backend: daqp
     rank_tolerance: 1.0e-09
-    selection:
-    - 1.0
-    - 0.0
-    - 0.0
-    - 0.0
-    - 1.0
-    - 0.0
     flow_min:
     - 0.0
     - 0.0
@@ -56,21 +49,30 @@
     - 0.0001
     output_weights: []
     input_weights: []
-    training_duration: 100.0
-    training_amplitude: 2.0e-05
-    training_offset: 8.0e-05
-    training_period: 100.0
-    training_phases: []
-    training_signal: cosine
-    training_seed: 0
-    training_hold: 10.0
-    training_harmonics: 3
-    dither_amplitude: []
-    dither_hold: 10.0
-    dither_seed: 0
-    reference_delay: 105.0
     reference_timing: next
     reference_preview: false
+    selection:
+    - 1.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 1.0
+    - 0.0
+    training:
+      duration: 100.0
+      amplitude: 2.0e-05
+      offset: 8.0e-05
+      period: 100.0
+      phases: []
+      signals: []
+      seed: 0
+      hold: 10.0
+      harmonics: 3
+    dither:
+      amplitudes: []
+      hold: 10.0
+      seed: 0
+    reference_delay: 105.0
     reference_ends:
     - 400.0
     - 700.0
@@ -87,13 +89,4 @@
     - 0.05
     setpoint_min: 0.0
     setpoint_max: 0.6
-    soft_bound_output: -1
-    soft_bound_upper: .inf
-    soft_bound_lower: -.inf
-    soft_bound_weights:
-    - 10000.0
-    - 100.0
-    soft_bound_slack: per_sample
-    soft_bound_relative_degree: 1
-    soft_bound_margin: 0.0
-    soft_bound_scale: 0.1
+    soft_bound_names: []

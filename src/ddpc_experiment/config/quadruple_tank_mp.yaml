@@ -46,6 +46,16 @@
     control_horizon: 0
     qp_backend: daqp
     rank_tolerance: 1.0e-09
+    flow_min:
+    - 0.0
+    - 0.0
+    flow_max:
+    - 3.0e-05
+    - 3.0e-05
+    output_weights: []
+    input_weights: []
+    reference_timing: next
+    reference_preview: false
     selection:
     - 1.0
     - 0.0
@@ -55,29 +65,21 @@
     - 1.0
     - 0.0
     - 0.0
-    flow_min:
-    - 0.0
-    - 0.0
-    flow_max:
-    - 3.0e-05
-    - 3.0e-05
-    output_weights: []
-    input_weights: []
-    training_duration: 200.0
-    training_amplitude: 3.0e-06
-    training_offset: 1.0e-05
-    training_period: 100.0
-    training_phases: []
-    training_signal: cosine
-    training_seed: 0
-    training_hold: 10.0
-    training_harmonics: 3
-    dither_amplitude: []
-    dither_hold: 10.0
-    dither_seed: 0
+    training:
+      duration: 200.0
+      amplitude: 3.0e-06
+      offset: 1.0e-05
+      period: 100.0
+      phases: []
+      signals: []
+      seed: 0
+      hold: 10.0
+      harmonics: 3
+    dither:
+      amplitudes: []
+      hold: 10.0
+      seed: 0
     reference_delay: 205.0
-    reference_timing: next
-    reference_preview: false
     reference_ends:
     - 600.0
     - 1000.0
@@ -97,13 +99,4 @@
     - 0.128
     setpoint_min: 0.0
     setpoint_max: 0.2
-    soft_bound_output: -1
-    soft_bound_upper: .inf
-    soft_bound_lower: -.inf
-    soft_bound_weights:
-    - 10000.0
-    - 100.0
-    soft_bound_slack: per_sample
-    soft_bound_relative_degree: 1
-    soft_bound_margin: 0.0
-    soft_bound_scale: 0.1
+    soft_bound_names: []

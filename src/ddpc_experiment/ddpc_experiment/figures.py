@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import matplotlib
 import numpy as np
 
@@ -82,12 +84,12 @@ def runs_figure(runs, path: str) -> str:
                         linewidth=0.8, label=f"{label}: reference")
             for bound in run_scenario.controller.soft_bounds:
                 for value, kind in ((bound.upper, "upper"), (bound.lower, "lower")):
-                    if bound.output == i and value is not None:
+                    if bound.output == i and math.isfinite(value):
                         ax.axhline(value, color=color, linestyle=":", label=f"{label}: soft {kind} bound {value:g}")
         for j in range(inputs):
             ax = axes[outputs + j, 0]
             ax.step(trajectory.times, trajectory.flows[:, j], where="post", color=color, label=label)
-            for value in (run_scenario.controller.lower[j], run_scenario.controller.upper[j]):
+            for value in (run_scenario.controller.flow_min[j], run_scenario.controller.flow_max[j]):
                 ax.axhline(value, color=color, linestyle=":", linewidth=0.8)
     for i in range(outputs):
         axes[i, 0].set_ylabel(f"output {i + 1}\n(level, m)")

@@ -14,6 +14,7 @@ the same :meth:`ParameterSpec.coerce`.
 from __future__ import annotations
 
 import atexit
+import dataclasses
 import os
 import time
 
@@ -30,7 +31,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from .. import contract, health
 from ..node_base import NodeExecutor
-from ..parameters import ParameterSpec
+from ..parameters import ParameterSpec, declared, renamed_overrides
 from ..qos import QUEUE_DEPTH, READER_DEPTH
 from ..writers import GRAPH_GRACE, UNKNOWN_NODE_NAMES, MessageSource, Writer
 
@@ -51,7 +52,7 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     result = ParameterDescriptor(description=spec.text, read_only=True,
                                  dynamic_typing=spec.kind in (float, list))
     if spec.kind is list:  # what `ros2 param describe` shows, also for an empty default (rclpy: a byte array)
-        result.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+        result.type = _array_type(spec)
     if spec.minimum is not None and spec.maximum is not None and spec.kind is int:
         result.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
     elif spec.minimum is not None and spec.maximum is not None and spec.kind is float:
@@ -60,6 +61,10 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     if spec.kind in (float, list) or spec.choices:
         result.additional_constraints = spec.valid_range()
     return result
+
+
+def _array_type(spec: ParameterSpec) -> int:
+    return ParameterType.PARAMETER_STRING_ARRAY if spec.element is str else ParameterType.PARAMETER_DOUBLE_ARRAY
 
 
 def _declare(node: Node, spec: ParameterSpec):
@@ -75,10 +80,11 @@ def _declare(node: Node, spec: ParameterSpec):
     if unset or (override is None and not spec.default):
         # rclpy's declare_parameter types any empty list a byte array, and has no public way to declare an
         # empty double array: declare it typed, as declare_parameters does internally
-        node._declare_parameter_common([Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, [])],
-                                       {spec.name: descriptor(spec)})
+        kind = Parameter.Type.STRING_ARRAY if spec.element is str else Parameter.Type.DOUBLE_ARRAY
+        node._declare_parameter_common([Parameter(spec.name, kind, [])], {spec.name: descriptor(spec)})
         return []
-    return node.declare_parameter(spec.name, [float(v) for v in spec.default], descriptor(spec)).value
+    default = [str(v) for v in spec.default] if spec.element is str else [float(v) for v in spec.default]
+    return node.declare_parameter(spec.name, default, descriptor(spec)).value
 
 
 def ensure_init(args=None, own_signals: bool = False) -> None:
@@ -113,7 +119,12 @@ class RclpyNodeContext:
         self._subscriptions = {}
         self._unnamed_since = {}  # writer gid -> when the graph first showed it without a node
         self.parameters = {}
-        for spec in specs:
+        items = list(specs)
+        overrides = {name: parameter.value for name, parameter in node._parameter_overrides.items()}
+        deprecated = renamed_overrides(items, overrides, self.logger)  # old names, mapped onto the new ones
+        for spec in declared(items, self.parameters):
+            if spec.name in deprecated:
+                spec = dataclasses.replace(spec, default=spec.coerce(deprecated[spec.name]))
             self.parameters[spec.name] = spec.coerce(_declare(node, spec))
 
     def publisher(self, spec: contract.TopicSpec):

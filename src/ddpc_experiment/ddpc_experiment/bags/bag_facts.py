@@ -22,6 +22,8 @@ import numpy as np
 
 from ddpc_common import contract
 from ddpc_common.contract import full_topic
+from ddpc_common.parameters import declared as declared_specs
+from ddpc_common.parameters import renamed_overrides
 from ddpc_controller.controller_parameters import PARAMETERS, settings_from_parameters
 from ddpc_experiment.bags.bag import TYPESTORE, BagContents
 from ddpc_experiment.errors import ScenarioError
@@ -105,8 +107,11 @@ def scenario_for_bag(base: Scenario, facts: BagFacts, base_source: str, recorded
                                                                                sample_time=facts.sample_time))
         facts.sources["sample time"] = "the levels' times" if facts.sample_time else base_source
         if facts.controller_parameters:
-            declared = {spec.name: spec.coerce(facts.controller_parameters.get(spec.name, spec.default))
-                        for spec in PARAMETERS}
+            recorded = dict(facts.controller_parameters)
+            recorded.update(renamed_overrides(PARAMETERS, recorded))  # a bag of the release before
+            declared: dict = {}
+            for spec in declared_specs(PARAMETERS, declared):
+                declared[spec.name] = spec.coerce(recorded.get(spec.name, spec.default))
             scenario = dataclasses.replace(scenario, controller=settings_from_parameters(declared))
             facts.sources["controller settings (law, horizon, soft bounds, weights)"] = \
                 "the controller's /parameter_events"

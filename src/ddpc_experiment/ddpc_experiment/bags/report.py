@@ -72,5 +72,5 @@ def load_run(bag, config: str | None = None, namespace: str | None = None) -> Lo
 def describe(scenario) -> str:
     ctl = scenario.controller
     name = "min-LS" if ctl.law == "minls" else f"MPC n_p={ctl.horizon}"
-    bounds = [f"h{b.output + 1} <= {b.upper:g} m" for b in ctl.soft_bounds if b.upper is not None]
+    bounds = [f"h{b.output + 1} <= {b.upper:g} m" for b in ctl.soft_bounds if b.has_upper]
     return name + (f", {', '.join(bounds)}" if bounds else "")

@@ -10,7 +10,9 @@ import time
 
 import numpy as np
 
+from ddpc_common.settings import default_of
 from ddpc_controller import predictive
+from ddpc_controller.controller import ControllerSettings
 from ddpc_controller.errors import QpError
 from ddpc_controller.minls import MinNormLeastSquaresController
 from ddpc_controller.predictive import PredictiveController
@@ -59,7 +61,7 @@ def estimator_update(repetitions: int = 3000) -> list[dict]:
     return rows
 
 
-def control_states(horizon: int = 20):
+def control_states(horizon: int = default_of(ControllerSettings, "horizon")):
     """(weights, ybar, ubar, reference) at every MPC sample of the paper run: realistic QPs."""
     states = []
     original = predictive.PredictiveController.make_step
@@ -88,7 +90,7 @@ def constrained_cycle(backends=("osqp", "daqp"), preview: bool = False) -> list[
     rows = []
     for backend in backends:
         scenario = scenario_for("mpc", 20, constrained=True, qp_backend=backend)
-        scenario = dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, preview=preview))
+        scenario = dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, reference_preview=preview))
         totals, solves, statuses = [], [], {}
         original = predictive.PredictiveController.make_step
 
@@ -121,7 +123,7 @@ def control_cycle(horizons=(5, 10, 15, 20, 25), rounds: int = 3) -> list[dict]:
     OSQP's first moves are compared with DAQP's (in units of Q_max).
     """
     dims = NetworkDimensions(3, 2, 5, 5)
-    states = control_states(20)
+    states = control_states()
     minls = MinNormLeastSquaresController(dims, SELECTION, [0, 0], [1e-4, 1e-4])
     calls = [(s[0], s[1], s[2], s[3]) for s in states] * rounds
     rows = [{"law": "minls", "np": None, "total": stats(_time_calls(minls.make_step, calls, warmup=20))}]

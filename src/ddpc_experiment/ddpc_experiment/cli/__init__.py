@@ -13,13 +13,14 @@ import argparse
 import os
 import sys
 
+from ddpc_common.settings import default_of
 from ddpc_controller.controller import LAWS, ControllerSettings
 from ddpc_controller.qp import BACKENDS
 from ddpc_experiment.cli import common, results, runs, tools
 from ddpc_experiment.cli.common import BAG_ERRORS, ROOT
 
 QP_BACKENDS = tuple(sorted(BACKENDS))
-DEFAULT_BACKEND = ControllerSettings.__dataclass_fields__["qp_backend"].default
+DEFAULT_BACKEND = default_of(ControllerSettings, "qp_backend")
 
 
 def _scenario_options(what: str = "scenario YAML (default: the paper's, scenarios/paper.yaml)",
@@ -124,7 +125,8 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
             "installed params files")
     excitation = command("excitation", results.cmd_excitation, "the paper's MPC under each training excitation "
                          "(the table in \"Excitation\")")
-    excitation.add_argument("--horizon", "--np", dest="horizon", type=int, default=20, metavar="N", help="prediction horizon n_p")
+    excitation.add_argument("--horizon", "--np", dest="horizon", type=int, default=default_of(ControllerSettings, "horizon"),
+                            metavar="N", help="prediction horizon n_p (horizon)")
     compare = command("compare", results.cmd_compare, "min-LS, PC, PC with preview, CFDL-MFAC, DeePC and (with "
                       "`make peers`) a true-model NMPC on one scenario: a table and one overlay figure (\"Compared "
                       "with other controllers\"; `make compare` runs four)",

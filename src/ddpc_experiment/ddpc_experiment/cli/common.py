@@ -42,7 +42,7 @@ def scenario_from_args(args):
         changes["law"] = args.controller
     if args.horizon is not None:
         changes["horizon"] = args.horizon
-        changes["control_horizon"] = None
+        changes["control_horizon"] = 0
     if args.control_horizon is not None:
         changes["control_horizon"] = args.control_horizon
     if args.qp_backend:

@@ -60,7 +60,7 @@ def cmd_compare(args) -> int:
     else:
         mfac = None
     rows, notes = compare.compare_rows(scenario, tuple(args.deepc_samples), args.deepc_seed, mfac)
-    bound = next((b for b in scenario.controller.soft_bounds if b.upper is not None), None)
+    bound = next((b for b in scenario.controller.soft_bounds if b.has_upper), None)
     bounded = f"h{bound.output + 1} (bound {bound.upper:g})" if bound else "h3" if scenario.dims.outputs == 3 else \
         f"h{min(2, scenario.dims.outputs - 1) + 1}"
     name = Path(args.config).stem if args.config else "paper"

@@ -84,7 +84,7 @@ def _paper_figures(runs, out_dir):
     written = [figure2([(label, t) for label, s, t in runs if not s.controller.soft_bounds],
                        str(Path(out_dir) / "figure2.png"))]
     pcs = [(label, s, t) for label, s, t in runs if s.controller.law == "mpc"]
-    bounds = [b.upper for _, s, _ in pcs for b in s.controller.soft_bounds if b.output == 2 and b.upper is not None]
+    bounds = [b.upper for _, s, _ in pcs for b in s.controller.soft_bounds if b.output == 2 and b.has_upper]
     written.append(figure3([(label, t) for label, _, t in pcs], min(bounds), str(Path(out_dir) / "figure3.png")))
     return written
 

@@ -48,7 +48,7 @@ def compute_metrics(trajectory, scenario, h3_bound: float | None = None) -> Metr
     control = ~np.asarray(trajectory.training)[counted]
     flows = np.asarray(trajectory.flows)[counted]
     errors = errors[counted]
-    upper_bounds = [b for b in scenario.controller.soft_bounds if b.upper is not None]
+    upper_bounds = [b for b in scenario.controller.soft_bounds if b.has_upper]
     watched = upper_bounds[0].output if upper_bounds else min(PAPER_BOUNDED_OUTPUT, levels.shape[1] - 1)
     h3 = levels[counted, watched]
     if h3_bound is None:

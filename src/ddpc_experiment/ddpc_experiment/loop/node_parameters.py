@@ -5,7 +5,6 @@ node-stack tests equal the in-process figures to 1e-12."""
 from __future__ import annotations
 
 import json
-import math
 
 from ddpc_common import contract
 from ddpc_common.settings import parameter_values
@@ -34,9 +33,6 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
     plant = scenario.plant
     ctl = scenario.controller
     samples = scenario.samples
-    if len(ctl.soft_bounds) > 1:
-        raise ValueError("the controller node takes at most one soft output bound")
-    soft = ctl.soft_bounds[0] if ctl.soft_bounds else None
     ends, rows = schedule_table(ctl.references)
     timing = {"sample_time": plant.sample_time, "mode": mode, "rate": rate, "samples": samples,
               "initial_levels": list(scenario.initial_levels),
@@ -51,32 +47,16 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "mode": mode, "samples": samples,
         },
         "controller": {
-            "law": ctl.law, "horizon": ctl.horizon, "control_horizon": ctl.control_horizon or 0,
-            "qp_backend": ctl.qp_backend, "rank_tolerance": ctl.rank_tolerance,
+            **parameter_values(ctl), "selection": [float(v) for row in ctl.selection for v in row],
             "outputs": scenario.dims.outputs, "inputs": scenario.dims.inputs,
-            "selection": [float(v) for row in ctl.selection for v in row],
-            "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,
-            "sample_time": plant.sample_time, "flow_min": list(ctl.lower), "flow_max": list(ctl.upper),
-            "output_weights": list(ctl.output_weights), "input_weights": list(ctl.input_weights),
-            "training_duration": ctl.training.duration, "training_amplitude": ctl.training.amplitude,
-            "training_offset": ctl.training.offset, "training_period": ctl.training.period,
-            "training_phases": list(ctl.training.phases),
-            "training_signal": ",".join(ctl.training.signals) or "cosine", "training_seed": ctl.training.seed,
-            "training_hold": ctl.training.hold, "training_harmonics": ctl.training.harmonics,
-            "dither_amplitude": list(ctl.dither.amplitudes), "dither_hold": ctl.dither.hold,
-            "dither_seed": ctl.dither.seed,
-            "reference_delay": scenario.time_offset, "reference_timing": ctl.reference_timing,
-            "reference_preview": ctl.preview,
+            "output_lags": scenario.output_lags, "input_lags": scenario.input_lags, "sample_time": plant.sample_time,
+            **parameter_values(ctl.training, "training."), **parameter_values(ctl.dither, "dither."),
+            "reference_delay": scenario.time_offset,
             "reference_ends": list(ends), "reference_values": [value for row in rows for value in row],
             "setpoint_min": 0.0, "setpoint_max": plant.max_level,  # an operator's setpoint within the tanks
-            "soft_bound_output": soft.output if soft else -1,
-            "soft_bound_upper": soft.upper if soft and soft.upper is not None else math.inf,
-            "soft_bound_lower": soft.lower if soft and soft.lower is not None else -math.inf,
-            "soft_bound_weights": [soft.quadratic_weight, soft.linear_weight] if soft else [1e4, 1e2],
-            "soft_bound_slack": soft.slack if soft else "per_sample",
-            "soft_bound_relative_degree": soft.relative_degree if soft else 1,
-            "soft_bound_margin": soft.margin if soft else 0.0,
-            "soft_bound_scale": soft.scale if soft else 0.1,
+            "soft_bound_names": [bound.name for bound in ctl.soft_bounds],
+            **{name: value for bound in ctl.soft_bounds
+               for name, value in parameter_values(bound, f"soft_bounds.{bound.name}.").items()},
             "samples": samples,
         },
     }

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from ddpc_common.settings import default_of
+from ddpc_controller.controller import ControllerSettings
 from ddpc_controller.tracking_qp import SoftOutputBound
 from ddpc_experiment.loop.scenario import Scenario
 
@@ -17,14 +19,15 @@ def paper_h3_bound(upper: float = H3_BOUND) -> SoftOutputBound:
     degree 2) and y_k+1 is left out; the 1 mm back-off covers the network's
     two-step prediction error when h3 first comes up to the bound.
     """
-    return SoftOutputBound(output=2, upper=upper, relative_degree=2, margin=1e-3)
+    return SoftOutputBound(output=2, upper=upper, relative_degree=2, margin=1e-3, name="h3")
 
 
 def scenario_for(law: str, horizon: int | None = None, constrained: bool = False, base: Scenario | None = None,
-                 qp_backend: str = "daqp") -> Scenario:
+                 qp_backend: str = default_of(ControllerSettings, "qp_backend")) -> Scenario:
     """The paper scenario with the given controller; h3 <= 0.3 m as a soft bound when ``constrained``."""
     base = base or Scenario()
     soft = (paper_h3_bound(H3_BOUND),) if constrained else ()
-    settings = dataclasses.replace(base.controller, law=law, horizon=horizon or 20, control_horizon=None,
+    settings = dataclasses.replace(base.controller, law=law, horizon=horizon or default_of(ControllerSettings, "horizon"),
+                                   control_horizon=0,
                                    soft_bounds=soft, qp_backend=qp_backend)
     return dataclasses.replace(base, controller=settings)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import yaml
 
+from ddpc_common.parameters import nested
 from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.scenario_file import load_scenario
@@ -41,8 +42,9 @@ def sections(scenario: Scenario) -> dict:
                 shared[name] = value
             else:
                 own[role][name] = value
-    result = {"/**": {"ros__parameters": shared}}
-    result.update({f"/**/{executables[role]}": {"ros__parameters": values} for role, values in own.items() if values})
+    result = {"/**": {"ros__parameters": nested(shared)}}
+    result.update({f"/**/{executables[role]}": {"ros__parameters": nested(values)} for role, values in own.items()
+                   if values})
     return result
 
 

@@ -7,13 +7,17 @@ field, the value and what is valid.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import logging
 import math
 
 import yaml
 
+from ddpc_common.errors import ParameterError
+from ddpc_common.settings import from_parameters, parameter_specs, parameter_values, setting_names
 from ddpc_controller.controller import ControllerSettings
-from ddpc_controller.excitation import SIGNALS, Dither, TrainingExcitation
+from ddpc_controller.excitation import Dither, TrainingExcitation
 from ddpc_controller.references import PiecewiseConstant
 from ddpc_controller.tracking_qp import SoftOutputBound
 from ddpc_estimator.kalman import FilterSettings
@@ -23,6 +27,7 @@ from ddpc_experiment.loop.scenario import PLANT_MODELS, Scenario, plant_model
 from ddpc_experiment.loop.scenario_fields import check_fields
 from ddpc_plant.events import event_to_dict, events_from_dicts
 
+LOG = logging.getLogger("ddpc.scenario")
 PLANT_KEYS = {name: {f.name for f in dataclasses.fields(kind)} | {"model"}
               for name, (kind, _, _) in PLANT_MODELS.items()}
 SECTIONS = {
@@ -31,18 +36,19 @@ SECTIONS = {
     "duration": None,
     "network": {"output_lags", "input_lags"},
     "estimator": {"alpha", "beta", "initial_covariance", "initial_weights", "filter"},
-    "training": {"duration", "amplitude", "offset", "period", "inside_duration", "signal", "phases", "seed", "hold",
-                 "harmonics"},
-    "references": {"profiles", "timing", "preview"},
-    "controller": {"law", "horizon", "control_horizon", "qp_backend", "rank_tolerance", "flow_min", "flow_max",
-                   "soft_bounds", "selection", "output_weights", "input_weights", "dither"},
+    "training": {*setting_names(TrainingExcitation), "inside_duration"},
+    "references": {"profiles"},
+    "controller": {*setting_names(ControllerSettings), "soft_bounds", "selection", "dither"},
     "metrics": {"samples", "error_alignment"},
     "events": None,  # a list of events (ddpc_plant/events.py; README, "Scenario events")
 }
-SOFT_BOUND_KEYS = {"output", "upper", "lower", "quadratic_weight", "linear_weight", "slack", "scale",
-                   "relative_degree", "margin"}
+SOFT_BOUND_KEYS = set(setting_names(SoftOutputBound))
 REFERENCE_KEYS = {"ends", "values"}
-DITHER_KEYS = {"amplitude", "hold", "seed"}
+DITHER_KEYS = set(setting_names(Dither))
+# the keys of the release before (one name per idea now): old path -> new path, taken with a warning
+RENAMED_FIELDS = {"training.signal": "training.signals", "controller.dither.amplitude": "controller.dither.amplitudes",
+                  "references.timing": "controller.reference_timing",
+                  "references.preview": "controller.reference_preview"}
 
 
 def _check_keys(where: str, mapping, allowed: set[str]) -> dict:
@@ -80,34 +86,64 @@ def _estimator(est: dict, base: FilterSettings) -> FilterSettings:
     )
 
 
-def _signals(value) -> tuple[str, ...]:
-    """training.signal: one name for every input, or a list of one per input."""
-    names = [value] if isinstance(value, str) else value
-    if not isinstance(names, (list, tuple)) or not all(isinstance(n, str) for n in names):
-        raise ScenarioError(f"scenario field 'training.signal' = {value!r} is invalid: expected one of "
-                            f"{list(SIGNALS)} or a list of them, one per input")
-    return () if tuple(names) == ("cosine",) else tuple(names)  # (): the paper's cosine on every input
+def _renamed(data: dict) -> dict:
+    """``data`` with the previous release's keys moved to their new names (each warned about)."""
+    data = copy.deepcopy(data)
+    for old, new in RENAMED_FIELDS.items():
+        section, key = old.rsplit(".", 1)
+        parent = data
+        for part in section.split("."):
+            parent = parent.get(part) if isinstance(parent, dict) else None
+        if not isinstance(parent, dict) or key not in parent:
+            continue
+        LOG.warning("scenario field '%s' is deprecated and will be removed in the next release: use '%s'", old, new)
+        value = parent.pop(key)
+        target = data
+        for part in new.split(".")[:-1]:
+            target = target.setdefault(part, {})
+        target.setdefault(new.split(".")[-1], value)
+    bounds = (data.get("controller") or {}).get("soft_bounds") if isinstance(data.get("controller"), dict) else None
+    if isinstance(bounds, list):  # the list form of the release before: named by position
+        LOG.warning("scenario field 'controller.soft_bounds' as a list is deprecated: write a mapping of named "
+                    "bounds, e.g. {h3: {output: 2, upper: 0.3}}")
+        data["controller"]["soft_bounds"] = {f"bound{i}" if len(bounds) > 1 else "bound": bound
+                                             for i, bound in enumerate(bounds)}
+    return data
 
 
-def _training(train: dict, base: TrainingExcitation, inputs: int) -> TrainingExcitation:
-    numbers = {name: _number(f"training.{name}", train.get(name, getattr(base, name)))
-               for name in ("duration", "amplitude", "offset", "period", "hold")}
-    return TrainingExcitation(**numbers, inputs=inputs,
-                              phases=_numbers("training.phases", train.get("phases", base.phases)),
-                              signals=_signals(train.get("signal", list(base.signals) or "cosine")),
-                              seed=_number("training.seed", train.get("seed", base.seed), integer=True),
-                              harmonics=_number("training.harmonics", train.get("harmonics", base.harmonics),
-                                                integer=True))
+def _settings(where: str, section: dict, base, **extra):
+    """``base``'s settings class built from ``section`` over ``base``'s values, each key checked against the
+    node parameter its field declares (one value stands for a list of one per input)."""
+    specs = {spec.name: spec for spec in parameter_specs(type(base))}
+    values = parameter_values(base)
+    for key, value in section.items():
+        spec = specs.get(key)
+        if spec is None:
+            continue  # a key of the section that is not a setting (selection, soft_bounds, dither)
+        if value is None and spec.kind is float:
+            value = spec.default  # null: none (an infinite bound)
+        if spec.kind is list and isinstance(value, (int, float, str)) and not isinstance(value, bool):
+            value = [value]
+        try:
+            values[key] = spec.coerce(value)
+        except ParameterError:
+            raise ScenarioError(f"scenario field '{where}.{key}' = {value!r} is invalid: valid is "
+                                f"{spec.valid_range()}") from None
+    try:
+        return from_parameters(type(base), values, **extra)
+    except ValueError as error:
+        raise ScenarioError(f"scenario field '{where}' is invalid: {error}") from None
 
 
-def _dither(section, inputs: int) -> Dither:
-    section = _check_keys("controller.dither", section or {}, DITHER_KEYS)
-    amplitude = section.get("amplitude", [])
-    amplitudes = _numbers("controller.dither.amplitude", [amplitude] if isinstance(amplitude, (int, float)) else
-                          amplitude)
-    return Dither(amplitudes * inputs if len(amplitudes) == 1 else amplitudes,
-                  _number("controller.dither.hold", section.get("hold", 10.0)),
-                  _number("controller.dither.seed", section.get("seed", 0), integer=True))
+def _soft_bounds(section) -> tuple[SoftOutputBound, ...]:
+    """controller.soft_bounds: {name: {output, upper, ...}}, the node's soft_bounds.<name>.* groups."""
+    section = section or {}
+    if not isinstance(section, dict):
+        raise ScenarioError(f"scenario field 'controller.soft_bounds' = {section!r} is invalid: expected a mapping "
+                            "of named bounds, e.g. {h3: {output: 2, upper: 0.3}}")
+    return tuple(_settings(f"controller.soft_bounds.{name}",
+                           _check_keys(f"controller.soft_bounds.{name}", bound, SOFT_BOUND_KEYS),
+                           SoftOutputBound(), name=str(name)) for name, bound in section.items())
 
 
 def _references(refs: dict, base: tuple[PiecewiseConstant, ...]) -> tuple[PiecewiseConstant, ...]:
@@ -128,31 +164,18 @@ def _references(refs: dict, base: tuple[PiecewiseConstant, ...]) -> tuple[Piecew
 
 
 def _controller(ctl: dict, refs: dict, training: TrainingExcitation, base: ControllerSettings) -> ControllerSettings:
-    soft = []
-    for i, bound in enumerate(ctl.get("soft_bounds", []) or []):
-        soft.append(SoftOutputBound(**_check_keys(f"controller.soft_bounds[{i}]", bound, SOFT_BOUND_KEYS)))
-    control_horizon = ctl.get("control_horizon")
     selection = ctl.get("selection", base.selection)
     if not isinstance(selection, (list, tuple)) or not selection:
         raise ScenarioError(f"scenario field 'controller.selection' = {selection!r} is invalid: expected l rows of r "
                             "numbers (L of eq. 22)")
-    return ControllerSettings(
-        law=ctl.get("law", base.law),
-        selection=tuple(_numbers(f"controller.selection[{i}]", row) for i, row in enumerate(selection)),
-        horizon=_number("controller.horizon", ctl.get("horizon", base.horizon), integer=True),
-        control_horizon=None if control_horizon is None else _number("controller.control_horizon", control_horizon,
-                                                                     integer=True),
-        lower=_numbers("controller.flow_min", ctl.get("flow_min", base.lower), training.inputs),
-        upper=_numbers("controller.flow_max", ctl.get("flow_max", base.upper), training.inputs),
-        output_weights=_numbers("controller.output_weights", ctl.get("output_weights", base.output_weights)),
-        input_weights=_numbers("controller.input_weights", ctl.get("input_weights", base.input_weights)),
-        dither=_dither(ctl.get("dither"), training.inputs),
-        soft_bounds=tuple(soft), references=_references(refs, base.references), training=training,
-        reference_timing=refs.get("timing", base.reference_timing),
-        preview=refs.get("preview", base.preview),
-        rank_tolerance=_number("controller.rank_tolerance", ctl.get("rank_tolerance", base.rank_tolerance)),
-        qp_backend=ctl.get("qp_backend", base.qp_backend),
-    )
+    if "control_horizon" in ctl and ctl["control_horizon"] is None:
+        ctl = {**ctl, "control_horizon": 0}  # null: n_p - 1, as 0
+    dither = _settings("controller.dither", _check_keys("controller.dither", ctl.get("dither") or {}, DITHER_KEYS),
+                       base.dither)
+    return _settings("controller", ctl, base,
+                     selection=tuple(_numbers(f"controller.selection[{i}]", row) for i, row in enumerate(selection)),
+                     soft_bounds=_soft_bounds(ctl.get("soft_bounds")), references=_references(refs, base.references),
+                     training=training, dither=dither)
 
 
 def _plant(section: dict):
@@ -181,7 +204,8 @@ def _scenario(data: dict, base: Scenario) -> Scenario:
         input_lags=_number("network.input_lags", network.get("input_lags", base.input_lags), integer=True),
         estimator=_estimator(est, base.estimator), filter_implementation=est.get("filter", base.filter_implementation),
         controller=_controller(data.get("controller", {}), data.get("references", {}),
-                               _training(train, base.controller.training, inputs), base.controller),
+                               _settings("training", {k: v for k, v in train.items() if k != "inside_duration"},
+                                         base.controller.training, inputs=inputs), base.controller),
         duration=_number("duration", data.get("duration", base.duration)),
         training_inside=bool(train.get("inside_duration", base.training_inside)),
         metric_samples=metrics.get("samples", base.metric_samples),
@@ -192,7 +216,7 @@ def _scenario(data: dict, base: Scenario) -> Scenario:
 
 def scenario_from_dict(data: dict) -> Scenario:
     """Build and validate a :class:`Scenario`; every error names its field."""
-    data = _check_keys("scenario", data or {}, set(SECTIONS))
+    data = _renamed(_check_keys("scenario", data or {}, set(SECTIONS)))
     for section, allowed in SECTIONS.items():
         if allowed is not None and section in data:
             _check_keys(section, data[section], allowed)
@@ -242,21 +266,11 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "estimator": {**{k: getattr(scenario.estimator, k) for k in ("alpha", "beta", "initial_covariance",
                                                                      "initial_weights")},
                       "filter": scenario.filter_implementation},
-        "training": {"duration": ctl.training.duration, "amplitude": ctl.training.amplitude,
-                     "offset": ctl.training.offset, "period": ctl.training.period,
-                     "inside_duration": scenario.training_inside,
-                     "signal": list(ctl.training.signals) or "cosine", "phases": list(ctl.training.phases),
-                     "seed": ctl.training.seed, "hold": ctl.training.hold, "harmonics": ctl.training.harmonics},
-        "references": {"profiles": [{"ends": list(ref.ends), "values": list(ref.values)} for ref in ctl.references],
-                       "timing": ctl.reference_timing, "preview": ctl.preview},
-        "controller": {"law": ctl.law, "horizon": ctl.horizon, "control_horizon": ctl.control_horizon,
-                       "qp_backend": ctl.qp_backend, "rank_tolerance": ctl.rank_tolerance,
-                       "flow_min": list(ctl.lower), "flow_max": list(ctl.upper),
-                       "selection": [list(row) for row in ctl.selection],
-                       "output_weights": list(ctl.output_weights), "input_weights": list(ctl.input_weights),
-                       "dither": {"amplitude": list(ctl.dither.amplitudes), "hold": ctl.dither.hold,
-                                  "seed": ctl.dither.seed},
-                       "soft_bounds": [dataclasses.asdict(b) for b in ctl.soft_bounds]},
+        "training": {**parameter_values(ctl.training), "inside_duration": scenario.training_inside},
+        "references": {"profiles": [{"ends": list(ref.ends), "values": list(ref.values)} for ref in ctl.references]},
+        "controller": {**parameter_values(ctl), "selection": [list(row) for row in ctl.selection],
+                       "dither": parameter_values(ctl.dither),
+                       "soft_bounds": {bound.name: parameter_values(bound) for bound in ctl.soft_bounds}},
         "metrics": {"samples": scenario.metric_samples, "error_alignment": scenario.error_alignment},
         "events": [event_to_dict(event) for event in scenario.events],
     }

@@ -68,7 +68,7 @@ class DeepcLaw:
         self.u_past, self.u_future = u_h[: self.m * t.past], u_h[self.m * t.past :]
         self.y_past, self.y_future = y_h[: self.r * t.past], y_h[self.r * t.past :]
         self.data_samples = inputs.shape[0]
-        self.soft_rows = [(b.output, b.upper) for b in soft_bounds if b.upper is not None]
+        self.soft_rows = [(b.output, b.upper) for b in soft_bounds if b.has_upper]
         n_g, n_s, N = columns, len(self.soft_rows) * t.horizon, t.horizon
         self.n_g, self.size = n_g, n_g + n_s
         z = np.kron(np.eye(N), self.selection) @ self.y_future  # controlled outputs over the horizon

@@ -30,7 +30,7 @@ class NmpcLaw:
     """``make_step(weights, outputs_history, inputs_history, reference)`` like the paper's laws; it reads
     the present levels (the whole state) from the history and ignores the network weights."""
 
-    def __init__(self, parameters, selection, lower, upper, horizon: int = 20, soft_bounds=(),
+    def __init__(self, parameters, selection, lower, upper, horizon: int, soft_bounds=(),
                  input_weight: float = 1e-8, bound_penalty: float = 1e4):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # do-mpc warns about its optional features at import
@@ -68,7 +68,7 @@ class NmpcLaw:
         mpc.bounds["lower", "_u", "v"] = 0.0
         mpc.bounds["upper", "_u", "v"] = 1.0
         for bound in soft_bounds:
-            if bound.upper is not None:
+            if bound.has_upper:
                 mpc.set_nl_cons(f"h{bound.output + 1}_upper", h[bound.output], ub=bound.upper, soft_constraint=True,
                                 penalty_term_cons=bound_penalty)
         self._targets = np.zeros((horizon + 1, l))

@@ -48,7 +48,7 @@ def offline_data(scenario: Scenario, samples: int, seed: int = 0, hold: float = 
     held ``hold`` s, from the scenario's initial levels. Returns (inputs u_i (T, m), outputs y_i+1 (T, r))."""
     plant = build_plant(scenario)  # the data come from the nominal plant: no events
     ctl = scenario.controller
-    lower, upper = np.asarray(ctl.lower), np.asarray(ctl.upper)
+    lower, upper = np.asarray(ctl.flow_min), np.asarray(ctl.flow_max)
     rng = np.random.default_rng(seed)
     per_level = max(1, int(round(hold / scenario.sample_time)))
     levels = rng.uniform(0.0, high, size=(samples // per_level + 1, lower.size))
@@ -113,21 +113,22 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
     if scenario.output_lags < 2 or scenario.input_lags < 3:
         raise ValueError("compare needs n_y >= 2 and n_u >= 3 (MFAC reads y_k-1 and u_k-2 from the history)")
     rows = [
-        _row("min-LS (eq. 28)", _with(scenario, law="minls", preview=False), None, trained),
-        _row(f"PC n_p = {scenario.controller.horizon} (eq. 32), held reference", _with(scenario, law="mpc",
-                                                                                     preview=False), None, trained),
-        _row(f"PC n_p = {scenario.controller.horizon}, reference preview", _with(scenario, law="mpc", preview=True),
+        _row("min-LS (eq. 28)", _with(scenario, law="minls", reference_preview=False), None, trained),
+        _row(f"PC n_p = {scenario.controller.horizon} (eq. 32), held reference", _with(
+            scenario, law="mpc", reference_preview=False), None, trained),
+        _row(f"PC n_p = {scenario.controller.horizon}, reference preview", _with(
+            scenario, law="mpc", reference_preview=True),
              None, trained),
     ]
     ctl = scenario.controller
-    rows.append(_row("CFDL-MFAC (Hou & Jin 2011)", _with(scenario, law="minls", preview=False),
-                     MfacLaw(ctl.selection, ctl.lower, ctl.upper, mfac), "the loop's last two samples"))
+    rows.append(_row("CFDL-MFAC (Hou & Jin 2011)", _with(scenario, law="minls", reference_preview=False),
+                     MfacLaw(ctl.selection, ctl.flow_min, ctl.flow_max, mfac), "the loop's last two samples"))
     notes = []
     for samples in deepc_samples:
         for preview in (False, True):
             try:
                 inputs, outputs = offline_data(scenario, samples, deepc_seed)
-                law = DeepcLaw(inputs, outputs, ctl.selection, ctl.lower, ctl.upper, ctl.soft_bounds, deepc,
+                law = DeepcLaw(inputs, outputs, ctl.selection, ctl.flow_min, ctl.flow_max, ctl.soft_bounds, deepc,
                                backend=ctl.qp_backend)
             except ValueError as error:
                 notes.append(f"DeePC, {samples} offline samples: {error}")
@@ -135,7 +136,7 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
             t = law.tuning
             rows.append(_row(f"DeePC T_ini = {t.past}, N = {t.horizon}, T = {samples}, "
                              f"{'preview' if preview else 'held'}",
-                             _with(scenario, law="mpc", preview=preview), law,
+                             _with(scenario, law="mpc", reference_preview=preview), law,
                              f"{samples} offline samples (random levels, seed {deepc_seed}) + training"))
     if not nmpc.available():
         notes.append(NMPC_MISSING)
@@ -143,9 +144,9 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
         notes.append("the true-model NMPC knows the three-tank model only; no row for this plant")
     else:
         for preview in (False, True):
-            law = nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower, ctl.upper, ctl.horizon, ctl.soft_bounds)
+            law = nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.flow_min, ctl.flow_max, ctl.horizon, ctl.soft_bounds)
             rows.append(_row(f"true-model NMPC n_p = {ctl.horizon} (do-mpc/IPOPT), {'preview' if preview else 'held'}",
-                             _with(scenario, law="mpc", preview=preview), law, "the plant's own equations"))
+                             _with(scenario, law="mpc", reference_preview=preview), law, "the plant's own equations"))
     return rows, notes
 
 
@@ -178,7 +179,7 @@ def plot_rows(rows: list[CompareRow], path, labels, bounds=()) -> None:
             axis.plot(row.trajectory.times, row.trajectory.levels[:, index], style, lw=1.0, label=row.controller,
                       color=f"C{number % 10}")
         for bound in bounds:
-            if bound.output == index and bound.upper is not None:
+            if bound.output == index and bound.has_upper:
                 axis.axhline(bound.upper, color="r", ls=":", lw=0.8, label=f"soft bound {bound.upper:g}")
         refs = shown[0].trajectory.references
         if index < refs.shape[1]:
@@ -203,11 +204,11 @@ def mfac_search(scenario: Scenario, grid=None) -> tuple[MfacTuning, list[tuple[f
 
     grid = grid or MFAC_GRID
     ctl = scenario.controller
-    base = _with(scenario, law="minls", preview=False)
+    base = _with(scenario, law="minls", reference_preview=False)
     results = []
     for values in itertools.product(*grid.values()):
         tuning = MfacTuning(**dict(zip(grid, values)))
-        trajectory, _ = run_law(base, MfacLaw(ctl.selection, ctl.lower, ctl.upper, tuning))
+        trajectory, _ = run_law(base, MfacLaw(ctl.selection, ctl.flow_min, ctl.flow_max, tuning))
         e2 = compute_metrics(trajectory, base).e2
         results.append((e2 if np.isfinite(e2) else np.inf, tuning))
     results.sort(key=lambda item: item[0])

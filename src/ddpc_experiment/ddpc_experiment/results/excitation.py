@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from ddpc_common.settings import default_of
+from ddpc_controller.controller import ControllerSettings
 from ddpc_controller.excitation import Dither
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.paper import scenario_for
@@ -33,7 +35,12 @@ CASES = {
 }
 
 
-def excitation_scenario(training_changes: dict, dither: tuple[float, ...], horizon: int = 20, backend: str = "osqp"):
+HORIZON = default_of(ControllerSettings, "horizon")
+BACKEND = "osqp"  # the study's table (README, "Excitation") was measured on OSQP: its iteration counts are a column
+
+
+def excitation_scenario(training_changes: dict, dither: tuple[float, ...], horizon: int = HORIZON,
+                        backend: str = BACKEND):
     scenario = scenario_for("mpc", horizon)
     controller = scenario.controller
     controller = dataclasses.replace(controller, qp_backend=backend,
@@ -42,7 +49,7 @@ def excitation_scenario(training_changes: dict, dither: tuple[float, ...], horiz
     return dataclasses.replace(scenario, controller=controller)
 
 
-def study(name: str, horizon: int = 20) -> dict:
+def study(name: str, horizon: int = HORIZON) -> dict:
     """Metrics and QP statistics of one case of CASES."""
     conditions, iterations, solved = [], [], 0
     control_steps = 0
@@ -77,7 +84,7 @@ def study(name: str, horizon: int = 20) -> dict:
             "osqp_iterations_max": int(max(iterations, default=0))}
 
 
-def excitation_table(horizon: int = 20) -> str:
+def excitation_table(horizon: int = HORIZON) -> str:
     lines = [f"| excitation (MPC n_p = {horizon}, OSQP) | Σe²/N (m², all) | Σe²/N (m², control) | Σu²/N (m⁶/s²) | "
              "cond(G) first control sample | cond(G) median, first 10 | cond(G) median, all | samples needing OSQP | "
              "OSQP iterations median / p95 / max |", "|---|---|---|---|---|---|---|---|---|"]

@@ -34,7 +34,7 @@ def robustness_rows(base: Scenario | None = None) -> dict[str, dict[str, tuple[f
         for name, (law, preview) in LAWS.items():
             scenario = scenario_for(law, 20, base=base)
             scenario = dataclasses.replace(scenario, events=events_from_dicts(items), controller=dataclasses.replace(
-                scenario.controller, preview=preview))
+                scenario.controller, reference_preview=preview))
             trajectory, _ = simulate(scenario)
             metrics = compute_metrics(trajectory.as_true(), scenario)
             out[label][name] = (metrics.e2, metrics.h3_max)

@@ -31,6 +31,7 @@ import yaml
 
 from ddpc_common import contract, runtime
 from ddpc_common.node_base import DdpcNode
+from ddpc_common.parameters import nested
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.loop.metrics import compute_metrics
@@ -139,7 +140,7 @@ def params_sections(scenarios, spaces, rate: float, recorded: set[int], checkpoi
         plant_executable = PLANT_NODES[plant_model(scenario.plant)][1]
         for kind, executable in (("plant", plant_executable), ("estimator", "estimator_node"),
                                  ("controller", "controller_node")):
-            sections[f"{namespace}/{executable}"] = {"ros__parameters": params[kind]}
+            sections[f"{namespace}/{executable}"] = {"ros__parameters": nested(params[kind])}
     return sections
 
 
