@@ -89,12 +89,12 @@ def _constrained(backend: str, **bound_changes):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", sorted(BACKENDS))
-@pytest.mark.parametrize("training_inside", [False, True])
-def test_constrained_paper_run_keeps_h3_below_0_302_with_every_backend(backend, training_inside):
+@pytest.mark.parametrize("training_inside_duration", [False, True])
+def test_constrained_paper_run_keeps_h3_below_0_302_with_every_backend(backend, training_inside_duration):
     """Issue 11: h3 <= 0.3 m soft (eq. 44) holds to 2 mm with the exact solver as with OSQP."""
-    scenario = dataclasses.replace(_constrained(backend), training_inside=training_inside)
+    scenario = dataclasses.replace(_constrained(backend), training_inside_duration=training_inside_duration)
     _, metrics = simulate(scenario)
-    assert metrics.h3_max <= 0.302, (backend, training_inside, metrics.h3_max)
+    assert metrics.h3_max <= 0.302, (backend, training_inside_duration, metrics.h3_max)
     assert metrics.e2 < 4.4e-3  # within 10 % of the true-model NMPC's 4.021e-3 (training inside; 3.88-4.19e-3)
 
 

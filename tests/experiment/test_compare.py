@@ -67,7 +67,7 @@ def test_deepc_refuses_too_little_data_with_what_it_needs():
 
 
 def test_compare_fills_every_row():
-    scenario = dataclasses.replace(Scenario(), duration=400.0, training_inside=True)
+    scenario = dataclasses.replace(Scenario(), duration=400.0, training_inside_duration=True)
     rows, notes = compare_rows(scenario, deepc_samples=(60, 200))
     names = [row.controller for row in rows]
     assert names[:4] == ["min-LS (eq. 28)", "PC n_p = 20 (eq. 32), held reference", "PC n_p = 20, reference preview",
@@ -92,7 +92,7 @@ def test_the_true_model_nmpc_reproduces_the_issue_figures():
         pytest.skip("do-mpc/casadi are not installed (make peers): the optional true-model NMPC is not tested")
     from ddpc_experiment.results.compare import _row, _with
 
-    scenario = dataclasses.replace(Scenario(), training_inside=True)
+    scenario = dataclasses.replace(Scenario(), training_inside_duration=True)
     ctl = scenario.controller
     held = _row("nmpc", _with(scenario, reference_preview=False),
                 nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.flow_min, ctl.flow_max, ctl.horizon), "")

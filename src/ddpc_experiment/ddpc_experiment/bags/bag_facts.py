@@ -131,6 +131,6 @@ def with_samples(scenario: Scenario, samples: int) -> Scenario:
     if samples == scenario.samples:
         return scenario
     total = samples * scenario.sample_time
-    if not scenario.training_inside and total > scenario.time_offset:
+    if not scenario.training_inside_duration and total > scenario.time_offset:
         return dataclasses.replace(scenario, duration=total - scenario.time_offset)
-    return dataclasses.replace(scenario, duration=total, training_inside=True)
+    return dataclasses.replace(scenario, duration=total, training_inside_duration=True)

@@ -50,7 +50,7 @@ def cmd_compare(args) -> int:
     scenario = scenario_or_none(args, "compare")
     if scenario is None:
         return 2
-    scenario = dataclasses.replace(scenario, training_inside=not args.training_first)
+    scenario = dataclasses.replace(scenario, training_inside_duration=not args.training_first)
     if args.search_mfac:
         best, ranked = compare.mfac_search(scenario)
         print("CFDL-MFAC grid search (Σe²/N, best ten):")

@@ -47,7 +47,7 @@ def build_blocks(scenario: Scenario):
     """(plant, estimator, controller) for ``scenario``; the plant goes through the scenario's events
     (``plant.make_step(time, flows)``, ``plant.measure(time)``), as the plant node does."""
     plant = PlantEvents(build_plant(scenario), scenario.events, scenario.dims.inputs)
-    estimator = NetworkEstimator(scenario.dims, scenario.estimator, scenario.filter_implementation)
+    estimator = NetworkEstimator(scenario.dims, scenario.estimator, scenario.filter)
     controller = AdaptiveController(scenario.dims, controller_settings_for(scenario), scenario.sample_time)
     return plant, estimator, controller
 

@@ -43,7 +43,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
         "estimator": {
             "outputs": scenario.dims.outputs, "inputs": scenario.dims.inputs,
             "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,
-            **parameter_values(scenario.estimator), "filter": scenario.filter_implementation,
+            **parameter_values(scenario.estimator), "filter": scenario.filter,
             "mode": mode, "samples": samples,
         },
         "controller": {

@@ -4,7 +4,7 @@ The paper leaves some conventions open; each is a field here, with the
 default that comes closest to Table 2 (see README, "Conventions"):
 
 * ``initial_weights`` (estimator): x_0 = I_{nr x 1} read as MATLAB eye(nr, 1).
-* ``training_inside``: True puts the 100 s training inside the 1500 s run
+* ``training_inside_duration``: True puts the 100 s training inside the 1500 s run
   (t = 0 ... 1500 s); False runs the training first and then 1500 s of control.
 * ``metric_samples``: "all" counts every sample in Sigma/N, "control" only those after training.
 * ``error_alignment``: "same" takes e_i = z_i - z_ref(t_i); "next" takes
@@ -47,10 +47,10 @@ class Scenario:
     output_lags: int = 5  # n_y
     input_lags: int = 5  # n_u
     estimator: FilterSettings = field(default_factory=FilterSettings)
-    filter_implementation: str = "fast"
+    filter: str = "fast"
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     duration: float = 1500.0  # s
-    training_inside: bool = False
+    training_inside_duration: bool = False
     metric_samples: str = "all"
     error_alignment: str = "next"
     events: tuple[PlantEvent, ...] = ()  # applied by the plant (node or in process): ddpc_plant/events.py
@@ -74,10 +74,10 @@ class Scenario:
     @property
     def time_offset(self) -> float:
         """Where the reference clock starts: references (42-43) start after training if it runs first."""
-        return 0.0 if self.training_inside else self.controller.training.duration + self.sample_time
+        return 0.0 if self.training_inside_duration else self.controller.training.duration + self.sample_time
 
     @property
     def samples(self) -> int:
         """Number of control samples k = 0 .. samples-1 (t_k = k Ts)."""
-        total = self.duration + (0.0 if self.training_inside else self.time_offset)
+        total = self.duration + (0.0 if self.training_inside_duration else self.time_offset)
         return int(round(total / self.sample_time))

@@ -202,12 +202,12 @@ def _scenario(data: dict, base: Scenario) -> Scenario:
         initial_levels=_numbers("initial_levels", data.get("initial_levels", default_levels), outputs),
         output_lags=_number("network.output_lags", network.get("output_lags", base.output_lags), integer=True),
         input_lags=_number("network.input_lags", network.get("input_lags", base.input_lags), integer=True),
-        estimator=_estimator(est, base.estimator), filter_implementation=est.get("filter", base.filter_implementation),
+        estimator=_estimator(est, base.estimator), filter=est.get("filter", base.filter),
         controller=_controller(data.get("controller", {}), data.get("references", {}),
                                _settings("training", {k: v for k, v in train.items() if k != "inside_duration"},
                                          base.controller.training, inputs=inputs), base.controller),
         duration=_number("duration", data.get("duration", base.duration)),
-        training_inside=bool(train.get("inside_duration", base.training_inside)),
+        training_inside_duration=bool(train.get("inside_duration", base.training_inside_duration)),
         metric_samples=metrics.get("samples", base.metric_samples),
         error_alignment=metrics.get("error_alignment", base.error_alignment),
         events=events_from_dicts(data.get("events") or ()),
@@ -236,8 +236,8 @@ def scenario_from_dict(data: dict) -> Scenario:
             event.check(scenario.dims.outputs, scenario.dims.inputs, plant)
         except ValueError as error:
             raise ScenarioError(f"scenario field 'events[{index}]' is invalid: {error}") from None
-    if scenario.filter_implementation not in ("fast", "full"):
-        raise ScenarioError(f"scenario field 'estimator.filter' = {scenario.filter_implementation!r} is invalid: "
+    if scenario.filter not in ("fast", "full"):
+        raise ScenarioError(f"scenario field 'estimator.filter' = {scenario.filter!r} is invalid: "
                             "valid values are ['fast', 'full']")
     if any(not (0 <= h <= plant.max_level) for h in levels):
         raise ScenarioError(f"scenario field 'initial_levels' = {list(levels)} is invalid: "
@@ -265,8 +265,8 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "network": {"output_lags": scenario.output_lags, "input_lags": scenario.input_lags},
         "estimator": {**{k: getattr(scenario.estimator, k) for k in ("alpha", "beta", "initial_covariance",
                                                                      "initial_weights")},
-                      "filter": scenario.filter_implementation},
-        "training": {**parameter_values(ctl.training), "inside_duration": scenario.training_inside},
+                      "filter": scenario.filter},
+        "training": {**parameter_values(ctl.training), "inside_duration": scenario.training_inside_duration},
         "references": {"profiles": [{"ends": list(ref.ends), "values": list(ref.values)} for ref in ctl.references]},
         "controller": {**parameter_values(ctl), "selection": [list(row) for row in ctl.selection],
                        "dither": parameter_values(ctl.dither),

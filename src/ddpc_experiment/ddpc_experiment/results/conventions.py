@@ -11,7 +11,7 @@ CONVENTIONS = {
     "defaults": {},
     "x0 = ones": {"initial_weights": "ones"},
     "x0 = zeros": {"initial_weights": "zeros"},
-    "training inside the 1500 s": {"training_inside": True},
+    "training inside the 1500 s": {"training_inside_duration": True},
     "metrics over control samples only": {"metric_samples": "control"},
     "e_i at sample i": {"error_alignment": "same"},
     "reference z_ref(t_k), not t_k+1": {"reference_timing": "current"},

@@ -43,11 +43,11 @@ def golden_figures() -> dict:
         for constrained in (False, True):
             for preview in (False, True):
                 scenario = scenario_for("mpc", 20, constrained, qp_backend=backend)
-                scenario = dataclasses.replace(scenario, training_inside=True, controller=dataclasses.replace(
+                scenario = dataclasses.replace(scenario, training_inside_duration=True, controller=dataclasses.replace(
                     scenario.controller, reference_preview=preview))
                 key = f"{backend} {'h3 <= 0.3' if constrained else 'no bound'} {'preview' if preview else 'held'}"
                 runs[key] = _figures(simulate(scenario)[1])
-    return {"table2": table, "conventions": conventions, "training_inside": runs}
+    return {"table2": table, "conventions": conventions, "training_inside_duration": runs}
 
 
 def differences(current: dict, golden: dict, tolerance: float = RELATIVE_TOLERANCE) -> list[str]:

@@ -213,7 +213,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
     out.mkdir(parents=True, exist_ok=True)
     fleet = fleet or f"fleet{os.getpid()}"
     samples = max(2, int(round(duration * rate / base.sample_time)))
-    base = dataclasses.replace(base, duration=samples * base.sample_time, training_inside=True)
+    base = dataclasses.replace(base, duration=samples * base.sample_time, training_inside_duration=True)
     scenarios = loop_scenarios(base, loops, seed=seed)
     spaces = namespaces(fleet, loops)
     recorded = set(record)
