@@ -15,3 +15,7 @@ class ParameterError(ValueError):
 
 class RuntimeChoiceError(ValueError):
     """DDPC_RUNTIME names no runtime, or one that does not import here."""
+
+
+class ServiceError(RuntimeError):
+    """A ROS 2 service call found no server, or got no reply, in time; the message names the node and service."""

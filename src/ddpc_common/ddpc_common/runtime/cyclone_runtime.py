@@ -96,6 +96,10 @@ class CycloneNodeContext:
         self.data_writers: dict[str, DataWriter] = {}
         self.shared_writers: list[DataWriter] = []  # the process's, not this node's to delete (/diagnostics)
         self.readers: list[tuple[DataReader, ReadCondition, object]] = []
+        self._sample_readers: set[int] = set()  # ids of readers whose callback takes the whole sample (services)
+        self.announced_writers: list[DataWriter] = []  # in this node's graph entry, not a topic's: services' (deleted
+        self.announced_readers: list[DataReader] = []  # with the node); readers here are not the executor's
+        self.parameter_services = None  # CycloneParameterServices, once serve_parameters is called
         self._reader_topics: dict[str, DataReader] = {}
         self.timers: list[list] = []  # [period, next_due, callback]
         self.done = False
@@ -108,8 +112,9 @@ class CycloneNodeContext:
         self._publish_graph()
 
     def _publish_graph(self) -> None:
-        self._graph.update(id(self), self.namespace, self.name, [r for r, _, _ in self.readers],
-                           [*self.data_writers.values(), *self.shared_writers])
+        self._graph.update(id(self), self.namespace, self.name, [*(r for r, _, _ in self.readers),
+                                                                 *self.announced_readers],
+                           [*self.data_writers.values(), *self.shared_writers, *self.announced_writers])
 
     def _topic(self, name: str) -> Topic:
         if name not in self._topics:
@@ -152,6 +157,32 @@ class CycloneNodeContext:
         self._reader_topics[spec.name] = reader
         self._publish_graph()
 
+    def sample_subscription(self, reader: DataReader, callback) -> None:
+        """``callback(sample)`` for every valid sample of ``reader`` (any type), with :attr:`source` naming its
+        writer, from the executor as the topics' callbacks; a callback that returns False has the sample
+        delivered again later (its writer's later samples wait behind it)."""
+        condition = ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any)
+        self.readers.append((reader, condition, callback))
+        self._sample_readers.add(id(reader))
+        self._publish_graph()
+
+    def serve_parameters(self, store, clients: str | None = None):
+        """Offer the ROS 2 parameter services of this node on ``store`` (a parameter_services.ParameterStore)
+        and announce its parameters on /parameter_events; ``clients``: the nodes that may call them (patterns
+        as ``parameter_clients``; default the store's ``parameter_clients`` value, else anyone). Returns the
+        :class:`~.parameter_services.CycloneParameterServices` (``announce(names)`` for changes made otherwise)."""
+        from .parameter_services import PARAMETER_CLIENTS, CycloneParameterServices, ParameterServer, fully_qualified
+
+        if self.parameter_services is not None:
+            raise RuntimeError(f"{fully_qualified(self.namespace, self.name)} serves its parameters already: "
+                               "serve_parameters is called once per node")
+        if clients is None:
+            clients = store.values.get(PARAMETER_CLIENTS.name, PARAMETER_CLIENTS.default)
+        server = ParameterServer(store, fully_qualified(self.namespace, self.name), clients, self.namespace,
+                                 self.logger)
+        self.parameter_services = CycloneParameterServices(self, server)
+        return self.parameter_services
+
     def timer(self, period: float, callback, phase: float = 0.0) -> None:
         """``callback`` every ``period`` s, on a grid of the monotonic clock shifted by ``phase`` s: timers of one
         period and phase fire together, so many nodes in one process wake the executor once, not once per node."""
@@ -192,13 +223,16 @@ class CycloneNodeContext:
         return [writer for handle, writer in found if not self.resolving(handle, writer)]
 
     def deliver(self, reader: DataReader, callback, sample) -> bool:
-        """Deliver one sample with its source; False (not delivered) while its writer is still resolving."""
+        """Deliver one sample with its source; False (not delivered, to be delivered later) while its writer is
+        still resolving, or when a :meth:`sample_subscription`'s callback returned False."""
         info = sample.sample_info
         writer = self.writer_of(reader, info.publication_handle)
         if self.resolving(info.publication_handle, writer):
             return False
         self.source = MessageSource(writer, info.source_timestamp * 1e-9)
         try:
+            if id(reader) in self._sample_readers:
+                return callback(sample) is not False
             callback([(d.label, d.size, d.stride) for d in sample.layout.dim], sample.layout.data_offset,
                      sample.data)
         finally:
@@ -213,9 +247,13 @@ class CycloneNodeContext:
         for reader, condition, _ in self.readers:
             condition.__del__()
             reader.__del__()
-        for writer in self.data_writers.values():
+        for writer in [*self.data_writers.values(), *self.announced_writers]:
             writer.__del__()
+        for reader in self.announced_readers:
+            reader.__del__()
         self.readers, self.data_writers, self._reader_topics, self.shared_writers = [], {}, {}, []
+        self.announced_writers, self.announced_readers, self._sample_readers = [], [], set()
+        self.parameter_services = None
         self.timers = []
 
     def shutdown(self) -> None:
