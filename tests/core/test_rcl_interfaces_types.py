@@ -64,10 +64,11 @@ def test_a_set_request_is_rmw_cyclonedds_cpps_bytes_header_first():
 
 
 def test_a_describe_reply_is_the_ros_message_to_the_byte():
-    ours = rcl.DescribeParameters_Response(9, 3, [rcl.ParameterDescriptor(
-        "alpha", rcl.PARAMETER_DOUBLE, "forgetting [s]", "a number in [0, 1]", False, True,
-        [rcl.FloatingPointRange(0.0, 1.0, 0.0)], []), rcl.ParameterDescriptor(
-        "horizon", rcl.PARAMETER_INTEGER, "n_p", "", True, False, [], [rcl.IntegerRange(-2, 2**63 - 1, 0)])]).serialize()
+    alpha = rcl.ParameterDescriptor("alpha", rcl.PARAMETER_DOUBLE, "forgetting [s]", "a number in [0, 1]", False,
+                                    True, [rcl.FloatingPointRange(0.0, 1.0, 0.0)], [])
+    horizon = rcl.ParameterDescriptor("horizon", rcl.PARAMETER_INTEGER, "n_p", "", True, False, [],
+                                      [rcl.IntegerRange(-2, 2**63 - 1, 0)])
+    ours = rcl.DescribeParameters_Response(9, 3, [alpha, horizon]).serialize()
     t = T
     theirs = t["rcl_interfaces/msg/DescribeParameters_Response"](client_guid=9, sequence_number=3, descriptors=[
         t["rcl_interfaces/msg/ParameterDescriptor"](

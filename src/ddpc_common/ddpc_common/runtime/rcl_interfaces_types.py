@@ -122,7 +122,7 @@ class ParameterEvent(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterEv
 
 @dataclass
 @annotate.final
-class ListParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Request_"):  # noqa: N801
+class ListParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Request_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
     prefixes: sequence[str] = field(default_factory=list)
@@ -131,7 +131,7 @@ class ListParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::Lis
 
 @dataclass
 @annotate.final
-class ListParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Response_"):  # noqa: N801
+class ListParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Response_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
     result: ListParametersResult = field(default_factory=ListParametersResult)
@@ -139,7 +139,7 @@ class ListParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::Li
 
 @dataclass
 @annotate.final
-class GetParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):  # noqa: N801
+class GetParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
     names: sequence[str] = field(default_factory=list)
@@ -147,7 +147,7 @@ class GetParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::GetP
 
 @dataclass
 @annotate.final
-class GetParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Response_"):  # noqa: N801
+class GetParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Response_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
     values: sequence[ParameterValue] = field(default_factory=list)
@@ -155,7 +155,7 @@ class GetParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::Get
 
 @dataclass
 @annotate.final
-class SetParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Request_"):  # noqa: N801
+class SetParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Request_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
     parameters: sequence[Parameter] = field(default_factory=list)
@@ -163,7 +163,7 @@ class SetParameters_Request(IdlStruct, typename="rcl_interfaces::srv::dds_::SetP
 
 @dataclass
 @annotate.final
-class SetParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Response_"):  # noqa: N801
+class SetParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Response_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
     results: sequence[SetParametersResult] = field(default_factory=list)
@@ -171,7 +171,7 @@ class SetParameters_Response(IdlStruct, typename="rcl_interfaces::srv::dds_::Set
 
 @dataclass
 @annotate.final
-class SetParametersAtomically_Request(  # noqa: N801
+class SetParametersAtomically_Request(
         IdlStruct, typename="rcl_interfaces::srv::dds_::SetParametersAtomically_Request_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
@@ -180,7 +180,7 @@ class SetParametersAtomically_Request(  # noqa: N801
 
 @dataclass
 @annotate.final
-class SetParametersAtomically_Response(  # noqa: N801
+class SetParametersAtomically_Response(
         IdlStruct, typename="rcl_interfaces::srv::dds_::SetParametersAtomically_Response_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
@@ -189,7 +189,7 @@ class SetParametersAtomically_Response(  # noqa: N801
 
 @dataclass
 @annotate.final
-class DescribeParameters_Request(  # noqa: N801
+class DescribeParameters_Request(
         IdlStruct, typename="rcl_interfaces::srv::dds_::DescribeParameters_Request_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
@@ -198,7 +198,7 @@ class DescribeParameters_Request(  # noqa: N801
 
 @dataclass
 @annotate.final
-class DescribeParameters_Response(  # noqa: N801
+class DescribeParameters_Response(
         IdlStruct, typename="rcl_interfaces::srv::dds_::DescribeParameters_Response_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
@@ -207,7 +207,7 @@ class DescribeParameters_Response(  # noqa: N801
 
 @dataclass
 @annotate.final
-class GetParameterTypes_Request(  # noqa: N801
+class GetParameterTypes_Request(
         IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameterTypes_Request_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
@@ -216,7 +216,7 @@ class GetParameterTypes_Request(  # noqa: N801
 
 @dataclass
 @annotate.final
-class GetParameterTypes_Response(  # noqa: N801
+class GetParameterTypes_Response(
         IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameterTypes_Response_"):
     client_guid: uint64 = 0
     sequence_number: int64 = 0
