@@ -97,3 +97,50 @@ def test_ros2_param_set_from_a_node_parameter_clients_does_not_name_is_refused()
     finally:
         output = stop(node)
     assert "refused set_parameters request: /_ros2cli_" in output, output
+
+
+def test_the_cyclone_runtime_client_calls_an_rclpy_nodes_parameter_services():
+    """ParameterClient (what `ddpc param` will use without ROS) against rclpy's own parameter services."""
+    import json
+    import threading
+
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ddpc_common.runtime.rclpy_runtime import ensure_init
+
+    require_rmw_cyclonedds()
+    ensure_init()
+    target = rclpy.create_node("rclpy_target", namespace="/param_client_probe")
+    target.declare_parameter("horizon", 20, ParameterDescriptor(
+        description="n_p", integer_range=[IntegerRange(from_value=2, to_value=200, step=1)]))
+    target.declare_parameter("alpha", 0.5)
+    target.declare_parameter("weights", [1.0, 2.0])
+    target.declare_parameter("topic", "levels", ParameterDescriptor(read_only=True))
+    executor = SingleThreadedExecutor()
+    executor.add_node(target)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        result = subprocess.run([sys.executable, "-m", "tests.ros2.cyclone_param_client",
+                                 "/param_client_probe/rclpy_target"], cwd=ROOT, env=env("cyclonedds"),
+                                capture_output=True, text=True, timeout=120)
+    finally:
+        executor.shutdown()
+        spinner.join(timeout=10)
+        target.destroy_node()
+    assert result.returncode == 0, result.stdout + result.stderr
+    answers = json.loads(result.stdout)
+    assert {"horizon", "alpha", "weights", "topic", "use_sim_time"} <= set(answers["list"])
+    assert answers["get"] == {"horizon": 20, "alpha": 0.5, "weights": [1.0, 2.0], "topic": "levels"}
+    assert answers["set"]["horizon"] == [True, ""] and answers["set"]["alpha"] == [True, ""]  # 1 sent as 1.0
+    assert answers["set"]["topic"] == [False, "Trying to set a read-only parameter: topic."]
+    assert answers["set"]["horizon_too_far"][0] is False
+    assert answers["out_of_range"]["horizon"] == [False, "Parameter horizon out of range. Min: 2, Max: 200, "
+                                                         "value: 500"]
+    assert answers["atomic"] == [True, ""]
+    assert answers["after"] == {"horizon": 41, "alpha": 1.0, "weights": [3.0, 4.0], "topic": "levels"}
+    assert answers["types"] == {"horizon": 2, "alpha": 3, "weights": 8, "topic": 4}
+    assert answers["describe"]["horizon"] == {"read_only": False, "integer_range": [[2, 200, 1]],
+                                              "description": "n_p"}
+    assert answers["describe"]["topic"]["read_only"] is True
