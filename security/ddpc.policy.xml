@@ -8,7 +8,7 @@
      /ddpc/estimator_node: the estimator
      /ddpc/controller_node: the controller
      /ddpc/recorder: ddpc.py run's and record's recorder, ddpc.py echo: read every topic, write none
-     /ddpc/operator: whoever may change setpoints: ddpc.py setpoint, or an rclpy node of yours named 'operator'
+     /ddpc/operator: whoever may change setpoints and live settings: ddpc.py setpoint and param, or an rclpy node of yours named 'operator'
      A namespaced loop: ddpc_common.security_policy.policy_xml('/tank1'). -->
 <policy version="0.2.0">
   <enclaves>
@@ -208,6 +208,56 @@
             <service>~/set_parameters_atomically</service>
             <service>~/get_type_description</service>
           </services>
+          <services request="ALLOW">
+            <service>controller_node/describe_parameters</service>
+            <service>controller_node/get_parameter_types</service>
+            <service>controller_node/get_parameters</service>
+            <service>controller_node/list_parameters</service>
+            <service>controller_node/set_parameters</service>
+            <service>controller_node/set_parameters_atomically</service>
+            <service>estimator_node/describe_parameters</service>
+            <service>estimator_node/get_parameter_types</service>
+            <service>estimator_node/get_parameters</service>
+            <service>estimator_node/list_parameters</service>
+            <service>estimator_node/set_parameters</service>
+            <service>estimator_node/set_parameters_atomically</service>
+          </services>
+        </profile>
+        <profile ns="/" node="ddpc_param">
+          <topics publish="ALLOW">
+            <topic>/rosout</topic>
+            <topic>/parameter_events</topic>
+            <topic>setpoint</topic>
+          </topics>
+          <topics subscribe="ALLOW">
+            <topic>/parameter_events</topic>
+            <topic>/clock</topic>
+            <topic>reference</topic>
+            <topic>controller/diagnostics</topic>
+          </topics>
+          <services reply="ALLOW" request="ALLOW">
+            <service>~/describe_parameters</service>
+            <service>~/get_parameter_types</service>
+            <service>~/get_parameters</service>
+            <service>~/list_parameters</service>
+            <service>~/set_parameters</service>
+            <service>~/set_parameters_atomically</service>
+            <service>~/get_type_description</service>
+          </services>
+          <services request="ALLOW">
+            <service>controller_node/describe_parameters</service>
+            <service>controller_node/get_parameter_types</service>
+            <service>controller_node/get_parameters</service>
+            <service>controller_node/list_parameters</service>
+            <service>controller_node/set_parameters</service>
+            <service>controller_node/set_parameters_atomically</service>
+            <service>estimator_node/describe_parameters</service>
+            <service>estimator_node/get_parameter_types</service>
+            <service>estimator_node/get_parameters</service>
+            <service>estimator_node/list_parameters</service>
+            <service>estimator_node/set_parameters</service>
+            <service>estimator_node/set_parameters_atomically</service>
+          </services>
         </profile>
         <profile ns="/" node="operator">
           <topics publish="ALLOW">
@@ -229,6 +279,20 @@
             <service>~/set_parameters</service>
             <service>~/set_parameters_atomically</service>
             <service>~/get_type_description</service>
+          </services>
+          <services request="ALLOW">
+            <service>controller_node/describe_parameters</service>
+            <service>controller_node/get_parameter_types</service>
+            <service>controller_node/get_parameters</service>
+            <service>controller_node/list_parameters</service>
+            <service>controller_node/set_parameters</service>
+            <service>controller_node/set_parameters_atomically</service>
+            <service>estimator_node/describe_parameters</service>
+            <service>estimator_node/get_parameter_types</service>
+            <service>estimator_node/get_parameters</service>
+            <service>estimator_node/list_parameters</service>
+            <service>estimator_node/set_parameters</service>
+            <service>estimator_node/set_parameters_atomically</service>
           </services>
         </profile>
       </profiles>

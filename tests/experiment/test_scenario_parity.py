@@ -45,6 +45,8 @@ CHANGES = {
     "controller.qp_backend": "osqp", "controller.rank_tolerance": 1e-8, "controller.flow_min": [1e-6, 2e-6],
     "controller.flow_max": [9e-5, 8e-5], "controller.selection": [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
     "controller.output_weights": [2.0, 3.0], "controller.input_weights": [0.5, 0.25],
+    "controller.control_mode": "manual", "controller.manual_flows": [5e-5, 4e-5], "controller.move_max": [2e-6, 3e-6],
+    "controller.setpoint_tracking": True,
     "controller.dither.amplitudes": [1e-6, 2e-6], "controller.dither.hold": 5.0, "controller.dither.seed": 2,
     f"{BOUND}.output": 1, f"{BOUND}.upper": 0.35, f"{BOUND}.lower": 0.05, f"{BOUND}.quadratic_weight": 500.0,
     f"{BOUND}.linear_weight": 20.0, f"{BOUND}.slack": "shared", f"{BOUND}.scale": 0.05,
@@ -79,7 +81,7 @@ def test_every_field_of_the_scenario_file_is_changed_here():
                 yield path
     fields = set(leaves(scenario_to_dict(scenario_for("mpc", 20, True))))
     conventions = {"metrics.samples", "metrics.error_alignment", "plant.model"}  # not node parameters
-    assert fields - conventions - {"events"} <= set(CHANGES), sorted(fields - conventions - set(CHANGES))
+    assert fields - conventions - {"events", "operations"} <= set(CHANGES), sorted(fields - conventions - set(CHANGES))
 
 
 @pytest.mark.parametrize("path", sorted(CHANGES))

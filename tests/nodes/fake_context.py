@@ -54,6 +54,12 @@ class FakeContext:
     def writers(self, spec):
         return list(self.discovered.get(spec.name, []))
 
+    def serve_parameters(self, store, offer=True):
+        self.store = store  # what ros2 param set would reach: tests call set_parameters
+
+    def set_parameters(self, changes, caller="a test"):
+        return self.store.set_parameters(changes, caller)
+
     def shutdown(self):
         self.done = True
 

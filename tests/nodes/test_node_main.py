@@ -38,7 +38,7 @@ def test_a_bad_value_exits_2_before_anything_runs(capsys):
 
 @pytest.mark.parametrize("module, args, words", [
     ("ddpc_controller.controller_node", ["-p", "flow_min:=[1e-4,1e-4]", "-p", "flow_max:=[0.0,0.0]"],
-     "input bounds"),  # the pure block's own check (ControllerParameterError)
+     "flow_min < flow_max"),  # the settings' own check (ControllerParameterError)
     ("ddpc_plant.plant_node", ["-p", "initial_levels:=[0.7,0.0,0.0]"], "initial levels"),  # PlantParameterError
     ("ddpc_estimator.estimator_node", ["-p", "horizon:=3"], "unknown parameter 'horizon'"),
 ])
@@ -77,7 +77,7 @@ def test_every_context_provides_what_a_node_needs():
                if callable(value) and not name.startswith("_")}
     attributes = set(context.NodeContext.__annotations__)
     assert methods == {"publisher", "health_publisher", "subscription", "timer", "subscriber_count", "publisher_count",
-                       "writers", "shutdown", "acknowledged", "close"}
+                       "writers", "serve_parameters", "set_parameters", "shutdown", "acknowledged", "close"}
     for instance in (CycloneNodeContext("probe", "/ctx", {}), FakeContext(PARAMETERS)):
         for name in methods:
             assert callable(getattr(instance, name)), (type(instance).__name__, name)

@@ -26,7 +26,7 @@ from ddpc_controller.controller_parameters import PARAMETERS
 assert runtime.runtime_name() == "rclpy", runtime.runtime_name()
 assert runtime.module().NAME == "rclpy"
 horizon = descriptor(next(s for s in PARAMETERS if s.name == "horizon"))
-assert horizon.read_only is True and horizon.dynamic_typing is False, vars(horizon)
+assert horizon.read_only is False and horizon.dynamic_typing is False, vars(horizon)  # live (issue 17)
 assert horizon.integer_range[0].from_value == 2 and horizon.integer_range[0].to_value == 500
 rate = descriptor(next(s for s in PARAMETERS if s.name == "sample_time"))
 assert rate.read_only is True and rate.dynamic_typing is True, vars(rate)

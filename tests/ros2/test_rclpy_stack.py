@@ -142,10 +142,12 @@ def test_numbers_without_a_decimal_point_are_accepted_for_doubles():
     assert re.search(r"started on rclpy .*realtime at 100x", result.stdout + result.stderr)
 
 
-def test_parameters_are_read_only_for_ros2_param_set():
+def test_live_parameters_are_writable_and_the_rest_read_only_for_ros2_param_set():
+    """Issue 17: what ros2 param set does (the SetParameters service): a live setting is accepted (and read
+    back), a read-only one refused by rclpy, a value out of its range refused with the range."""
     import time
 
-    from rcl_interfaces.srv import DescribeParameters, SetParameters
+    from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
     from rclpy.parameter import Parameter
 
 
@@ -162,12 +164,24 @@ def test_parameters_are_read_only_for_ros2_param_set():
                 rclpy.spin_once(client_node, timeout_sec=0.1)
             return future.result()
 
-        (descriptor,) = call(describe, DescribeParameters.Request(names=["horizon"])).descriptors
-        assert descriptor.read_only and descriptor.integer_range[0].to_value == 500
-        assert "prediction horizon" in descriptor.description
-        (result,) = call(setter, SetParameters.Request(parameters=[Parameter("horizon", value=10).to_parameter_msg()]
-                                                       )).results
-        assert not result.successful and "read-only" in result.reason
+        horizon, outputs = call(describe, DescribeParameters.Request(names=["horizon", "outputs"])).descriptors
+        assert not horizon.read_only and horizon.integer_range[0].to_value == 500 and outputs.read_only
+        assert "prediction horizon" in horizon.description
+
+        def set_one(name, value):
+            request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+            (result,) = call(setter, request).results
+            return result
+
+        refused = set_one("outputs", 4)
+        assert not refused.successful and "read-only" in refused.reason
+        out_of_range = set_one("horizon", 1)
+        assert not out_of_range.successful and "2" in out_of_range.reason
+        assert set_one("horizon", 40).successful
+        getter = client_node.create_client(GetParameters, f"{namespace}/controller_node/get_parameters")
+        assert getter.wait_for_service(timeout_sec=30)
+        (value,) = call(getter, GetParameters.Request(names=["horizon"])).values
+        assert value.integer_value == 40
     finally:
         client_node.destroy_node()
         node.terminate()

@@ -50,6 +50,17 @@ class NodeContext(Protocol):
         """The writers discovered for this node's subscription of ``spec``, with their ROS nodes."""
         ...
 
+    def serve_parameters(self, store, offer: bool = True) -> object:
+        """Offer the ROS 2 parameter services on ``store`` (live_parameters.ParameterStore): ros2 param set
+        reaches ``store.set_parameters``, and accepted changes are announced on /parameter_events (``offer``
+        False: no services, only :meth:`set_parameters`; rclpy offers its own services regardless)."""
+        ...
+
+    def set_parameters(self, changes: dict, caller: str) -> tuple[bool, str]:
+        """Change parameters from inside the node (a scenario's operations) as a client would: through the
+        store, announced on /parameter_events. (accepted, reason)."""
+        ...
+
     def shutdown(self) -> None:
         """Stop: no more callbacks; the executor closes the node once :meth:`acknowledged`."""
         ...

@@ -85,9 +85,9 @@ CONTROLLER_DIAGNOSTICS = TopicSpec("controller/diagnostics", ("field",), "mixed"
 ALL_TOPICS = (LEVELS, FLOWS, WEIGHTS, REFERENCE, PLANT_DIAGNOSTICS, ESTIMATOR_DIAGNOSTICS, CONTROLLER_DIAGNOSTICS,
               SETPOINT)
 OPTIONAL_TOPICS = (SETPOINT,)  # a run needs no publisher on these
-LAW_CODES = {"training": 0, "minls": 1, "mpc": 2, "hold": 3, "pumps_off": 4}
+LAW_CODES = {"training": 0, "minls": 1, "mpc": 2, "hold": 3, "pumps_off": 4, "manual": 5}
 STATUS_CODES = {"ok": 0, "solved": 0, "unconstrained": 1, "rank_deficient": 2, "fallback": 3, "hold": 4,
-                "watchdog": 5, "warming_up": 6, "conflict": 7}
+                "watchdog": 5, "warming_up": 6, "conflict": 7, "manual": 8}
 
 
 def full_topic(namespace: str, topic: str) -> str:

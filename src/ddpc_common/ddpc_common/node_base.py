@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import json
 import math
 import signal
 import threading
@@ -19,7 +20,10 @@ import numpy as np
 
 from . import contract, health
 from .errors import ParameterError
+from .live_parameters import LiveParameters, describe_change, validate_change
 from .writers import UNKNOWN, WriterPolicy
+
+OPERATIONS_CALLER = "scenario operations"
 
 LOG_INTERVAL = 1.0  # s: at most one log line per kind of rejected message per second
 WRITER_CHECK_PERIOD = 0.25  # s: how often a node looks at the writers discovered on its topics
@@ -95,6 +99,32 @@ class DdpcNode:
             self._publish_health = self.context.health_publisher()
         self._publish_health(status, time_s)
         self._health_sent = (now, status.level)
+
+    def serve_live_parameters(self, items, check, errors: tuple[type[Exception], ...] = ()) -> None:
+        """Make the node's ``live`` parameters writable while it runs (issue 17): ``ros2 param set``, ``ddpc
+        param set`` and the scenario's ``operations`` (the node parameter) all go through one
+        :class:`~ddpc_common.live_parameters.LiveParameters` with the node's ``check`` of the whole change; the
+        node applies what :meth:`due_changes` returns at its next sample."""
+        self.live = LiveParameters(items, self.parameters, check, self.context.logger, errors)
+        self.operations = operations_from_json(self.parameters.get("operations", ""), self.live.specs)
+        self.changes_applied = 0
+        self.context.serve_parameters(self.live, offer=self.parameters.get("parameter_services", True))
+
+    def due_changes(self, sample: int, time_s: float) -> list[tuple[dict, str, dict]]:
+        """What to apply before sample ``sample`` at ``time_s``: the scenario's operations due by then (set
+        through the runtime, so they are announced on /parameter_events like any other change), then every
+        accepted change, oldest first, each logged as the audit trail: who, what, old -> new, from which
+        sample. [(changes, caller, old values)]."""
+        while self.operations and self.operations[0][0] <= time_s + 1e-9:
+            at, changes = self.operations.pop(0)
+            accepted, reason = self.context.set_parameters(changes, OPERATIONS_CALLER)
+            if not accepted:
+                self.context.logger.error(f"sample {sample}: the operation at {at:g} s was refused: {reason}")
+        taken = self.live.take()
+        for changes, caller, old in taken:
+            self.changes_applied += 1
+            self.context.logger.info(f"sample {sample}: {caller} set {describe_change(changes, old)}")
+        return taken
 
     def guard_writers(self, topics: dict[contract.TopicSpec, str]) -> None:
         """Accept each topic only from the writers its ``*_writers`` parameter names, and watch discovery."""
@@ -312,3 +342,17 @@ class NodeExecutor:
 
     def _dispatch(self, timeout: float) -> None:
         raise NotImplementedError
+
+
+def operations_from_json(text: str, specs: dict) -> list[tuple[float, dict]]:
+    """The ``operations`` parameter: [{"at": s, "set": {name: value}}] as [(time, checked changes)] by time."""
+    if not text:
+        return []
+    try:
+        items = json.loads(text)
+        operations = sorted(((float(item["at"]), validate_change(specs, dict(item["set"]))) for item in items),
+                            key=lambda op: op[0])
+    except (ValueError, KeyError, TypeError) as error:
+        raise ParameterError(f"parameter 'operations' is invalid: {error}: valid is JSON, a list of "
+                             "{\"at\": s, \"set\": {name: value}} with live parameters of this node") from None
+    return operations

@@ -4,7 +4,9 @@ One enclave per node kind; each enclave's profiles name the ROS nodes that run i
 expands ``~/`` (a node's private names: its parameter services) with the profile's node name. Every
 profile allows what rclpy itself creates for a node in Jazzy (``/rosout``, ``/parameter_events``, the
 parameter services and ``~/get_type_description``); then the node's own topics, relative to the
-profile's namespace. tests/ros2 checks these against what the nodes really create on rclpy.
+profile's namespace. Only the operator enclave may call the parameter services of the nodes with live
+settings (the controller's and the estimator's: ros2 param set from an operator's node, ddpc param).
+tests/ros2 checks these against what the nodes really create on rclpy.
 """
 
 from __future__ import annotations
@@ -20,6 +22,10 @@ RCLPY_PUBLISHES = ("/rosout", "/parameter_events")
 RCLPY_SUBSCRIBES = ("/parameter_events", "/clock")  # /clock: use_sim_time
 RCLPY_SERVICES = ("~/describe_parameters", "~/get_parameter_types", "~/get_parameters", "~/list_parameters",
                   "~/set_parameters", "~/set_parameters_atomically", "~/get_type_description")
+PARAMETER_SERVICES = tuple(name[2:] for name in RCLPY_SERVICES if "parameter" in name)
+# the loop's nodes with live settings (issue 17): only the operator enclave may call their parameter services
+LIVE_NODES = ("controller_node", "estimator_node")
+OPERATOR_CALLS = tuple(f"{node}/{service}" for node in LIVE_NODES for service in PARAMETER_SERVICES)
 
 DIAGNOSTICS = ("plant/diagnostics", "estimator/diagnostics", "controller/diagnostics")
 HEALTH = health.TOPIC  # /diagnostics: diagnostic_msgs/DiagnosticArray, every ddpc node (health.py)
@@ -32,6 +38,7 @@ class Enclave:
     publishes: tuple[str, ...]
     subscribes: tuple[str, ...]
     what: str
+    calls: tuple[str, ...] = ()  # other nodes' services it may call (request), relative to the namespace
 
 
 ENCLAVES = (
@@ -46,8 +53,9 @@ ENCLAVES = (
     Enclave("recorder", ("ddpc_recorder", "ddpc_echo"), (),
             ("levels", "flows", "weights", "reference", "setpoint", *DIAGNOSTICS, HEALTH),
             "ddpc.py run's and record's recorder, ddpc.py echo: read every topic, write none"),
-    Enclave("operator", ("ddpc_setpoint", "operator"), ("setpoint",), ("reference", "controller/diagnostics"),
-            "whoever may change setpoints: ddpc.py setpoint, or an rclpy node of yours named 'operator'"),
+    Enclave("operator", ("ddpc_setpoint", "ddpc_param", "operator"), ("setpoint",),
+            ("reference", "controller/diagnostics"), "whoever may change setpoints and live settings: ddpc.py "
+            "setpoint and param, or an rclpy node of yours named 'operator'", OPERATOR_CALLS),
 )
 
 
@@ -77,7 +85,10 @@ def policy_xml(namespace: str = "/", root: str = "/ddpc") -> str:
                       *_topics("subscribe", (*RCLPY_SUBSCRIBES, *enclave.subscribes)),
                       '          <services reply="ALLOW" request="ALLOW">',
                       *(f"            <service>{name}</service>" for name in RCLPY_SERVICES),
-                      "          </services>", "        </profile>"]
+                      "          </services>",
+                      *(['          <services request="ALLOW">',
+                         *(f"            <service>{name}</service>" for name in enclave.calls),
+                         "          </services>"] if enclave.calls else []), "        </profile>"]
         lines += ["      </profiles>", "    </enclave>"]
     lines += ["  </enclaves>", "</policy>", ""]
     return "\n".join(lines)
@@ -98,4 +109,4 @@ def allowed(enclave_path: str, node: str, namespace: str = "/") -> dict[str, set
 
     return {"publish": {qualify(n) for n in (*RCLPY_PUBLISHES, *enclave.publishes)},
             "subscribe": {qualify(n) for n in (*RCLPY_SUBSCRIBES, *enclave.subscribes)},
-            "services": {qualify(n) for n in RCLPY_SERVICES}}
+            "services": {qualify(n) for n in RCLPY_SERVICES}, "calls": {qualify(n) for n in enclave.calls}}

@@ -27,6 +27,7 @@ from .tracking_qp import SoftOutputBound
 
 LAWS = ("minls", "mpc")
 REFERENCE_TIMING = ("next", "current")
+MODES = ("auto", "manual", "hold")  # issue 17: the law, the operator's flows, the last flows frozen
 
 
 @dataclass
@@ -66,9 +67,21 @@ class ControllerSettings:
     reference_preview: bool = setting(False, "MPC: use the schedule (and setpoints announced ahead) at every "
                                       "predicted sample, z_ref(t_k+i), instead of holding the target over the "
                                       "horizon (eq. 30, the paper)", live=True)
+    control_mode: str = setting("auto", "auto: the law; manual: the operator's manual_flows, held (the estimator keeps "
+                        "adapting); hold: the last flows frozen. Back to auto is bumpless", choices=MODES, live=True)
+    manual_flows: tuple[float, ...] = setting((), "Manual mode: the flows to apply, one per input ([]: the flows "
+                                              "in force when manual began)", unit="input unit", minimum=-1e12,
+                                              maximum=1e12, live=True)
+    setpoint_tracking: bool = setting(False, "In manual and hold the reference follows the measured controlled "
+                                      "outputs (L y), so auto resumes without a jump (a DCS's setpoint tracking)",
+                                      live=True)
+    move_max: tuple[float, ...] = setting((), "Move limit |u_k - u_k-1| <= this, one per input or one for all: hard "
+                                          "in the QP (every free move), a clip for min-LS ([]: none, the paper)",
+                                          unit="input unit", minimum=0.0, maximum=1e12, live=True)
 
     def __post_init__(self) -> None:
-        for name, choices in (("law", LAWS), ("reference_timing", REFERENCE_TIMING), ("qp_backend", BACKENDS)):
+        for name, choices in (("law", LAWS), ("reference_timing", REFERENCE_TIMING), ("qp_backend", BACKENDS),
+                              ("control_mode", MODES)):
             check_choice(name, getattr(self, name), choices, ControllerParameterError)
         inputs, controlled = len(self.flow_min), len(self.selection)
         if len(self.flow_max) != inputs:
@@ -86,6 +99,19 @@ class ControllerSettings:
                 raise ControllerParameterError(f"{name}={list(weights)} are invalid: valid is none, one value for "
                                                f"all, or {size} values (finite, >= 0)")
             setattr(self, name, weights)
+        move = tuple(self.move_max) * inputs if len(self.move_max) == 1 else tuple(self.move_max)
+        if move and (len(move) != inputs or any(not (np.isfinite(d) and d > 0) for d in move)):
+            raise ControllerParameterError(f"move_max={list(self.move_max)} is invalid: valid is none, one value for "
+                                           f"all, or m = {inputs} values, finite and > 0")
+        self.move_max = move
+        if self.manual_flows and (len(self.manual_flows) != inputs or any(
+                not (lo <= f <= hi) for f, lo, hi in zip(self.manual_flows, self.flow_min, self.flow_max))):
+            raise ControllerParameterError(f"manual_flows={list(self.manual_flows)} are invalid: valid is none or "
+                                           f"m = {inputs} values within [flow_min, flow_max] = "
+                                           f"{[[a, b] for a, b in zip(self.flow_min, self.flow_max)]}")
+        if any(lo >= hi for lo, hi in zip(self.flow_min, self.flow_max)):
+            raise ControllerParameterError(f"flow_min={list(self.flow_min)} and flow_max={list(self.flow_max)} are "
+                                           "invalid: valid is flow_min < flow_max for every input")
         if len(self.references) != controlled:
             raise ControllerParameterError(
                 f"{len(self.references)} reference profiles given for {controlled} controlled outputs"
@@ -102,23 +128,44 @@ class AdaptiveController:
         self.dims = dims
         self.settings = settings
         self.sample_time = sample_time
-        common = dict(selection=settings.selection, lower=settings.flow_min, upper=settings.flow_max)
-        self.law: ControlLaw
-        if settings.law == "minls":
-            self.law = MinNormLeastSquaresController(dims, rank_tolerance=settings.rank_tolerance, **common)
-        else:
-            self.law = PredictiveController(dims, horizon=settings.horizon,
-                                            control_horizon=settings.control_horizon or None,
-                                            soft_bounds=settings.soft_bounds,
-                                            backend_factory=BACKENDS[settings.qp_backend],
-                                            rank_tolerance=settings.rank_tolerance,
-                                            output_weight=np.diag(settings.output_weights) if settings.output_weights
-                                            else None,
-                                            input_weight=np.diag(settings.input_weights) if settings.input_weights
-                                            else None, **common)
+        self.law: ControlLaw = self.build_law(dims, settings)
         self.history = RegressorHistory(dims)
         self.last_flows = np.zeros(dims.inputs)
         self.setpoints: list[tuple[float, np.ndarray]] = []  # (from time in s, z_ref (l,)), by time
+        self.manual_output = np.asarray(settings.manual_flows, dtype=float) if settings.manual_flows else None
+        self.tracked: np.ndarray | None = None  # setpoint tracking in manual/hold: L y of the last sample
+
+    @staticmethod
+    def build_law(dims: NetworkDimensions, settings: ControllerSettings) -> ControlLaw:
+        """The law of ``settings`` (raises ControllerParameterError for an inconsistent one)."""
+        common = dict(selection=settings.selection, lower=settings.flow_min, upper=settings.flow_max)
+        if settings.law == "minls":
+            return MinNormLeastSquaresController(dims, rank_tolerance=settings.rank_tolerance, **common)
+        return PredictiveController(dims, horizon=settings.horizon, control_horizon=settings.control_horizon or None,
+                                    soft_bounds=settings.soft_bounds, backend_factory=BACKENDS[settings.qp_backend],
+                                    rank_tolerance=settings.rank_tolerance,
+                                    output_weight=np.diag(settings.output_weights) if settings.output_weights else None,
+                                    input_weight=np.diag(settings.input_weights) if settings.input_weights else None,
+                                    move_max=settings.move_max or None, **common)
+
+    def retune(self, settings: ControllerSettings) -> None:
+        """Change the settings while running (issue 17): the law is built anew from ``settings`` (raising
+        ControllerParameterError, and changing nothing, for an inconsistent one); the history, the flows in
+        force and the setpoints stay, so the next move starts from the flows in force (bumpless).
+
+        Entering manual starts from the flows in force unless ``manual_flows`` changed with it; a change of
+        ``manual_flows`` applies them."""
+        if (len(settings.flow_min), len(settings.selection)) != (len(self.settings.flow_min),
+                                                                 len(self.settings.selection)):
+            raise ControllerParameterError("the number of inputs and of controlled outputs cannot change while "
+                                           "running")
+        law = self.build_law(self.dims, settings)
+        old = self.settings
+        if settings.manual_flows != old.manual_flows and settings.manual_flows:
+            self.manual_output = np.asarray(settings.manual_flows, dtype=float)
+        elif settings.control_mode == "manual" and old.control_mode != "manual":
+            self.manual_output = self.last_flows.copy()
+        self.settings, self.law = settings, law
 
     def set_reference(self, from_time: float, values) -> None:
         """z_ref = ``values`` (l,) from ``from_time`` (s) on, over the schedule and earlier setpoints.
@@ -132,7 +179,10 @@ class AdaptiveController:
         self.setpoints = [*(s for s in self.setpoints if s[0] < from_time), (from_time, values)]
 
     def reference(self, time: float) -> np.ndarray:
-        """z_ref at ``time`` (l,), m: the latest setpoint in force, else the schedule."""
+        """z_ref at ``time`` (l,), m: the measured L y while setpoint tracking in manual/hold, else the latest
+        setpoint in force, else the schedule."""
+        if self.tracked is not None and self.settings.control_mode != "auto":
+            return self.tracked.copy()
         current = [values for start, values in self.setpoints if start <= time + 1e-9]
         if current:
             return current[-1].copy()
@@ -152,14 +202,19 @@ class AdaptiveController:
                          for i in range(self.settings.horizon)])
 
     def make_step(self, time: float, levels, weights) -> ControlResult:
-        """Flows for the sample at ``time``: training, the law, or (if the law cannot act) hold.
+        """Flows for the sample at ``time``: manual or hold (``control_mode``), training, the law, or (if the law
+        cannot act) hold; the law's flows within the move limits (``move_max``).
 
         The fallback chain is MPC -> min-LS (QP failed) -> hold the last flows
         (min-LS found a rank-0 model, or the weights or the answer are not finite).
         """
         self.history.push_output(levels)
-        training = self.settings.training
-        if training.active(time):
+        settings, training = self.settings, self.settings.training
+        if settings.control_mode == "auto" and self.tracked is not None:  # back from manual with setpoint tracking:
+            self._resume_from_tracked(time)
+        if settings.control_mode != "auto":
+            result = self._manual_or_hold(levels)
+        elif training.active(time):
             flows = training(time)
             if training.signals and set(training.signals) != {"cosine"}:  # (41) itself stays exactly as printed
                 flows = np.clip(flows, self.settings.flow_min, self.settings.flow_max)
@@ -178,9 +233,40 @@ class AdaptiveController:
             elif self.settings.dither.active:
                 result.flows = np.clip(result.flows + self.settings.dither(time), self.settings.flow_min,
                                        self.settings.flow_max)
+            if settings.move_max and result.law in LAWS:
+                result.flows = self.limit_moves(result.flows)
         self.history.push_input(result.flows)
         self.last_flows = result.flows.copy()
         return result
+
+    def _resume_from_tracked(self, time: float) -> None:
+        """Back in auto after setpoint tracking: the reference stays where the measurement was (no jump) until
+        the schedule's next step, from which the schedule is followed again (or until the next setpoint)."""
+        self.set_reference(time, self.tracked)
+        self.tracked = None
+        if self.setpoints[:-1] and self.setpoints[-2][0] <= time:
+            return  # an operator's setpoint was in force: the tracked value replaces it, and stays
+        steps = [end for profile in self.settings.references for end in profile.ends[:-1] if end > time + 1e-9]
+        if steps:
+            step = min(steps) + 1e-6  # the schedule's value changes just after an end time (references.py)
+            self.setpoints.append((step, np.array([p(step) for p in self.settings.references])))
+
+    def limit_moves(self, flows) -> np.ndarray:
+        """``flows`` within |u_k - u_k-1| <= move_max of the flows in force, and within the input bounds (the
+        bounds win where the two cannot both hold)."""
+        low = np.maximum(self.last_flows - self.settings.move_max, self.settings.flow_min)
+        high = np.minimum(self.last_flows + self.settings.move_max, self.settings.flow_max)
+        return np.clip(np.clip(flows, low, np.maximum(low, high)), self.settings.flow_min, self.settings.flow_max)
+
+    def _manual_or_hold(self, levels) -> ControlResult:
+        """Manual: the operator's flows (or the flows in force when manual began); hold: the last flows."""
+        if self.settings.setpoint_tracking:
+            self.tracked = np.asarray(self.settings.selection) @ np.asarray(levels, dtype=float)
+        if self.settings.control_mode == "manual":
+            flows = self.last_flows if self.manual_output is None else self.manual_output
+            return ControlResult(flows=np.clip(flows, self.settings.flow_min, self.settings.flow_max), law="manual",
+                                 status="manual")
+        return ControlResult(flows=self.last_flows.copy(), law="hold", status="hold")
 
     def _hold(self, reason: str) -> ControlResult:
         return ControlResult(flows=self.last_flows.copy(), law="hold", status="hold", fallback_reason=reason)

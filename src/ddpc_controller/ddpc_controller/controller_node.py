@@ -18,7 +18,7 @@ from ddpc_estimator.errors import NetworkShapeError
 from ddpc_estimator.network import NetworkDimensions
 
 from .controller import AdaptiveController
-from .controller_parameters import PARAMETERS, settings_from_parameters
+from .controller_parameters import PARAMETERS, apply_parameter_changes, settings_from_parameters
 from .errors import ControllerParameterError
 
 
@@ -60,6 +60,22 @@ class ControllerNode(DdpcNode):
                             contract.WEIGHTS: p["weights_writers"], contract.SETPOINT: p["setpoint_writers"]})
         self.stamps: dict[tuple[str, int], float | None] = {}  # (topic, sample) -> when it was written, s
         self.processed = {"levels": RecentValues(), "weights": RecentValues()}  # what was acted on, by sample
+        self.serve_live_parameters(PARAMETERS, self._check_change, (ControllerParameterError,))
+
+    def _check_change(self, changes: dict) -> None:
+        """A live change as a whole: the settings it gives and the law built from them must be valid, and the
+        setpoint limits ordered (raises with the reason; nothing is applied)."""
+        settings = apply_parameter_changes(self.controller.settings, changes)
+        AdaptiveController.build_law(self.dims, settings)
+        low = changes.get("setpoint_min", self.parameters["setpoint_min"])
+        high = changes.get("setpoint_max", self.parameters["setpoint_max"])
+        if low > high:
+            raise ControllerParameterError(f"setpoint_min={low} is above setpoint_max={high}")
+
+    def _apply_changes(self, k: int, time_s: float) -> None:
+        """The operations due and the accepted changes, in force from sample k."""
+        for changes, _, _ in self.due_changes(k, time_s):
+            self.controller.retune(apply_parameter_changes(self.controller.settings, changes))
 
     def describe(self) -> str:
         p = self.parameters
@@ -163,6 +179,7 @@ class ControllerNode(DdpcNode):
                 k = min(self.levels)
                 if k > self.next_sample:
                     self.consecutive = 0
+            self._apply_changes(k, self.levels[k].time)
             if self.safe_mode:
                 self._safe_action(k, "conflict", self.safe_mode)
             elif k in self.weights and not self._acausal_weights(k):

@@ -8,11 +8,12 @@ import dataclasses
 import math
 
 from ddpc_common.errors import ParameterError
-from ddpc_common.parameters import ParameterGroup, ParameterSpec, Renamed
-from ddpc_common.settings import from_parameters, parameter_specs
+from ddpc_common.parameters import ParameterGroup, ParameterSpec, Renamed, documented
+from ddpc_common.settings import from_parameters, parameter_specs, setting_names
 from ddpc_common.shared_parameters import (
     CLOCK_TOLERANCE,
     HEALTH_PERIOD,
+    LIVE,
     MAX_AHEAD,
     NETWORK,
     SAMPLE_TIME,
@@ -98,6 +99,7 @@ PARAMETERS = [
     writers_parameter("setpoint", ROLE_WRITERS["setpoint"], "operators and tools"),
     CLOCK_TOLERANCE,
     HEALTH_PERIOD,
+    *LIVE,
     *_deprecated(),
 ]
 
@@ -148,3 +150,38 @@ def settings_from_parameters(p: dict) -> ControllerSettings:
     return from_parameters(ControllerSettings, p, selection=selection, soft_bounds=soft_bounds(p),
                            references=_references(p, len(selection)), training=training,
                            dither=from_parameters(Dither, p, "dither."))
+
+
+def live_specs() -> dict[str, ParameterSpec]:
+    """The controller's live parameters by name (a soft bound group's as ``soft_bounds.<name>.<field>``)."""
+    return {spec.name: spec for spec in documented(PARAMETERS) if spec.live}
+
+
+def apply_parameter_changes(settings: ControllerSettings, changes: dict) -> ControllerSettings:
+    """``settings`` with live parameter ``changes`` (node parameter names, values already checked against their
+    specs) applied: the one function the controller node and the in-process loop both change settings with, so
+    an operation gives the same controller either way. Raises ParameterError for a name that is not a live
+    setting, ControllerParameterError for an inconsistent result."""
+    fields, training, dither, bounds = {}, {}, {}, {b.name: {} for b in settings.soft_bounds}
+    own = set(setting_names(ControllerSettings))
+    for name, value in changes.items():
+        value = tuple(value) if isinstance(value, list) else value
+        parts = name.split(".")
+        if name in own:
+            fields[name] = value
+        elif parts[0] == "training" and len(parts) == 2:
+            training[parts[1]] = value
+        elif parts[0] == "dither" and len(parts) == 2:
+            dither[parts[1]] = value
+        elif parts[0] == _SOFT_BOUND and len(parts) == 3 and parts[1] in bounds:
+            bounds[parts[1]][parts[2]] = value
+        elif name not in ("setpoint_min", "setpoint_max"):  # the node's own, not the controller's settings
+            raise ParameterError(f"parameter '{name}' is not a live controller setting: valid are "
+                                 f"{sorted(live_specs())}")
+    if training:
+        fields["training"] = dataclasses.replace(settings.training, **training)
+    if dither:
+        fields["dither"] = dataclasses.replace(settings.dither, **dither)
+    if any(bounds.values()):
+        fields["soft_bounds"] = tuple(dataclasses.replace(b, **bounds[b.name]) for b in settings.soft_bounds)
+    return dataclasses.replace(settings, **fields)

@@ -45,14 +45,15 @@ def _symmetric(matrix: np.ndarray, size: int) -> bool:
 class PredictiveController:
     """Linear MPC on the adapted network (eqs. 29-32), solved with OSQP or DAQP.
 
-    ``make_step`` returns the first move u_k. If the QP fails, it falls back
+    ``make_step`` returns the first move u_k; with ``move_max`` (m,) every free move keeps
+    |u_k+j - u_k+j-1| <= move_max (hard rows of the QP, the first one against u_k-1). If the QP fails, it falls back
     to the min-LS law (eq. 28) and reports why in ``fallback_reason``.
     """
 
     def __init__(self, dims: NetworkDimensions, selection, lower, upper, horizon: int,
                  control_horizon: int | None = None, output_weight=None, input_weight=None,
                  soft_bounds: tuple[SoftOutputBound, ...] = (), backend_factory=DaqpBackend,
-                 rank_tolerance: float = 1e-9):
+                 rank_tolerance: float = 1e-9, move_max=None):
         self.dims = dims
         self.selection = check_selection(selection, dims.outputs)
         self.lower, self.upper = check_bounds(lower, upper, dims.inputs)
@@ -78,7 +79,7 @@ class PredictiveController:
                                                f"n_p={self.horizon}: valid range 1..n_p-1 = 1..{self.horizon - 1}")
         self.soft_bounds = tuple(soft_bounds)
         self.problem = TrackingQp(self.horizon, self.control_horizon, self.selection, self.lower, self.upper,
-                                  self.output_weight, self.input_weight, self.soft_bounds)
+                                  self.output_weight, self.input_weight, self.soft_bounds, move_max)
         self.blocking = self.problem.blocking
         self.scale = self.problem.scale
         self._fallback = MinNormLeastSquaresController(dims, self.selection, self.lower, self.upper, rank_tolerance)
@@ -89,7 +90,8 @@ class PredictiveController:
         """The scaled QP (P, q, A, l, u) of eq. 32 plus the soft bounds for X_hat_k, ybar_k and ubar_k-1."""
         model = realize(self.dims, weights)  # (19)
         xbar = state_vector(self.dims, outputs_history, inputs_history, weights)
-        return self.problem.update(model, xbar, reference)
+        previous = np.asarray(inputs_history, dtype=float)[: self.dims.inputs]  # u_k-1, the newest first
+        return self.problem.update(model, xbar, reference, previous)
 
     def unconstrained_solution(self, *qp) -> QpSolution | None:
         """The exact unconstrained minimiser, if it is feasible (see :meth:`TrackingQp.unconstrained_point`)."""

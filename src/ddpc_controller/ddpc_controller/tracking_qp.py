@@ -174,7 +174,7 @@ class TrackingQp:
     """
 
     def __init__(self, horizon: int, control_horizon: int, selection, lower, upper, output_weight, input_weight,
-                 soft_bounds: tuple[SoftOutputBound, ...] = ()):
+                 soft_bounds: tuple[SoftOutputBound, ...] = (), move_max=None):
         self.horizon, self.control_horizon = horizon, control_horizon
         self.selection = np.asarray(selection, dtype=float)
         self.lower, self.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -199,12 +199,23 @@ class TrackingQp:
         self.size = int(self._slack_start[-1])  # n = n_u + number of slacks
         self._row_start = np.concatenate([[0], np.cumsum(counts)]).astype(int) + self.size
         n_soft = int(sum(counts))
+        # move limits |u_k+j - u_k+j-1| <= move_max (issue 17): the first move by its box rows (set every sample
+        # from u_k-1), the later free moves by difference rows v_j - v_j-1 (in scaled units) after the soft rows
+        self.move_max = None if move_max is None else np.asarray(move_max, dtype=float)
+        moves = np.zeros((0, self.size))
+        if self.move_max is not None:
+            moves = np.zeros(((control_horizon - 1) * m, self.size))
+            for j in range(1, control_horizon):
+                for i in range(m):
+                    moves[(j - 1) * m + i, j * m + i], moves[(j - 1) * m + i, (j - 1) * m + i] = 1.0, -1.0
+            step = np.tile(self.move_max / self.scale, control_horizon - 1)
+        self._constraints = np.vstack([np.eye(self.size), np.zeros((n_soft, self.size)), moves])
         self._hessian = np.zeros((self.size, self.size))
         self._linear = np.zeros(self.size)
-        self._constraints = np.vstack([np.eye(self.size), np.zeros((n_soft, self.size))])
-        self._lower = np.concatenate([np.zeros(self.size), np.full(n_soft, -np.inf)])
+        self._lower = np.concatenate([np.zeros(self.size), np.full(n_soft, -np.inf),
+                                      -step if self.move_max is not None else []])
         self._upper = np.concatenate([np.ones(self.inputs_size), np.full(self.size - self.inputs_size, np.inf),
-                                      np.zeros(n_soft)])
+                                      np.zeros(n_soft), step if self.move_max is not None else []])
         for index, (*_, bound) in enumerate(self.rows):
             slacks = self._slacks(index)
             self._hessian[slacks, slacks] = bound.quadratic_weight * bound.scale ** 2
@@ -240,8 +251,11 @@ class TrackingQp:
         constraint[self.size :, : self.inputs_size] = True
         return hessian, constraint
 
-    def update(self, model, xbar, reference) -> QpData:
+    def update(self, model, xbar, reference, previous_flows=None) -> QpData:
         """The numbers of this sample from the realized network ``model`` (19) and its state ``xbar``.
+
+        With move limits, ``previous_flows`` u_k-1 (m,) bounds the first move: |u_k - u_k-1| <= move_max,
+        within the input bounds (which win where both cannot hold).
 
         ``reference`` is z_ref (l,) held over the horizon (eq. 30) or (n_p, l), one row per
         predicted output y_k .. y_k+n_p-1 (preview). The error prediction (31) of the augmented
@@ -272,6 +286,13 @@ class TrackingQp:
             self._constraints[constraint_rows, :n_u] = sign * (y_forced[rows] @ self._blocked_scaled)
             predicted = free_outputs[samples, output] + y_forced[rows] @ self._offset_moves
             self._upper[constraint_rows] = sign * (value - predicted)
+        if self.move_max is not None:
+            if previous_flows is None:
+                raise ControllerParameterError("move limits need the flows in force, u_k-1")
+            m = self.lower.size
+            low = np.clip((np.asarray(previous_flows, dtype=float) - self.move_max - self.lower) / self.scale, 0.0, 1.0)
+            high = np.clip((np.asarray(previous_flows, dtype=float) + self.move_max - self.lower) / self.scale, 0.0, 1.0)
+            self._lower[:m], self._upper[:m] = low, np.maximum(low, high)
         return QpData(self._hessian.copy(), self._linear.copy(), self._constraints.copy(), self._lower.copy(),
                       self._upper.copy())
 

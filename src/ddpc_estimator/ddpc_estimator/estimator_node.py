@@ -57,6 +57,15 @@ class EstimatorNode(DdpcNode):
         context.subscription(self.levels_topic, self.on_levels)
         context.subscription(self.flows_topic, self.on_flows)
         self.guard_writers({self.levels_topic: p["levels_writers"], self.flows_topic: p["flows_writers"]})
+        self.serve_live_parameters(PARAMETERS, self._check_change, (EstimatorParameterError,))
+
+    def _check_change(self, changes: dict) -> None:
+        """A live change as a whole (alpha, beta, adapt): the filter settings it gives must be valid."""
+        from_parameters(FilterSettings, {**self.parameters, **changes})
+
+    def _apply_changes(self, k: int, time_s: float) -> None:
+        if self.due_changes(k, time_s):
+            self.estimator.filter.retune(from_parameters(FilterSettings, self.parameters))
 
     def describe(self) -> str:
         p = self.parameters
@@ -188,7 +197,9 @@ class EstimatorNode(DdpcNode):
                     previous = self.last_flows if self.last_flows is not None else np.zeros(self.dims.inputs)
             message = self.levels.pop(k)
             self.used_levels.add(k, message.values)
-            step = self.estimator.make_step(message.values, previous, adapt=not self.safe_mode)
+            self._apply_changes(k, message.time)
+            step = self.estimator.make_step(message.values, previous,
+                                            adapt=self.parameters["adapt"] and not self.safe_mode)
             if step.reset_reason:
                 self.warn_limited("reset", f"sample {k}: filter reset ({step.reset_reason}); "
                                            f"{self.estimator.resets} reset(s) so far")

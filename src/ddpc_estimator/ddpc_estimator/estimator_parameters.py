@@ -7,6 +7,7 @@ from ddpc_common.settings import parameter_specs
 from ddpc_common.shared_parameters import (
     CLOCK_TOLERANCE,
     HEALTH_PERIOD,
+    LIVE,
     MAX_AHEAD,
     MODE,
     NETWORK,
@@ -32,4 +33,7 @@ PARAMETERS = [
     writers_parameter("flows", ROLE_WRITERS["flows"], "the controller"),
     CLOCK_TOLERANCE,
     HEALTH_PERIOD,
+    ParameterSpec("adapt", True, "Adapt the weights (eqs. 9-15); false freezes the model, the history still moves",
+                  live=True),
+    *LIVE,
 ]

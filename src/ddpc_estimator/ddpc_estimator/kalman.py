@@ -45,8 +45,8 @@ class FilterSettings:
     ``"ones"`` is a vector of ones; ``"zeros"`` is the zero vector.
     """
 
-    alpha: float = setting(0.01, "Q = alpha I, learning rate (eq. 10)", minimum=0.0, maximum=1e12)
-    beta: float = setting(0.001, "R = beta I (eq. 12)", minimum=1e-300, maximum=1e12)
+    alpha: float = setting(0.01, "Q = alpha I, learning rate (eq. 10)", minimum=0.0, maximum=1e12, live=True)
+    beta: float = setting(0.001, "R = beta I (eq. 12)", minimum=1e-300, maximum=1e12, live=True)
     initial_covariance: float = setting(1e10, "P_0 = p0 I (eq. 9)", minimum=1e-300, maximum=1e300)
     initial_weights: str = setting("unit", "x_0: unit = eye(nr,1), ones, zeros (eq. 9)", choices=INITIAL_WEIGHTS)
 
@@ -99,6 +99,13 @@ class _KalmanFilter:
     def reset(self, weights: np.ndarray | None = None) -> None:
         """Restart from ``weights`` (r, n), or x_0 (eq. 9), with the initial covariance."""
         raise NotImplementedError
+
+    def retune(self, settings: FilterSettings) -> None:
+        """New alpha and beta from the next update on, the weights and covariance kept (issue 17);
+        P_0 and x_0 only matter at a reset."""
+        self.settings = settings
+        if hasattr(self, "_process_noise"):
+            self._process_noise = settings.alpha * np.eye(self.dims.regressor_size)
 
     def _start_vector(self, weights: np.ndarray | None) -> np.ndarray:
         """x_0 (nr,): the settings' initial weights, or vec(``weights``) (r x n) to restart from."""

@@ -36,6 +36,7 @@
     initial_covariance: 10000000000.0
     initial_weights: unit
     filter: fast
+    operations: ''
     law: mpc
     horizon: 20
     control_horizon: 0
@@ -51,6 +52,10 @@
     input_weights: []
     reference_timing: next
     reference_preview: false
+    control_mode: auto
+    manual_flows: []
+    setpoint_tracking: false
+    move_max: []
     selection:
     - 1.0
     - 0.0

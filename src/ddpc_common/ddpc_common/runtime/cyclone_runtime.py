@@ -100,6 +100,7 @@ class CycloneNodeContext:
         self.announced_writers: list[DataWriter] = []  # in this node's graph entry, not a topic's: services' (deleted
         self.announced_readers: list[DataReader] = []  # with the node); readers here are not the executor's
         self.parameter_services = None  # CycloneParameterServices, once serve_parameters is called
+        self._store = None  # the ParameterStore served
         self._reader_topics: dict[str, DataReader] = {}
         self.timers: list[list] = []  # [period, next_due, callback]
         self.done = False
@@ -166,22 +167,36 @@ class CycloneNodeContext:
         self._sample_readers.add(id(reader))
         self._publish_graph()
 
-    def serve_parameters(self, store, clients: str | None = None):
+    def serve_parameters(self, store, clients: str | None = None, offer: bool = True):
         """Offer the ROS 2 parameter services of this node on ``store`` (a parameter_services.ParameterStore)
         and announce its parameters on /parameter_events; ``clients``: the nodes that may call them (patterns
         as ``parameter_clients``; default the store's ``parameter_clients`` value, else anyone). Returns the
         :class:`~.parameter_services.CycloneParameterServices` (``announce(names)`` for changes made otherwise)."""
-        from .parameter_services import PARAMETER_CLIENTS, CycloneParameterServices, ParameterServer, fully_qualified
+        from ..shared_parameters import PARAMETER_CLIENTS
+        from .parameter_services import CycloneParameterServices, ParameterServer, fully_qualified
 
         if self.parameter_services is not None:
             raise RuntimeError(f"{fully_qualified(self.namespace, self.name)} serves its parameters already: "
                                "serve_parameters is called once per node")
+        self._store = store
+        if not offer:  # parameter_services false: changes from inside the node only (a fleet's)
+            return None
         if clients is None:
             clients = store.values.get(PARAMETER_CLIENTS.name, PARAMETER_CLIENTS.default)
         server = ParameterServer(store, fully_qualified(self.namespace, self.name), clients, self.namespace,
                                  self.logger)
         self.parameter_services = CycloneParameterServices(self, server)
         return self.parameter_services
+
+    def set_parameters(self, changes: dict, caller: str) -> tuple[bool, str]:
+        """A change made inside the node (a scenario's operation): through its store, and announced on
+        /parameter_events as a client's would be."""
+        if self._store is None:
+            return False, "this node has no live parameters"
+        accepted, reason = self._store.set_parameters(changes, caller)
+        if accepted and self.parameter_services is not None:
+            self.parameter_services.announce(list(changes))
+        return accepted, reason
 
     def timer(self, period: float, callback, phase: float = 0.0) -> None:
         """``callback`` every ``period`` s, on a grid of the monotonic clock shifted by ``phase`` s: timers of one

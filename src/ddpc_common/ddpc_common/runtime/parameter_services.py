@@ -46,7 +46,7 @@ import itertools
 import logging
 import math
 import time
-from typing import Callable, Protocol
+from typing import Callable
 
 from cyclonedds.core import DDSException, InstanceState, ReadCondition, SampleState, ViewState, WaitSet
 from cyclonedds.pub import DataWriter
@@ -57,6 +57,8 @@ from cyclonedds.util import duration
 
 from .. import health
 from ..errors import ParameterError, ServiceError
+from ..live_parameters import DictParameterStore, ParameterStore, validate_change  # noqa: F401 (re-exported)
+from ..shared_parameters import PARAMETER_CLIENTS  # noqa: F401 (re-exported)
 from ..parameters import ParameterSpec
 from ..writers import Writer, WriterPolicy
 from . import rcl_interfaces_types as rcl
@@ -72,11 +74,6 @@ from .rcl_interfaces_types import (
 )
 from .ros_types import Time
 
-PARAMETER_CLIENTS = ParameterSpec(
-    "parameter_clients", "*",
-    "ROS nodes that may call this node's parameter services (ros2 param, ddpc param) on the Cyclone runtime: "
-    "names relative to this node's namespace or absolute (ros2 param runs as /_ros2cli_<pid>), fnmatch "
-    "patterns, comma-separated; '*' for anyone on the domain, as ROS 2 without SROS2")
 TOPIC_KEY = "parameter services"  # the WriterPolicy's key for parameter_clients
 SERVER_DEPTH = 1000  # rmw_qos_profile_parameters
 CLIENT_DEPTH = 10  # rmw_qos_profile_services_default
@@ -224,59 +221,6 @@ def type_problem(spec: ParameterSpec, value: ParameterValue) -> str | None:
 
 
 # ---------------------------------------------------------------------------------------------- pure: stores
-
-
-class ParameterStore(Protocol):
-    """What :class:`ParameterServer` serves: the node's declared parameters and their values."""
-
-    specs: dict[str, ParameterSpec]  # by name, in declaration order
-    values: dict[str, object]  # the values in force
-
-    def set_parameters(self, changes: dict[str, object], caller: str) -> tuple[bool, str]:
-        """Validate the whole change (each value through ``spec.coerce``; a spec that is not ``live`` refused)
-        and apply it, or nothing of it: (accepted, the reason if refused)."""
-        ...
-
-
-def validate_change(specs: dict[str, ParameterSpec], changes: dict[str, object]) -> dict[str, object]:
-    """The coerced values of ``changes``; raise :class:`ParameterError` at the first one that is not declared,
-    not live (read-only while the node runs), or invalid for its spec."""
-    coerced = {}
-    for name, value in changes.items():
-        spec = specs.get(name)
-        if spec is None:
-            raise ParameterError(f"parameter '{name}' is not declared: valid names are {sorted(specs)}")
-        if not spec.live:
-            live = sorted(n for n, s in specs.items() if s.live)
-            raise ParameterError(f"parameter '{name}' is read-only while the node runs: "
-                                 f"{'the live ones are ' + str(live) if live else 'none is live'}")
-        coerced[name] = spec.coerce(value)
-    return coerced
-
-
-class DictParameterStore:
-    """A :class:`ParameterStore` on a dict: a change is validated as a whole (:func:`validate_change`), then
-    ``check(values after)`` (the node's consistency checks across parameters: raise ParameterError) and
-    applied, or nothing of it; ``on_change(changed, caller)`` is told of each applied change."""
-
-    def __init__(self, specs, values: dict, check: Callable[[dict], None] | None = None,
-                 on_change: Callable[[dict, str], None] | None = None):
-        self.specs = {spec.name: spec for spec in specs}
-        self.values = values
-        self._check = check
-        self._on_change = on_change
-
-    def set_parameters(self, changes: dict[str, object], caller: str) -> tuple[bool, str]:
-        try:
-            coerced = validate_change(self.specs, changes)
-            if self._check is not None:
-                self._check({**self.values, **coerced})
-        except ParameterError as error:
-            return False, str(error)
-        self.values.update(coerced)
-        if self._on_change is not None:
-            self._on_change(coerced, caller)
-        return True, ""
 
 
 # ---------------------------------------------------------------------------------------------- pure: server

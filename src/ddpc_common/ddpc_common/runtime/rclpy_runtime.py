@@ -20,7 +20,7 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -48,8 +48,9 @@ def _qos(depth: int | None) -> QoSProfile:
 
 
 def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
-    """Read-only, with the spec's description and range (what ``ros2 param describe`` shows)."""
-    result = ParameterDescriptor(description=spec.text, read_only=True,
+    """The spec's description and range, read-only unless the spec is ``live`` (what ``ros2 param describe``
+    shows)."""
+    result = ParameterDescriptor(description=spec.text, read_only=not spec.live,
                                  dynamic_typing=spec.kind in (float, list))
     if spec.kind is list:  # what `ros2 param describe` shows, also for an empty default (rclpy: a byte array)
         result.type = _array_type(spec)
@@ -181,6 +182,40 @@ class RclpyNodeContext:
             else:
                 found.append(Writer(gid, f"{info.node_namespace.rstrip('/')}/{info.node_name}"))
         return found
+
+    def serve_parameters(self, store, offer: bool = True) -> None:
+        """rclpy serves the parameter services itself (and publishes /parameter_events); a set is checked
+        against the descriptors (read-only, ranges) by rclpy, then by ``store`` in the set-parameters callback.
+        rclpy does not say who called: the caller is "a ROS 2 parameter client" unless the node sets it."""
+        self._store = store
+        self._caller = "a ROS 2 parameter client"
+        self.node.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        ours = {p.name: p.value for p in parameters if p.name in self._store.specs}
+        if not ours:  # use_sim_time and the like: rclpy's own
+            return SetParametersResult(successful=True)
+        ours = {name: list(value) if isinstance(value, (list, tuple)) else value for name, value in ours.items()}
+        accepted, reason = self._store.set_parameters(ours, self._caller)
+        return SetParametersResult(successful=accepted, reason=reason)
+
+    def set_parameters(self, changes: dict, caller: str) -> tuple[bool, str]:
+        """Through rclpy's own set_parameters (so /parameter_events announces it), as ``caller``."""
+        parameters = []
+        for name, value in changes.items():
+            spec = self._store.specs[name]
+            if spec.kind is list:
+                kind = Parameter.Type.STRING_ARRAY if spec.element is str else Parameter.Type.DOUBLE_ARRAY
+                value = [str(v) for v in value] if spec.element is str else [float(v) for v in value]
+                parameters.append(Parameter(name, kind, value))
+            else:
+                parameters.append(Parameter(name, value=value))
+        self._caller = caller
+        try:
+            result = self.node.set_parameters_atomically(parameters)
+        finally:
+            self._caller = "a ROS 2 parameter client"
+        return result.successful, result.reason
 
     def timer(self, period: float, callback, phase: float = 0.0) -> None:
         if self.node.get_parameter("use_sim_time").value:

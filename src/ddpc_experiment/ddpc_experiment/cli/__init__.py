@@ -120,6 +120,13 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
                           "(default 0: now)")
     setpoint.add_argument("--namespace", default="", metavar="NS")
     setpoint.add_argument("--wait", type=float, default=10.0, metavar="S", help="wait this long for a reader, s")
+    param = command("param", tools.cmd_param, "like `ros2 param list/get/set/describe`, without ROS: a node's live "
+                    "settings while it runs (docs/operations.md); set: NAME VALUE, in force from the node's next sample")
+    param.add_argument("action", choices=("list", "get", "set", "describe"))
+    param.add_argument("node", metavar="NODE", help="the node, e.g. /tank1/controller_node")
+    param.add_argument("names", nargs="*", metavar="NAME", help="get/describe: names; set: NAME VALUE")
+    param.add_argument("--namespace", default="", metavar="NS", help="this tool's own namespace")
+    param.add_argument("--timeout", type=float, default=5.0, metavar="S", help="wait this long for the node, s")
     command("docs", results.cmd_docs, "regenerates what is generated from the code: the topic table of "
             "docs/interfaces.md, docs/parameters.md, the README's command table, security/ddpc.policy.xml and the "
             "installed params files")

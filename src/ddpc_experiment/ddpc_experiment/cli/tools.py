@@ -58,3 +58,43 @@ def cmd_setpoint(args) -> int:
     print(f"setpoint {args.values} from sample {args.from_sample} sent")
     return 0
 
+
+
+def cmd_param(args) -> int:
+    """Like `ros2 param list/get/set/describe`, without ROS: the parameter services of any node on the domain
+    (ours on either runtime, or any ROS 2 node), from a Cyclone DDS participant named ``ddpc_param``."""
+    import yaml
+
+    from ddpc_common.errors import ParameterError, ServiceError
+    from ddpc_common.runtime.cyclone_runtime import CycloneNodeContext
+    from ddpc_common.runtime.parameter_services import ParameterClient
+
+    node = args.node if args.node.startswith("/") else "/" + args.node
+    client = ParameterClient(CycloneNodeContext("ddpc_param", args.namespace, {}), node, timeout=args.timeout)
+    try:
+        if args.action == "list":
+            print("\n".join(client.list()))
+        elif args.action == "get":
+            for name, value in client.get(args.names).items():
+                print(f"{name}: {value!r}")
+        elif args.action == "describe":
+            for name, descriptor in client.describe(args.names).items():
+                read_only = " (read-only while running)" if descriptor.read_only else ""
+                print(f"{name}: {descriptor.description}{read_only}; {descriptor.additional_constraints}")
+        else:
+            if len(args.names) != 2:
+                print(f"{prog()} param set: give NAME VALUE (a YAML value: 40, 0.5, manual, [1.0e-5, 2.0e-5])",
+                      file=sys.stderr)
+                return 2
+            name, text = args.names
+            ok, reason = client.set({name: yaml.safe_load(text)})[name]
+            if not ok:
+                print(f"{prog()} param set: {node} refused {name} = {text}: {reason}", file=sys.stderr)
+                return 1
+            print(f"{node}: {name} = {text} set (in force from its next sample)")
+    except (ServiceError, ParameterError) as error:
+        print(f"{prog()} param {args.action}: {error}", file=sys.stderr)
+        return 1
+    finally:
+        client.close()
+    return 0

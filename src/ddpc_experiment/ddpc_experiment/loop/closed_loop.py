@@ -21,6 +21,7 @@ from ddpc_controller.controller import AdaptiveController
 from ddpc_controller.references import PiecewiseConstant
 from ddpc_estimator.estimator import NetworkEstimator
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
+from ddpc_experiment.loop.operations import InProcessOperations
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.trajectory import Trajectory
 from ddpc_plant.events import PlantEvents
@@ -59,6 +60,7 @@ def simulate(scenario: Scenario, observe=None, wrap_law=None) -> tuple[Trajector
     plant, estimator, controller = build_blocks(scenario)
     if wrap_law is not None:
         controller.law = wrap_law(controller.law)
+    operations = InProcessOperations(scenario.operations)
     count = scenario.samples
     times = np.arange(count) * scenario.sample_time
     levels = np.zeros((count, scenario.dims.outputs))
@@ -70,7 +72,8 @@ def simulate(scenario: Scenario, observe=None, wrap_law=None) -> tuple[Trajector
     for k, time in enumerate(times):
         measured = plant.measure(time)
         true_levels[k] = plant.plant.levels
-        weights = estimator.make_step(measured, previous).weights
+        operations.apply(time, estimator, controller)  # before both steps, as the nodes apply them
+        weights = estimator.make_step(measured, previous, adapt=operations.adapt).weights
         result = controller.make_step(time, measured, weights)
         if observe is not None:
             observe(k, controller, result)

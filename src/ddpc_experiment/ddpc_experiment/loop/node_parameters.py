@@ -11,6 +11,7 @@ from ddpc_common.settings import parameter_values
 from ddpc_controller import controller_parameters
 from ddpc_controller.references import schedule_table
 from ddpc_estimator import estimator_parameters
+from ddpc_experiment.loop.operations import operations_json
 from ddpc_experiment.loop.scenario import Scenario
 from ddpc_plant import plant_parameters
 from ddpc_plant.events import event_to_dict
@@ -44,7 +45,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "outputs": scenario.dims.outputs, "inputs": scenario.dims.inputs,
             "output_lags": scenario.output_lags, "input_lags": scenario.input_lags,
             **parameter_values(scenario.estimator), "filter": scenario.filter,
-            "mode": mode, "samples": samples,
+            "mode": mode, "samples": samples, "operations": operations_json(scenario.operations, "estimator"),
         },
         "controller": {
             **parameter_values(ctl), "selection": [float(v) for row in ctl.selection for v in row],
@@ -57,7 +58,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "soft_bound_names": [bound.name for bound in ctl.soft_bounds],
             **{name: value for bound in ctl.soft_bounds
                for name, value in parameter_values(bound, f"soft_bounds.{bound.name}.").items()},
-            "samples": samples,
+            "samples": samples, "operations": operations_json(scenario.operations, "controller"),
         },
     }
 

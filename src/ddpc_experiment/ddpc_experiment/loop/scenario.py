@@ -54,6 +54,7 @@ class Scenario:
     metric_samples: str = "all"
     error_alignment: str = "next"
     events: tuple[PlantEvent, ...] = ()  # applied by the plant (node or in process): ddpc_plant/events.py
+    operations: tuple = ()  # operator actions on the controller and the estimator (loop/operations.py)
 
     def __post_init__(self) -> None:
         check_choice("metric_samples", self.metric_samples, METRIC_SAMPLES, ScenarioError)

@@ -22,7 +22,8 @@ from ddpc_controller.references import PiecewiseConstant
 from ddpc_controller.tracking_qp import SoftOutputBound
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
-from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs
+from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters
+from ddpc_experiment.loop.operations import check_consistent, operations_from_dicts
 from ddpc_experiment.loop.scenario import PLANT_MODELS, Scenario, plant_model
 from ddpc_experiment.loop.scenario_fields import check_fields
 from ddpc_plant.events import event_to_dict, events_from_dicts
@@ -41,6 +42,7 @@ SECTIONS = {
     "controller": {*setting_names(ControllerSettings), "soft_bounds", "selection", "dither"},
     "metrics": {"samples", "error_alignment"},
     "events": None,  # a list of events (ddpc_plant/events.py; README, "Scenario events")
+    "operations": None,  # operator actions (loop/operations.py; docs/operations.md)
 }
 SOFT_BOUND_KEYS = set(setting_names(SoftOutputBound))
 REFERENCE_KEYS = {"ends", "values"}
@@ -242,6 +244,10 @@ def scenario_from_dict(data: dict) -> Scenario:
     if any(not (0 <= h <= plant.max_level) for h in levels):
         raise ScenarioError(f"scenario field 'initial_levels' = {list(levels)} is invalid: "
                             f"each in [0, {plant.max_level}] m")
+    if data.get("operations"):
+        scenario = dataclasses.replace(scenario, operations=operations_from_dicts(data["operations"],
+                                                                                  node_parameters(scenario)))
+        check_consistent(scenario.operations, scenario.dims, scenario.controller, scenario.estimator)
     return scenario
 
 
@@ -273,6 +279,7 @@ def scenario_to_dict(scenario: Scenario) -> dict:
                        "soft_bounds": {bound.name: parameter_values(bound) for bound in ctl.soft_bounds}},
         "metrics": {"samples": scenario.metric_samples, "error_alignment": scenario.error_alignment},
         "events": [event_to_dict(event) for event in scenario.events],
+        "operations": [op.to_dict() for op in scenario.operations],
     }
 
 

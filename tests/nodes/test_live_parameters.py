@@ -1,0 +1,102 @@
+"""Live parameters on the nodes (issue 17): validated as a whole, refused with the reason, applied at the next
+sample with an audit line; the worked example through the node stack equals the in-process run."""
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ddpc_controller.controller_node import ControllerNode
+from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
+from ddpc_estimator.estimator_node import EstimatorNode
+from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
+from ddpc_experiment.loop.closed_loop import simulate
+from ddpc_experiment.loop.metrics import compute_metrics
+from ddpc_experiment.loop.scenario_file import load_scenario
+from ddpc_experiment.stack.in_process import run_stack_in_process
+from tests.nodes.fake_context import FakeContext
+
+from .stack import fresh_namespace
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("changes, words", [
+    ({"horizon": 1}, "valid is an integer in [2, 500]"),
+    ({"flow_max": [0.0, 0.0]}, "flow_min < flow_max"),
+    ({"outputs": 4}, "read-only while the node runs"),
+    ({"control_mode": "banana"}, "valid is one of ['auto', 'manual', 'hold']"),
+    ({"setpoint_min": 0.5, "setpoint_max": 0.1}, "setpoint_min=0.5 is above setpoint_max=0.1"),
+    ({"soft_bounds.h9.upper": 0.2}, "not declared"),
+])
+def test_a_refused_change_says_why_and_changes_nothing(changes, words, caplog):
+    ctx = FakeContext(CONTROLLER_PARAMETERS)
+    node = ControllerNode(ctx)
+    before = (dict(node.parameters), node.controller.settings)
+    with caplog.at_level(logging.WARNING, logger="fake"):
+        accepted, reason = ctx.set_parameters(changes)
+    assert not accepted and words in reason, reason
+    assert (dict(node.parameters), node.controller.settings) == before and not node.live.pending
+    assert "refused a parameter change by a test" in caplog.text
+
+
+def test_an_accepted_change_is_applied_at_the_next_sample_and_logged(caplog):
+    ctx = FakeContext(CONTROLLER_PARAMETERS, **{"training.duration": 0.0})
+    node = ControllerNode(ctx)
+    accepted, _ = ctx.set_parameters({"horizon": 40, "control_mode": "manual"}, "/operator")
+    assert accepted and node.parameters["horizon"] == 40 and node.controller.settings.horizon == 20  # not yet
+    with caplog.at_level(logging.INFO, logger="fake"):
+        node._apply_changes(3, 15.0)
+    assert node.controller.settings.horizon == 40 and node.controller.settings.control_mode == "manual"
+    assert "sample 3: /operator set horizon 20 -> 40, control_mode 'auto' -> 'manual'" in caplog.text
+
+
+def test_the_estimator_freezes_and_retunes_live():
+    ctx = FakeContext(ESTIMATOR_PARAMETERS)
+    node = EstimatorNode(ctx)
+    assert ctx.set_parameters({"adapt": False, "alpha": 0.02}) == (True, "")
+    node._apply_changes(1, 5.0)
+    assert node.parameters["adapt"] is False and node.estimator.filter.settings.alpha == 0.02
+    assert not ctx.set_parameters({"beta": 0.0})[0]  # beta > 0 (eq. 12): refused
+
+
+def test_the_worked_example_through_the_node_stack_equals_the_in_process_run():
+    """Lockstep over DDS in one process: every flow equal to the in-process run's to 1e-12, so the
+    operations took effect at the same samples."""
+    scenario = load_scenario(str(ROOT / "scenarios" / "operations.yaml"))
+    collector = run_stack_in_process(scenario, fresh_namespace())
+    assert collector.complete()
+    trajectory, core = simulate(scenario)
+    live = collector.trajectory()
+    np.testing.assert_allclose(live.flows, trajectory.flows, rtol=1e-12, atol=1e-300)
+    metrics = compute_metrics(live, scenario)
+    assert metrics.e2 == pytest.approx(core.e2, rel=1e-12) and metrics.u2 == pytest.approx(core.u2, rel=1e-12)
+
+
+def test_ddpc_param_sets_and_gets_a_running_controllers_live_settings():
+    """`ddpc param` (the ROS 2 parameter services on the wire) against a controller_node process on the Cyclone
+    runtime: a live setting set and read back, a read-only one refused with the reason."""
+    import subprocess
+    import sys
+
+    namespace = fresh_namespace()
+    node = subprocess.Popen([str(Path(sys.executable).parent / "controller_node"), "--ros-args", "-r",
+                             f"__ns:={namespace}"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    cli = [str(Path(sys.executable).parent / "ddpc"), "param"]
+    target = f"{namespace}/controller_node"
+    try:
+        set_run = subprocess.run([*cli, "set", target, "horizon", "40", "--timeout", "20"], capture_output=True,
+                                 text=True, timeout=60)
+        assert set_run.returncode == 0, set_run.stdout + set_run.stderr
+        got = subprocess.run([*cli, "get", target, "horizon", "control_mode"], capture_output=True, text=True,
+                             timeout=60)
+        assert got.returncode == 0 and "horizon: 40" in got.stdout and "control_mode: 'auto'" in got.stdout, \
+            got.stdout + got.stderr
+        refused = subprocess.run([*cli, "set", target, "outputs", "4"], capture_output=True, text=True, timeout=60)
+        assert refused.returncode == 1 and "read-only while the node runs" in refused.stderr, refused.stderr
+    finally:
+        node.terminate()
+        output, _ = node.communicate(timeout=30)
+    assert "set horizon 20 -> 40" not in output  # accepted, applied only at a sample, and none came
+    assert node.returncode == 0, output
