@@ -58,8 +58,8 @@ from cyclonedds.util import duration
 from .. import health
 from ..errors import ParameterError, ServiceError
 from ..live_parameters import DictParameterStore, ParameterStore, validate_change  # noqa: F401 (re-exported)
-from ..shared_parameters import PARAMETER_CLIENTS  # noqa: F401 (re-exported)
 from ..parameters import ParameterSpec
+from ..shared_parameters import PARAMETER_CLIENTS  # noqa: F401 (re-exported)
 from ..writers import Writer, WriterPolicy
 from . import rcl_interfaces_types as rcl
 from .rcl_interfaces_types import (
