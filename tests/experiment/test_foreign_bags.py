@@ -33,6 +33,8 @@ def _rewrite(source: Path, target: Path, namespace: str = "") -> None:
         log = TYPESTORE.types["rcl_interfaces/msg/Log"]
         stamp = TYPESTORE.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0)
         for index, (_, channel, message) in enumerate(make_reader(handle).iter_messages(log_time_order=True)):
+            if channel.topic == "/parameter_events":
+                continue  # a recorder that took only the ddpc topics
             topic = namespace + channel.topic
             if topic not in connections:
                 connections[topic] = writer.add_connection(topic, "std_msgs/msg/Float64MultiArray",
@@ -89,6 +91,8 @@ def _cut(source: Path, target: Path, last_sample: int, drop_levels: int | None =
     connections = {}
     with writer, open(find_mcap(source), "rb") as handle:
         for _, channel, message in make_reader(handle).iter_messages(log_time_order=True):
+            if channel.topic == "/parameter_events":
+                continue  # not a Float64MultiArray (the run's audit trail)
             _, _, data = deserialize(message.data)
             sample = int(data[0])
             if sample > last_sample or (channel.topic == "/levels" and sample == drop_levels):

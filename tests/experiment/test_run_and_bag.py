@@ -47,12 +47,19 @@ def test_bag_reads_back_with_rosbags(runs):
     bag, _, _ = runs["pc20"]
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert set(counts) == set(TOPICS)
-        assert {c.msgtype for c in reader.connections} == {"std_msgs/msg/Float64MultiArray"}
+        assert set(counts) == set(TOPICS) | {"/parameter_events"}  # the audit trail (issue 17)
+        assert {c.msgtype for c in reader.connections} == {"std_msgs/msg/Float64MultiArray",
+                                                           "rcl_interfaces/msg/ParameterEvent"}
+        events = [c for c in reader.connections if c.topic == "/parameter_events"]
+        declared = {p.name: p.value for _, _, raw in reader.messages(connections=events)
+                    for event in [reader.deserialize(raw, "rcl_interfaces/msg/ParameterEvent")]
+                    if event.node.endswith("/controller_node") for p in event.new_parameters}
+        assert declared["horizon"].integer_value == 20 and declared["control_mode"].string_value == "auto"
         start = None
         seen = 0
         samples = {topic: set() for topic in TOPICS}
-        for connection, timestamp, raw in reader.messages():
+        arrays = [c for c in reader.connections if c.topic != "/parameter_events"]
+        for connection, timestamp, raw in reader.messages(connections=arrays):
             msg = reader.deserialize(raw, connection.msgtype)
             sample, time_s = msg.data[0], msg.data[1]
             assert msg.layout.data_offset == 2
@@ -66,7 +73,7 @@ def test_bag_reads_back_with_rosbags(runs):
         # every sample once; a lockstep re-send (logged by the nodes) would add a repeat, never lose one
         assert {topic: len(s) for topic, s in samples.items()} == TOPICS
         assert all(s == set(range(n)) for (topic, s), n in zip(samples.items(), TOPICS.values()))
-        assert seen == sum(counts.values()) >= sum(TOPICS.values())
+        assert seen == sum(counts.values()) - counts["/parameter_events"] >= sum(TOPICS.values())
 
 
 def test_bag_reads_back_with_mcap_and_the_ros2_decoder(runs):
@@ -76,7 +83,8 @@ def test_bag_reads_back_with_mcap_and_the_ros2_decoder(runs):
         reader = make_reader(handle, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         assert summary.statistics.message_count >= sum(TOPICS.values())
-        assert {s.name for s in summary.schemas.values()} == {"std_msgs/msg/Float64MultiArray"}
+        assert {s.name for s in summary.schemas.values()} == {"std_msgs/msg/Float64MultiArray",
+                                                              "rcl_interfaces/msg/ParameterEvent"}
         assert all(c.message_encoding == "cdr" and "offered_qos_profiles" in c.metadata
                    for c in summary.channels.values())
         assert reader.get_header().profile == "ros2"

@@ -100,3 +100,30 @@ def test_ddpc_param_sets_and_gets_a_running_controllers_live_settings():
         output, _ = node.communicate(timeout=30)
     assert "set horizon 20 -> 40" not in output  # accepted, applied only at a sample, and none came
     assert node.returncode == 0, output
+
+
+def test_the_runs_recorder_keeps_every_change_and_report_lists_them(tmp_path):
+    """The audit trail (issue 17, item 4): the worked example through `ddpc run` (three processes), its bag's
+    /parameter_events, and `report` listing each operation where the recorder saw it, with the live figures."""
+    import re
+    import subprocess
+    import sys
+
+    cli = [str(Path(sys.executable).parent / "ddpc")]
+    bag = tmp_path / "operated"
+    run = subprocess.run([*cli, "run", "--config", str(ROOT / "scenarios" / "operations.yaml"), "--bag", str(bag)],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    report = subprocess.run([*cli, "report", str(bag)], capture_output=True, text=True, timeout=120)
+    assert report.returncode == 0, report.stderr
+    lines = [line for line in report.stdout.splitlines() if "parameter change" in line]
+    assert len(lines) == 4, report.stdout
+    assert re.search(r"t = 600 s \(after the levels of sample 120\): /controller_node set control_mode = 'manual', "
+                     r"setpoint_tracking = True", lines[0])
+    assert "horizon = 40" in lines[3] and "sample 200" in lines[3]
+    live = re.search(r"Σe²/N = (\S+)", run.stdout).group(1)
+    assert re.search(r"Σe²/N = (\S+)", report.stdout).group(1) == live
+    assert float(live) == pytest.approx(simulate(load_scenario(str(ROOT / "scenarios" / "operations.yaml")))[1].e2,
+                                        rel=1e-6)
+    log = (bag / "controller_node.log").read_text(encoding="utf-8")
+    assert "sample 200: scenario operations set horizon 20 -> 40" in log

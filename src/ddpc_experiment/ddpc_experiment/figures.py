@@ -61,11 +61,12 @@ def figure3(runs, bound: float, path: str) -> str:
     return path
 
 
-def runs_figure(runs, path: str) -> str:
+def runs_figure(runs, path: str, changes=None) -> str:
     """Any recorded runs overlaid: one panel per measured output (with the reference of the controlled
     outputs that L takes alone, and each run's soft bounds) and one per input (with its bounds, eq. 40).
 
-    ``runs``: list of (label, scenario, trajectory); titles and legends say what the bags hold.
+    ``runs``: list of (label, scenario, trajectory); titles and legends say what the bags hold. ``changes``:
+    per run, [(time s, what)] parameter changes (the bag's /parameter_events), marked on every panel.
     """
     scenario = runs[0][1]
     outputs, inputs = runs[0][2].levels.shape[1], runs[0][2].flows.shape[1]
@@ -95,6 +96,12 @@ def runs_figure(runs, path: str) -> str:
         axes[i, 0].set_ylabel(f"output {i + 1}\n(level, m)")
     for j in range(inputs):
         axes[outputs + j, 0].set_ylabel(f"input {j + 1}\n(flow, m³/s)")
+    for number, marks in enumerate(changes or ()):
+        for time_s, what in marks:
+            for ax in axes[:, 0]:
+                ax.axvline(time_s, color=f"C{number % 10}", linestyle="-.", linewidth=0.8, alpha=0.7)
+            axes[0, 0].annotate(what, (time_s, 1.0), xycoords=("data", "axes fraction"), rotation=90, fontsize=6,
+                                va="top", ha="right")
     for ax in axes[:, 0]:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=7)

@@ -158,6 +158,16 @@ class CycloneNodeContext:
         self._reader_topics[spec.name] = reader
         self._publish_graph()
 
+    def parameter_events(self, callback) -> None:
+        """``callback(payload)`` for every /parameter_events message (rcl_interfaces/ParameterEvent), its CDR
+        bytes as a bag stores them (a recorder's audit trail of parameter changes, issue 17)."""
+        from . import rcl_interfaces_types as rcl
+        from .parameter_services import events_qos
+
+        reader = DataReader(self._participant, Topic(self._participant, "rt" + rcl.PARAMETER_EVENTS_TOPIC,
+                                                     rcl.ParameterEvent), qos=events_qos())
+        self.sample_subscription(reader, lambda sample: callback(sample.serialize()) or True)
+
     def sample_subscription(self, reader: DataReader, callback) -> None:
         """``callback(sample)`` for every valid sample of ``reader`` (any type), with :attr:`source` naming its
         writer, from the executor as the topics' callbacks; a callback that returns False has the sample

@@ -183,6 +183,14 @@ class RclpyNodeContext:
                 found.append(Writer(gid, f"{info.node_namespace.rstrip('/')}/{info.node_name}"))
         return found
 
+    def parameter_events(self, callback) -> None:
+        """``callback(payload)`` for every /parameter_events message, serialized (CDR), as a bag stores it."""
+        from rcl_interfaces.msg import ParameterEvent
+        from rclpy.qos import qos_profile_parameter_events
+
+        self._subscriptions["/parameter_events"] = self.node.create_subscription(
+            ParameterEvent, "/parameter_events", callback, qos_profile_parameter_events, raw=True)
+
     def serve_parameters(self, store, offer: bool = True) -> None:
         """rclpy serves the parameter services itself (and publishes /parameter_events); a set is checked
         against the descriptors (read-only, ranges) by rclpy, then by ``store`` in the set-parameters callback.

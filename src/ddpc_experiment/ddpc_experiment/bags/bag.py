@@ -25,7 +25,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from ddpc_common import contract
 from ddpc_common.contract import full_topic
-from ddpc_common.qos import FLOAT64_MULTI_ARRAY_TYPEHASH, QUEUE_DEPTH
+from ddpc_common.qos import FLOAT64_MULTI_ARRAY_TYPEHASH, PARAMETER_EVENT_TYPEHASH, QUEUE_DEPTH
 
 SCHEMA_NAME = "std_msgs/msg/Float64MultiArray"
 SEPARATOR = "=" * 80
@@ -48,6 +48,10 @@ QOS_PROFILE = [{
     "liveliness_lease_duration": {"sec": 0, "nsec": 0}, "avoid_ros_namespace_conventions": False,
 }]
 CHUNK_SIZE = 64 * 1024  # bytes: a crash loses at most the chunk being written
+# the audit trail of parameter changes (issue 17): /parameter_events as rclpy publishes it
+PARAMETER_EVENTS = "/parameter_events"
+PARAMETER_EVENT_TYPE = "rcl_interfaces/msg/ParameterEvent"
+EVENTS_QOS_PROFILE = [{**QOS_PROFILE[0], "depth": 1000}]
 # CDR without middleware (rosbags), so a bag is written and read the same way on either runtime
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 _TYPES = TYPESTORE.types
@@ -96,6 +100,12 @@ class BagWriter:
             self._channels[spec.name] = self._writer.register_channel(
                 name, "cdr", self._schema, {"offered_qos_profiles": yaml.safe_dump(QOS_PROFILE, sort_keys=False)})
             self.counts[spec.name] = 0
+        definition, _ = TYPESTORE.generate_msgdef(PARAMETER_EVENT_TYPE, ros_version=2)
+        events_schema = self._writer.register_schema(PARAMETER_EVENT_TYPE, "ros2msg", definition.encode())
+        self._channels[PARAMETER_EVENTS] = self._writer.register_channel(
+            PARAMETER_EVENTS, "cdr", events_schema,
+            {"offered_qos_profiles": yaml.safe_dump(EVENTS_QOS_PROFILE, sort_keys=False)})
+        self.counts[PARAMETER_EVENTS] = 0
 
     def write(self, topic: str, dims, data_offset: int, data, sample_time: float) -> None:
         stamp = self.start_ns + int(round(sample_time * 1e9))
@@ -129,8 +139,11 @@ class BagWriter:
                                     "serialization_format": "cdr", "offered_qos_profiles": QOS_PROFILE,
                                     "type_description_hash": FLOAT64_MULTI_ARRAY_TYPEHASH},
                  "message_count": count}
-                for name, count in self.counts.items()
-            ],
+                for name, count in self.counts.items() if name != PARAMETER_EVENTS
+            ] + [{"topic_metadata": {"name": PARAMETER_EVENTS, "type": PARAMETER_EVENT_TYPE,
+                                     "serialization_format": "cdr", "offered_qos_profiles": EVENTS_QOS_PROFILE,
+                                     "type_description_hash": PARAMETER_EVENT_TYPEHASH},
+                  "message_count": self.counts[PARAMETER_EVENTS]}],
             "compression_format": "",
             "compression_mode": "",
             "relative_file_paths": [self.file_name],
@@ -221,7 +234,7 @@ class BagContents:
     namespace: str
     messages: list  # (topic relative to the namespace, ArrayMessage, log time in ns), by log time per file
     rejected: int  # messages on ddpc topics that break the contract (not in ``messages``)
-    parameter_events: list  # the CDR payloads on /parameter_events (rcl_interfaces/msg/ParameterEvent), in order
+    parameter_events: list  # (CDR payload, log time ns) on /parameter_events (rcl_interfaces/msg/ParameterEvent)
 
 
 def read_bag(bag: str | os.PathLike, namespace: str | None = None) -> BagContents:
@@ -246,8 +259,9 @@ def read_bag(bag: str | os.PathLike, namespace: str | None = None) -> BagContent
             prefix = full_topic(namespace, "")
             handle.seek(0)
             for schema, channel, message in make_reader(handle).iter_messages(log_time_order=True):
-                if channel.topic == "/parameter_events":  # what report reads of a ros2 bag record -a bag
-                    events.append(message.data)
+                if channel.topic == PARAMETER_EVENTS:  # the audit trail (ours, or a ros2 bag record -a bag's)
+                    if schema is not None and schema.name == PARAMETER_EVENT_TYPE:
+                        events.append((message.data, message.log_time))
                     continue
                 topic = channel.topic[len(prefix):] if channel.topic.startswith(prefix) else None
                 if topic not in specs or schema is None or schema.name != SCHEMA_NAME:

@@ -35,20 +35,45 @@ VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "stri
 LAWS = {code: name for name, code in contract.LAW_CODES.items() if name in ("minls", "mpc")}
 
 
+def _value(parameter):
+    kind = parameter.value.type
+    if kind not in VALUE_FIELDS:
+        return None
+    value = getattr(parameter.value, VALUE_FIELDS[kind])
+    return value.tolist() if isinstance(value, np.ndarray) else value
+
+
 def parameter_events(contents: BagContents, node: str) -> dict:
-    """The parameters node ``node`` (fully qualified) declared or changed, from the bag's /parameter_events
-    (last value wins); {} when the bag has none of that node's."""
+    """The parameters node ``node`` (fully qualified) declared, from the bag's /parameter_events (the values it
+    started with; later changes are :func:`parameter_changes`); {} when the bag has none of that node's."""
     values: dict = {}
-    for data in contents.parameter_events:
+    for data, _ in contents.parameter_events:
         event = TYPESTORE.deserialize_cdr(data, PARAMETER_EVENT)
-        if event.node != node:
-            continue
-        for parameter in (*event.new_parameters, *event.changed_parameters):
-            kind = parameter.value.type
-            if kind in VALUE_FIELDS:
-                value = getattr(parameter.value, VALUE_FIELDS[kind])
-                values[parameter.name] = value.tolist() if isinstance(value, np.ndarray) else value
+        if event.node == node:
+            values.update({p.name: _value(p) for p in event.new_parameters if _value(p) is not None})
     return values
+
+
+@dataclass(frozen=True)
+class ParameterChange:
+    """One accepted change on /parameter_events: when the recorder saw it (ns, the bag's clock), whose, what."""
+
+    log_time: int
+    node: str
+    name: str
+    value: object
+
+
+def parameter_changes(contents: BagContents, namespace: str = "") -> list[ParameterChange]:
+    """Every changed parameter of the loop's nodes (``namespace``), in order: the audit trail a run's recorder
+    keeps (issue 17), whoever changed it (ros2 param set, ddpc param, the scenario's operations)."""
+    prefix = full_topic(namespace, "")
+    changes = []
+    for data, log_time in contents.parameter_events:
+        event = TYPESTORE.deserialize_cdr(data, PARAMETER_EVENT)
+        if event.node.startswith(prefix):
+            changes += [ParameterChange(log_time, event.node, p.name, _value(p)) for p in event.changed_parameters]
+    return changes
 
 
 @dataclass

@@ -9,12 +9,12 @@ from the bag's ``reference`` topic. ``LoadedRun.facts.notes()`` says which setti
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import yaml
 
 from ddpc_experiment.bags.bag import read_bag
-from ddpc_experiment.bags.bag_facts import BagFacts, bag_facts, scenario_for_bag
+from ddpc_experiment.bags.bag_facts import BagFacts, bag_facts, parameter_changes, scenario_for_bag
 from ddpc_experiment.bags.samples import SampleStore
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics
@@ -32,6 +32,11 @@ class LoadedRun:
     store: SampleStore
     rejected: int  # messages in the bag that break the topic contract (left out)
     facts: BagFacts
+    changes: list = field(default_factory=list)  # [(t s, sample, node, {name: value})]: the bag's audit trail
+
+    def change_lines(self) -> list[str]:
+        return [f"t = {t:g} s (after the levels of sample {k}): {node} set "
+                + ", ".join(f"{n} = {v!r}" for n, v in values.items()) for t, k, node, values in self.changes]
 
 
 def load_run(bag, config: str | None = None, namespace: str | None = None) -> LoadedRun:
@@ -66,7 +71,25 @@ def load_run(bag, config: str | None = None, namespace: str | None = None) -> Lo
         raise ScenarioError(f"{bag}: the bag has no flows, reference or controller/diagnostics{where}: missing "
                             f"{store.missing()}")
     trajectory = store.trajectory()
-    return LoadedRun(scenario, source, trajectory, compute_metrics(trajectory, scenario), store, rejected, facts)
+    return LoadedRun(scenario, source, trajectory, compute_metrics(trajectory, scenario), store, rejected, facts,
+                     _changes(contents, scenario.sample_time))
+
+
+def _changes(contents, sample_time: float) -> list:
+    """The audit trail on the bag's sample clock, grouped by event: a change the recorder saw after the levels
+    of sample k (a scenario's operation is in force from that sample, a ros2 param set from the node's next
+    one; the node's log line says which)."""
+    levels = [(m.time, log_time) for topic, m, log_time in contents.messages if topic == "levels"]
+    if not levels:
+        return []
+    start = levels[0][1] - int(round(levels[0][0] * 1e9))  # the bag's clock at t = 0
+    grouped: dict = {}
+    for change in parameter_changes(contents, contents.namespace):
+        seen = (change.log_time - start) / 1e9
+        sample = int(round(seen / sample_time))
+        grouped.setdefault((change.log_time, change.node), (sample * sample_time, sample, change.node, {}))[3][
+            change.name] = change.value
+    return list(grouped.values())
 
 
 def describe(scenario) -> str:

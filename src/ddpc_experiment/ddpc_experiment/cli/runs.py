@@ -58,6 +58,8 @@ def cmd_report(args) -> int:
               + "; ".join(run.facts.notes()))
         for line in guard_report(run.store, run.scenario.dims.outputs, run.scenario.dims.inputs)[0]:
             print(f"  {line}")
+        for line in run.change_lines():
+            print(f"  parameter change: {line}")
     return 0
 
 
@@ -71,7 +73,9 @@ def _plot(bags, runs, out_dir):
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     labelled = [(f"{Path(bag).name}: {describe(run.scenario)}", run.scenario, run.trajectory)
                 for bag, run in zip(bags, runs)]
-    return [runs_figure(labelled, str(Path(out_dir) / "runs.png"))]
+    changes = [[(t, ", ".join(f"{n}={v}" for n, v in values.items())) for t, _, _, values in run.changes]
+               for run in runs]
+    return [runs_figure(labelled, str(Path(out_dir) / "runs.png"), changes)]
 
 
 def _paper_figures(runs, out_dir):
