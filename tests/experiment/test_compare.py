@@ -100,3 +100,28 @@ def test_the_true_model_nmpc_reproduces_the_issue_figures():
     previewed = _row("nmpc", _with(scenario, preview=True), nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower,
                                                                         ctl.upper), "")
     assert previewed.e2 == pytest.approx(2.444e-3, rel=0.02)
+
+
+@pytest.mark.parametrize("point", ["minimum_phase", "non_minimum_phase"])
+def test_the_nmpc_predicts_one_sample_of_the_quadruple_tank_as_the_plant_steps(point):
+    """The true-model NMPC's prediction model (issue 23) is the plant's own step: from levels away from the
+    operating point, with unequal flows, CasADi's h_k+1 equals QuadrupleTankPlant.make_step to the sqrt
+    smoothing: h (h^2 + 1e-8)^(-1/4) = sqrt(h) (1 - 1e-8 / (4 h^2) + ...), a relative 4e-6 on the outflow of
+    h = 2.5 cm, 3e-8 m over the sample; swapped pumps or one Euler step in place of 50 are off by 1e-3 m or more."""
+    from ddpc_experiment.peers import nmpc
+
+    if not nmpc.available():
+        pytest.skip("do-mpc/casadi are not installed (make peers): the optional true-model NMPC is not tested")
+    import casadi
+    from ddpc_quadruple_tank.quadruple_tank import QuadrupleTankParameters, QuadrupleTankPlant
+
+    parameters = QuadrupleTankParameters(operating_point=point)
+    levels, flows = np.array([0.12, 0.05, 0.03, 0.08]), np.array([2.5e-5, 0.7e-5])
+    plant = QuadrupleTankPlant(parameters, levels)
+    expected = plant.make_step(flows).levels
+    h = casadi.SX.sym("h", 4)
+    q = casadi.SX.sym("q", 2)
+    step = casadi.Function("step", [h, q], [nmpc._quadruple_tank_step(casadi, parameters, h, q)])
+    predicted = np.asarray(step(levels, flows)).ravel()
+    np.testing.assert_allclose(predicted, expected, rtol=0, atol=1e-7)
+    assert np.max(np.abs(expected - levels)) > 1e-3  # the step moved the levels: the check is not vacuous

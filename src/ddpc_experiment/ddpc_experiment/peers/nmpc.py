@@ -1,11 +1,14 @@
-"""A nonlinear MPC that knows the true three-tank model (do-mpc + CasADi/IPOPT), the reference the
-adaptive controllers are measured against (issue 11). Optional: ``pip install '.[peers]'``.
+"""A nonlinear MPC that knows the true plant model (do-mpc + CasADi/IPOPT), the reference the
+adaptive controllers are measured against (issue 11; the quadruple tank since issue 23). Optional:
+``pip install '.[peers]'``.
 
-The prediction model is the plant's own Euler step (eqs. 33-39) with the flows scaled to [0, 1]
-by their range; the cost is sum_i |L h_k+i - z_ref_i|^2 over the horizon (the held reference of
+The prediction model is the plant's own step with the flows scaled to [0, 1] by their range: for the
+three tanks its Euler step (eqs. 33-39), for Johansson's quadruple tank (ddpc_quadruple_tank) its
+``substeps`` explicit Euler sub-steps of Johansson's eq. 1 per sample, as the plant integrates; the cost is sum_i |L h_k+i - z_ref_i|^2 over the horizon (the held reference of
 eq. 30, or the previewed one), the input bounds (40) are hard and a soft output bound becomes
 do-mpc's soft nonlinear constraint. sgn(d) sqrt(|d|) is smoothed as d (d^2 + 1e-8)^(-1/4) so that
-IPOPT's derivatives exist at d = 0; the plant itself is not smoothed.
+IPOPT's derivatives exist at d = 0 (for the quadruple tank's sqrt(h), h >= 0 in the plant, the same
+expression); the plant itself is not smoothed.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import warnings
 import numpy as np
 
 from ddpc_controller.law import ControlResult
+from ddpc_quadruple_tank.quadruple_tank import QuadrupleTankParameters
 
 SMOOTHING = 1e-8  # m^2
 
@@ -24,6 +28,35 @@ def available() -> bool:
     import importlib.util
 
     return importlib.util.find_spec("do_mpc") is not None and importlib.util.find_spec("casadi") is not None
+
+
+def _root(head):
+    """sgn(d) sqrt(|d|), smoothed at d = 0: d (d^2 + SMOOTHING)^(-1/4)."""
+    return head * (head**2 + SMOOTHING) ** -0.25
+
+
+def _three_tank_step(casadi, p, h, flows):
+    """h_k+1 of the three tanks (eqs. 33-39), one Euler step of a sample as the plant takes it."""
+    def orifice(coefficient, head):
+        return coefficient * p.pipe_area * np.sqrt(2.0 * p.gravity) * _root(head)
+
+    q13, q32 = orifice(p.gamma_1, h[0] - h[2]), orifice(p.gamma_3, h[2] - h[1])
+    q20, q10 = orifice(p.gamma_2, h[1]), orifice(p.gamma_10, h[0])
+    rate = casadi.vertcat(flows[0] - q13 - q10, flows[1] + q32 - q20, q13 - q32) / p.tank_area
+    return h + p.sample_time * rate
+
+
+def _quadruple_tank_step(casadi, p, h, flows):
+    """h_k+1 of Johansson's quadruple tank (his eq. 1; QuadrupleTankPlant.derivative): ``substeps`` Euler
+    sub-steps of one sample, as the plant integrates (the plant's clipping at 0 and max_level left out)."""
+    g1, g2 = p.gammas
+    areas, outlets = p.tank_areas, p.outlet_areas
+    dt = p.sample_time / p.substeps
+    for _ in range(p.substeps):
+        out = [outlets[i] * np.sqrt(2.0 * p.gravity) * _root(h[i]) for i in range(4)]
+        inflow = [out[2] + g1 * flows[0], out[3] + g2 * flows[1], (1 - g2) * flows[1], (1 - g1) * flows[0]]
+        h = h + dt * casadi.vertcat(*[(inflow[i] - out[i]) / areas[i] for i in range(4)])
+    return h
 
 
 class NmpcLaw:
@@ -41,19 +74,14 @@ class NmpcLaw:
         self.lower, self.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
         self.horizon = horizon
         l = self.selection.shape[0]
+        self.states = 4 if isinstance(p, QuadrupleTankParameters) else 3
         model = do_mpc.model.Model("discrete")
-        h = model.set_variable("_x", "h", (3, 1))
+        h = model.set_variable("_x", "h", (self.states, 1))
         v = model.set_variable("_u", "v", (2, 1))
         reference = model.set_variable("_tvp", "reference", (l, 1))
-
-        def orifice(coefficient, head):
-            return coefficient * p.pipe_area * np.sqrt(2.0 * p.gravity) * head * (head**2 + SMOOTHING) ** -0.25
-
         flows = self.lower + (self.upper - self.lower) * casadi.vertcat(v[0], v[1])
-        q13, q32 = orifice(p.gamma_1, h[0] - h[2]), orifice(p.gamma_3, h[2] - h[1])
-        q20, q10 = orifice(p.gamma_2, h[1]), orifice(p.gamma_10, h[0])
-        rate = casadi.vertcat(flows[0] - q13 - q10, flows[1] + q32 - q20, q13 - q32) / p.tank_area
-        model.set_rhs("h", h + p.sample_time * rate)
+        step = _quadruple_tank_step if self.states == 4 else _three_tank_step
+        model.set_rhs("h", step(casadi, p, h, flows))
         model.setup()
         mpc = do_mpc.controller.MPC(model)
         mpc.settings.n_horizon = horizon
@@ -87,7 +115,7 @@ class NmpcLaw:
         self._started = False
 
     def make_step(self, weights, outputs_history, inputs_history, reference) -> ControlResult:
-        levels = np.asarray(outputs_history[:3], dtype=float).reshape(3, 1)
+        levels = np.asarray(outputs_history[: self.states], dtype=float).reshape(self.states, 1)
         reference = np.asarray(reference, dtype=float)
         if reference.ndim == 2:  # rows for y_k .. y_k+n_p-1; the last one holds for y_k+n_p
             self._targets = np.vstack([reference, reference[-1:]])

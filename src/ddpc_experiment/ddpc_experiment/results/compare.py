@@ -18,7 +18,7 @@ import numpy as np
 
 from ddpc_experiment.loop.closed_loop import build_plant, simulate
 from ddpc_experiment.loop.metrics import compute_metrics
-from ddpc_experiment.loop.scenario import Scenario, plant_model
+from ddpc_experiment.loop.scenario import Scenario
 from ddpc_experiment.loop.trajectory import Trajectory
 from ddpc_experiment.peers import nmpc
 from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning
@@ -139,8 +139,6 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
                              f"{samples} offline samples (random levels, seed {deepc_seed}) + training"))
     if not nmpc.available():
         notes.append(NMPC_MISSING)
-    elif plant_model(scenario.plant) != "three_tank":
-        notes.append("the true-model NMPC knows the three-tank model only; no row for this plant")
     else:
         for preview in (False, True):
             law = nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower, ctl.upper, ctl.horizon, ctl.soft_bounds)
