@@ -41,6 +41,10 @@ def _scenario_options(what: str = "scenario YAML (default: the paper's, scenario
     return parent
 
 
+TRAVEL_WINDOW_HELP = ("also the input travel Σ|Δu| (in input ranges) over the samples T0 < t_k <= T1, s of the run's "
+                      "clock")
+
+
 def _bag_options() -> argparse.ArgumentParser:
     parent = argparse.ArgumentParser(add_help=False)
     parent.add_argument("bags", nargs="+", metavar="BAG")
@@ -76,7 +80,8 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
             "recorded, `ros2 bag record -a`, the controller's whole configuration: horizon, soft bounds, weights); "
             "the rest comes from its ddpc scenario record, else `--config`, else the paper's; `report` prints which "
             "setting came from where. Every error is one line, exit status 2", [_bag_options()],
-            one_line_errors=BAG_ERRORS)
+            one_line_errors=BAG_ERRORS).add_argument("--travel-window", type=float, nargs=2, metavar=("T0", "T1"),
+                                                     help=TRAVEL_WINDOW_HELP)
     plot = command("plot", runs.cmd_plot, "`runs.png`: every run overlaid, one panel per measured output (with the "
                    "references of the controlled outputs and each run's soft bounds) and one per input (with its "
                    "bounds), legends and title from what the bags hold; bags as for `report`. The paper's Figures 2 "
@@ -137,6 +142,7 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     compare.add_argument("--search-mfac", action="store_true", help="tune CFDL-MFAC on this scenario first "
                          "(a 336-point grid) instead of its documented defaults")
     compare.add_argument("--out", default="out/compare", metavar="DIR", help="directory for the figure")
+    compare.add_argument("--travel-window", type=float, nargs=2, metavar=("T0", "T1"), help=TRAVEL_WINDOW_HELP)
     command("robustness", results.cmd_robustness, "noise, a valve change, a leak, a sensor bias and a stuck pump "
             "against the nominal run (\"Scenario events\")")
     fleet = command("fleet", results.cmd_fleet, "N namespaced loops in realtime in 3 W container processes: a live "

@@ -58,6 +58,10 @@ def print_metrics(title, metrics, stream=None):
     print(f"{title}: Σu²/N = {metrics.u2:.6e} m⁶/s², Σe²/N = {metrics.e2:.6e} m² (control phase "
           f"{metrics.e2_control:.6e}), max h3 = {metrics.h3_max:.4f} m, h3 violation = {metrics.h3_violation:.4f} m, "
           f"N = {metrics.samples}", file=stream or sys.stdout)
+    window = "" if metrics.input_travel_window is None else f" ({metrics.input_travel_window:.2f} in the window)"
+    offsets = ", ".join(f"{1e3 * value:+.2f}" for value in metrics.final_offset)
+    print(f"  input travel Σ|Δu| / input range = {metrics.input_travel:.2f} over the control phase{window}; "
+          f"final offset L y_N - z_ref = [{offsets}] mm", file=stream or sys.stdout)
 
 
 def load_runs(args):

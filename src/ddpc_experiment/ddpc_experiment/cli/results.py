@@ -59,14 +59,16 @@ def cmd_compare(args) -> int:
         mfac = best
     else:
         mfac = None
-    rows, notes = compare.compare_rows(scenario, tuple(args.deepc_samples), args.deepc_seed, mfac)
+    window = tuple(args.travel_window) if args.travel_window else None
+    rows, notes = compare.compare_rows(scenario, tuple(args.deepc_samples), args.deepc_seed, mfac,
+                                       travel_window=window)
     bound = next((b for b in scenario.controller.soft_bounds if b.upper is not None), None)
     bounded = f"h{bound.output + 1} (bound {bound.upper:g})" if bound else "h3" if scenario.dims.outputs == 3 else \
         f"h{min(2, scenario.dims.outputs - 1) + 1}"
     name = Path(args.config).stem if args.config else "paper"
     convention = "training first, as Table 2" if args.training_first else "training inside the run, every sample"
     print(f"{name}{' with ' + bounded if bound else ''}: {convention}; QP backend {scenario.controller.qp_backend}\n")
-    print(compare.format_rows(rows, bounded))
+    print(compare.format_rows(rows, bounded, window))
     for note in notes:
         print(f"\nnote: {note}")
     out = Path(args.out)

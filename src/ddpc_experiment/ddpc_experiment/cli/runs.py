@@ -52,8 +52,12 @@ def cmd_report(args) -> int:
     from ddpc_experiment.bags.incidents import guard_report
     from ddpc_experiment.bags.report import describe
 
+    from ddpc_experiment.loop.metrics import compute_metrics
+
     for bag, run in zip(args.bags, load_runs(args)):
-        print_metrics(f"{bag} [{describe(run.scenario)}]", run.metrics)
+        metrics = run.metrics if args.travel_window is None else compute_metrics(
+            run.trajectory, run.scenario, travel_window=tuple(args.travel_window))
+        print_metrics(f"{bag} [{describe(run.scenario)}]", metrics)
         print(f"  {run.scenario.samples} samples ({run.scenario.samples * run.scenario.sample_time:g} s); "
               + "; ".join(run.facts.notes()))
         for line in guard_report(run.store, run.scenario.dims.outputs, run.scenario.dims.inputs)[0]:

@@ -4,7 +4,8 @@ Every row runs the same plant, excitation (the scenario's training phase),
 references and metrics in the in-process loop (closed_loop.py); only the law
 that acts after the training differs. Figures: Σe²/N and its control-phase
 part (Metrics.e2_control), Σu²/N, max of the bounded output and its violation,
-the data each law used, and the time per control step (median and p99 of the
+the input travel Σ|Δu| (in input ranges) over the control phase and, if asked, a window,
+the final offset per controlled output, the data each law used, and the time per control step (median and p99 of the
 law's ``make_step``, measured in this process).
 """
 
@@ -41,6 +42,9 @@ class CompareRow:
     step_median_ms: float
     step_p99_ms: float
     trajectory: Trajectory | None = None
+    input_travel: float = 0.0  # Σ|Δu| / input range over the control phase (Metrics.input_travel)
+    input_travel_window: float | None = None  # the same over ``travel_window`` (t0 < t_k <= t1)
+    final_offset: tuple[float, ...] = ()  # L y_N - z_ref per controlled output, m
 
 
 def offline_data(scenario: Scenario, samples: int, seed: int = 0, hold: float = 20.0, high: float = 0.7):
@@ -93,12 +97,13 @@ def run_law(scenario: Scenario, law=None) -> tuple[Trajectory, list[float]]:
     return trajectory, timed.seconds
 
 
-def _row(name: str, scenario: Scenario, law, data: str) -> CompareRow:
+def _row(name: str, scenario: Scenario, law, data: str, travel_window=None) -> CompareRow:
     trajectory, steps = run_law(scenario, law)
-    metrics = compute_metrics(trajectory, scenario)
+    metrics = compute_metrics(trajectory, scenario, travel_window=travel_window)
     steps_ms = np.asarray(steps) * 1e3
     return CompareRow(name, metrics.e2, metrics.e2_control, metrics.u2, metrics.h3_max, metrics.h3_violation, data,
-                      float(np.median(steps_ms)), float(np.percentile(steps_ms, 99)), trajectory)
+                      float(np.median(steps_ms)), float(np.percentile(steps_ms, 99)), trajectory,
+                      metrics.input_travel, metrics.input_travel_window, metrics.final_offset)
 
 
 def _with(scenario: Scenario, **controller_changes) -> Scenario:
@@ -106,22 +111,28 @@ def _with(scenario: Scenario, **controller_changes) -> Scenario:
 
 
 def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: int = 0,
-                 mfac: MfacTuning | None = None, deepc: DeepcTuning | None = None) -> tuple[list[CompareRow], list[str]]:
-    """One row per controller, and notes on rows that could not run."""
+                 mfac: MfacTuning | None = None, deepc: DeepcTuning | None = None,
+                 travel_window: tuple[float, float] | None = None) -> tuple[list[CompareRow], list[str]]:
+    """One row per controller, and notes on rows that could not run; ``travel_window`` (t0, t1), s, adds
+    each row's input travel over t0 < t_k <= t1."""
     training = scenario.controller.training
     trained = f"{int(round(training.duration / scenario.sample_time))} training samples (online)"
     if scenario.output_lags < 2 or scenario.input_lags < 3:
         raise ValueError("compare needs n_y >= 2 and n_u >= 3 (MFAC reads y_k-1 and u_k-2 from the history)")
+
+    def row(name, changed, law, data):
+        return _row(name, changed, law, data, travel_window)
+
     rows = [
-        _row("min-LS (eq. 28)", _with(scenario, law="minls", preview=False), None, trained),
-        _row(f"PC n_p = {scenario.controller.horizon} (eq. 32), held reference", _with(scenario, law="mpc",
-                                                                                     preview=False), None, trained),
-        _row(f"PC n_p = {scenario.controller.horizon}, reference preview", _with(scenario, law="mpc", preview=True),
-             None, trained),
+        row("min-LS (eq. 28)", _with(scenario, law="minls", preview=False), None, trained),
+        row(f"PC n_p = {scenario.controller.horizon} (eq. 32), held reference", _with(scenario, law="mpc",
+                                                                                    preview=False), None, trained),
+        row(f"PC n_p = {scenario.controller.horizon}, reference preview", _with(scenario, law="mpc", preview=True),
+            None, trained),
     ]
     ctl = scenario.controller
-    rows.append(_row("CFDL-MFAC (Hou & Jin 2011)", _with(scenario, law="minls", preview=False),
-                     MfacLaw(ctl.selection, ctl.lower, ctl.upper, mfac), "the loop's last two samples"))
+    rows.append(row("CFDL-MFAC (Hou & Jin 2011)", _with(scenario, law="minls", preview=False),
+                    MfacLaw(ctl.selection, ctl.lower, ctl.upper, mfac), "the loop's last two samples"))
     notes = []
     for samples in deepc_samples:
         for preview in (False, True):
@@ -133,27 +144,33 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
                 notes.append(f"DeePC, {samples} offline samples: {error}")
                 break
             t = law.tuning
-            rows.append(_row(f"DeePC T_ini = {t.past}, N = {t.horizon}, T = {samples}, "
-                             f"{'preview' if preview else 'held'}",
-                             _with(scenario, law="mpc", preview=preview), law,
-                             f"{samples} offline samples (random levels, seed {deepc_seed}) + training"))
+            rows.append(row(f"DeePC T_ini = {t.past}, N = {t.horizon}, T = {samples}, "
+                            f"{'preview' if preview else 'held'}",
+                            _with(scenario, law="mpc", preview=preview), law,
+                            f"{samples} offline samples (random levels, seed {deepc_seed}) + training"))
     if not nmpc.available():
         notes.append(NMPC_MISSING)
     else:
         for preview in (False, True):
             law = nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower, ctl.upper, ctl.horizon, ctl.soft_bounds)
-            rows.append(_row(f"true-model NMPC n_p = {ctl.horizon} (do-mpc/IPOPT), {'preview' if preview else 'held'}",
-                             _with(scenario, law="mpc", preview=preview), law, "the plant's own equations"))
+            rows.append(row(f"true-model NMPC n_p = {ctl.horizon} (do-mpc/IPOPT), {'preview' if preview else 'held'}",
+                            _with(scenario, law="mpc", preview=preview), law, "the plant's own equations"))
     return rows, notes
 
 
-def format_rows(rows: list[CompareRow], bounded: str) -> str:
-    lines = [f"| controller | Σe²/N (m²) | control phase | Σu²/N | max {bounded} | violation | data used | "
-             "step median / p99 (ms) |", "|---|---|---|---|---|---|---|---|"]
+def format_rows(rows: list[CompareRow], bounded: str, travel_window: tuple[float, float] | None = None) -> str:
+    window = "" if travel_window is None else f" Σ\\|Δu\\| {travel_window[0]:g}–{travel_window[1]:g} s |"
+    lines = [f"| controller | Σe²/N (m²) | control phase | Σu²/N | max {bounded} | violation | Σ\\|Δu\\| (control) |"
+             f"{window} final offset (mm) | data used | step median / p99 (ms) |",
+             "|---|---|---|---|---|---|---|" + ("---|" if window else "") + "---|---|---|"]
     for row in rows:
+        travel = f" {row.input_travel:.2f} |"
+        if window:
+            travel += f" {row.input_travel_window:.2f} |"
+        offset = " / ".join(f"{1e3 * value:+.2f}" for value in row.final_offset)
         lines.append(f"| {row.controller} | {row.e2:.4e} | {row.e2_control:.4e} | {row.u2:.4e} | "
-                     f"{row.bounded_max:.4f} | {row.violation:.4f} | {row.data} | {row.step_median_ms:.2f} / "
-                     f"{row.step_p99_ms:.2f} |")
+                     f"{row.bounded_max:.4f} | {row.violation:.4f} |{travel} {offset} | {row.data} | "
+                     f"{row.step_median_ms:.2f} / {row.step_p99_ms:.2f} |")
     return "\n".join(lines)
 
 
