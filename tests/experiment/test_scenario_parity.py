@@ -45,6 +45,7 @@ CHANGES = {
     "controller.qp_backend": "osqp", "controller.rank_tolerance": 1e-8, "controller.flow_min": [1e-6, 2e-6],
     "controller.flow_max": [9e-5, 8e-5], "controller.selection": [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
     "controller.output_weights": [2.0, 3.0], "controller.input_weights": [0.5, 0.25],
+    "controller.move_weights": [1e-3, 2e-3], "controller.steady_state_weight": 3.0,
     "controller.dither.amplitude": [1e-6, 2e-6], "controller.dither.hold": 5.0, "controller.dither.seed": 2,
     f"{BOUND}.output": 1, f"{BOUND}.upper": 0.35, f"{BOUND}.lower": 0.05, f"{BOUND}.quadratic_weight": 500.0,
     f"{BOUND}.linear_weight": 20.0, f"{BOUND}.slack": "shared", f"{BOUND}.scale": 0.05,

@@ -51,6 +51,14 @@ class ControllerSettings:
     preview: bool = False
     rank_tolerance: float = 1e-9
     qp_backend: str = "daqp"  # exact dual active set (qp.py), or "osqp"; README, "QP cost"
+    # --- issue 23 (MPC only; the defaults are the paper's QP, eq. 32) ---
+    # move penalty: diagonal of W per input, cost 1/2 sum_j W_j ((u_j,k+i - u_j,k+i-1) / (upper_j - lower_j))^2
+    # over the n_c moves, u_k-1 the input applied last; in m^2 of tracking error (Q^PC = I): 1e-3 prices a
+    # full-range move like a 3.2 cm error on one predicted sample. () or all 0: no move penalty
+    move_weights: tuple[float, ...] = ()
+    # steady-state error weight w_s: the error L y_ss - z_ref that the last move would leave if held for ever
+    # (the adapted model's equilibrium) costs w_s times Q^PC, as w_s more predicted samples. 0: none
+    steady_state_weight: float = 0.0
 
     def __post_init__(self) -> None:
         for name, choices in (("law", LAWS), ("reference_timing", REFERENCE_TIMING), ("qp_backend", BACKENDS)):
@@ -58,11 +66,15 @@ class ControllerSettings:
         if self.dither.active and len(self.dither.amplitudes) != len(self.lower):
             raise ControllerParameterError(f"dither amplitudes={list(self.dither.amplitudes)} are invalid: valid is "
                                            f"m = {len(self.lower)} values, one per input")
-        for name, size in (("output_weights", len(self.selection)), ("input_weights", len(self.lower))):
+        for name, size in (("output_weights", len(self.selection)), ("input_weights", len(self.lower)),
+                           ("move_weights", len(self.lower))):
             weights = getattr(self, name)
             if weights and (len(weights) != size or any(not (np.isfinite(w) and w >= 0) for w in weights)):
                 raise ControllerParameterError(f"{name}={list(weights)} are invalid: valid is none or {size} finite "
                                                "values >= 0")
+        if not (np.isfinite(self.steady_state_weight) and self.steady_state_weight >= 0):
+            raise ControllerParameterError(f"steady_state_weight={self.steady_state_weight!r} is invalid: valid is a "
+                                           "finite value >= 0")
         if len(self.references) != len(self.selection):
             raise ControllerParameterError(
                 f"{len(self.references)} reference profiles given for {len(self.selection)} controlled outputs"
@@ -88,7 +100,10 @@ class AdaptiveController:
                                             output_weight=np.diag(settings.output_weights) if settings.output_weights
                                             else None,
                                             input_weight=np.diag(settings.input_weights) if settings.input_weights
-                                            else None, **common)
+                                            else None,
+                                            move_weight=np.diag(settings.move_weights) if any(settings.move_weights)
+                                            else None,
+                                            steady_state_weight=settings.steady_state_weight, **common)
         self.history = RegressorHistory(dims)
         self.last_flows = np.zeros(dims.inputs)
         self.setpoints: list[tuple[float, np.ndarray]] = []  # (from time in s, z_ref (l,)), by time

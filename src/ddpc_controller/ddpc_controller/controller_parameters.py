@@ -98,6 +98,13 @@ PARAMETERS = [
     writers_parameter("setpoint", ROLE_WRITERS["setpoint"], "operators and tools"),
     CLOCK_TOLERANCE,
     HEALTH_PERIOD,
+    # issue 23: the MPC's move penalty and steady-state error weight (ControllerSettings.move_weights,
+    # .steady_state_weight; 0: off, the paper's QP)
+    ParameterSpec("move_weights", [0.0], "MPC: penalty on each input's moves (u_k+i - u_k+i-1) / (flow_max - "
+                  "flow_min), squared: one per input, or one for all (0: none, the paper)", 0.0, 1e12,
+                  unit="output unit^2"),
+    ParameterSpec("steady_state_weight", 0.0, "MPC: weight of the steady-state error the last move would leave, "
+                  "in predicted samples of Q^PC (0: none, the paper)", 0.0, 1e12),
 ]
 
 
@@ -188,4 +195,6 @@ def settings_from_parameters(p: dict) -> ControllerSettings:
         input_weights=_weights(p, "input_weights", p["inputs"], "input"),
         reference_timing=p["reference_timing"], rank_tolerance=p["rank_tolerance"], qp_backend=p["qp_backend"],
         preview=p["reference_preview"],
+        move_weights=_weights(p, "move_weights", p["inputs"], "input"),  # issue 23
+        steady_state_weight=p["steady_state_weight"],  # issue 23
     )

@@ -16,7 +16,9 @@ where u_np = [u_k; ...; u_{k+n_p-2}] = M u and u = [u_k; ...; u_{k+n_c-1}]
 with Qt = I_{n_p} kron Q^PC and Rt = I_{n_c} kron R^PC. The decision variables
 are scaled by the input range (flows are ~1e-4 m^3/s) so the QP is well
 conditioned. Soft output bounds add slacks eps >= 0 (m), one per predicted
-sample by default, penalised by 1/2 w2 eps^2 + w1 eps each. The QP itself is
+sample by default, penalised by 1/2 w2 eps^2 + w1 eps each. Optional, off by
+default (issue 23): a penalty on the moves u_k+j - u_k+j-1 and a weight on the
+steady-state error of the last move (tracking_qp.py). The QP itself is
 assembled by :class:`~ddpc_controller.tracking_qp.TrackingQp`.
 """
 
@@ -52,7 +54,7 @@ class PredictiveController:
     def __init__(self, dims: NetworkDimensions, selection, lower, upper, horizon: int = 20,
                  control_horizon: int | None = None, output_weight=None, input_weight=None,
                  soft_bounds: tuple[SoftOutputBound, ...] = (), backend_factory=DaqpBackend,
-                 rank_tolerance: float = 1e-9):
+                 rank_tolerance: float = 1e-9, move_weight=None, steady_state_weight: float = 0.0):
         self.dims = dims
         self.selection = check_selection(selection, dims.outputs)
         self.lower, self.upper = check_bounds(lower, upper, dims.inputs)
@@ -77,8 +79,19 @@ class PredictiveController:
                 raise ControllerParameterError(f"soft bound relative_degree={bound.relative_degree} is invalid for "
                                                f"n_p={self.horizon}: valid range 1..n_p-1 = 1..{self.horizon - 1}")
         self.soft_bounds = tuple(soft_bounds)
+        if move_weight is not None:
+            move_weight = np.asarray(move_weight, float)
+            if not _symmetric(move_weight, m) or np.any(np.linalg.eigvalsh(move_weight) < -1e-12):
+                raise ControllerParameterError(f"the move weight must be symmetric positive semidefinite of shape "
+                                               f"({m}, {m})")
+            if dims.input_lags < 2:
+                raise ControllerParameterError("a move penalty needs u_k-1 in the history: n_u >= 2")
+        if not (np.isfinite(steady_state_weight) and steady_state_weight >= 0):
+            raise ControllerParameterError(f"steady_state_weight={steady_state_weight!r} is invalid: valid is a "
+                                           "finite value >= 0")
         self.problem = TrackingQp(self.horizon, self.control_horizon, self.selection, self.lower, self.upper,
-                                  self.output_weight, self.input_weight, self.soft_bounds)
+                                  self.output_weight, self.input_weight, self.soft_bounds, move_weight,
+                                  steady_state_weight, bias_states=dims.outputs)
         self.blocking = self.problem.blocking
         self.scale = self.problem.scale
         self._fallback = MinNormLeastSquaresController(dims, self.selection, self.lower, self.upper, rank_tolerance)
@@ -89,7 +102,8 @@ class PredictiveController:
         """The scaled QP (P, q, A, l, u) of eq. 32 plus the soft bounds for X_hat_k, ybar_k and ubar_k-1."""
         model = realize(self.dims, weights)  # (19)
         xbar = state_vector(self.dims, outputs_history, inputs_history, weights)
-        return self.problem.update(model, xbar, reference)
+        previous = np.asarray(inputs_history, float)[: self.dims.inputs] if self.dims.input_lags > 1 else None
+        return self.problem.update(model, xbar, reference, previous)  # u_k-1 heads ubar_k-1 (19)
 
     def unconstrained_solution(self, *qp) -> QpSolution | None:
         """The exact unconstrained minimiser, if it is feasible (see :meth:`TrackingQp.unconstrained_point`)."""

@@ -19,6 +19,20 @@ q = [D f; w1 scale 1] (G, f of eq. 32, D = diag(upper - lower)); constraints
 l <= A z <= u: the identity rows (0 <= v <= 1, s >= 0), then per bound and
 predicted sample sign (y_k+i - bound) - scale s <= 0.
 
+Two optional terms (issue 23; both off by default, which is the paper's QP):
+
+- A move penalty (``move_weight`` W, m x m, per input range squared): the cost gains
+  1/2 sum_j dv_j^T W dv_j over j = 0 .. n_c-1 with dv_j = v_j - v_j-1, the moves in input ranges
+  ((u_k+j - u_k+j-1) / (upper - lower)), and v_-1 the input applied last, (u_k-1 - lower) / (upper - lower).
+  With the difference matrix T (dv = T v - E v_-1, E = [I_m; 0]) that is
+  P += T^T W~ T and q += -T^T W~ E v_-1 (W~ = I_n_c kron W).
+- A steady-state error weight (``steady_state_weight`` w_s): the error the last move would leave if held
+  for ever, e_ss = L y_ss(u_k+n_c-1) - z_ref,n_p-1, costs 1/2 w_s e_ss^T Q^PC e_ss (w_s counts it as w_s
+  more predicted samples). y_ss(u) = K u + y_0 is the equilibrium of (19) with the bias states held:
+  for x = [x'; b] (b the last ``bias_states`` entries, constant), x'_ss = A' x'_ss + N' u + A_b b gives
+  K = C' (I - A')^-1 N' and y_0 = C' (I - A')^-1 A_b b. Where I - A' is singular (a pole of the
+  adapted model at 1) the term is left out for that sample.
+
 Why one slack per sample and rows from y_k+d (``shared`` and d = 1, an earlier
 default, traded tracking badly; README, "Soft output constraints", has the figures):
 
@@ -153,7 +167,8 @@ class TrackingQp:
     """
 
     def __init__(self, horizon: int, control_horizon: int, selection, lower, upper, output_weight, input_weight,
-                 soft_bounds: tuple[SoftOutputBound, ...] = ()):
+                 soft_bounds: tuple[SoftOutputBound, ...] = (), move_weight=None, steady_state_weight: float = 0.0,
+                 bias_states: int = 0):
         self.horizon, self.control_horizon = horizon, control_horizon
         self.selection = np.asarray(selection, dtype=float)
         self.lower, self.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -169,6 +184,17 @@ class TrackingQp:
         self._hessian_r = input_cost @ self._scale_matrix  # D Rt D
         self._linear_r = input_cost @ offset  # D Rt offset
         self.inputs_size = control_horizon * m  # n_u
+        # the move penalty: dv = T v - E v_-1 (module docstring); its Hessian T^T W~ T is constant
+        self.move_weight = None if move_weight is None else np.asarray(move_weight, dtype=float)
+        if self.move_weight is not None:
+            difference = np.kron(np.eye(control_horizon) - np.eye(control_horizon, k=-1), np.eye(m))  # T
+            weighted = np.kron(np.eye(control_horizon), self.move_weight) @ difference  # W~ T
+            self._hessian_r = self._hessian_r + difference.T @ weighted
+            self._move_linear = -weighted[:m].T  # -T^T W~ E: times v_-1 gives the linear term
+        self.steady_state_weight = float(steady_state_weight)
+        self.bias_states = int(bias_states)
+        self._output_weight = np.asarray(output_weight, dtype=float)
+        self.steady_state_used = 0  # samples where the steady-state term was in the QP (I - A' invertible)
         self.rows = self._bound_rows(soft_bounds)
         # predicted samples y_k+i each bound side constrains: i = relative_degree .. n_p-1
         self.samples = [np.arange(bound.relative_degree, horizon) for *_, bound in self.rows]
@@ -219,8 +245,10 @@ class TrackingQp:
         constraint[self.size :, : self.inputs_size] = True
         return hessian, constraint
 
-    def update(self, model, xbar, reference) -> QpData:
+    def update(self, model, xbar, reference, previous_input=None) -> QpData:
         """The numbers of this sample from the realized network ``model`` (19) and its state ``xbar``.
+
+        ``previous_input`` u_k-1 (m,), the input applied last, is needed with a move penalty only.
 
         ``reference`` is z_ref (l,) held over the horizon (eq. 30) or (n_p, l), one row per
         predicted output y_k .. y_k+n_p-1 (preview). The error prediction (31) of the augmented
@@ -244,6 +272,13 @@ class TrackingQp:
         n_u = self.inputs_size
         self._hessian[:n_u, :n_u] = forced_blocked.T @ weighted + self._hessian_r  # D G D (32)
         self._linear[:n_u] = weighted.T @ residual0 + self._linear_r  # D f (32)
+        if self.move_weight is not None:
+            if previous_input is None:
+                raise ControllerParameterError("a move penalty needs the input applied last, u_k-1")
+            self._linear[:n_u] += self._move_linear @ ((np.asarray(previous_input, dtype=float) - self.lower)
+                                                      / self.scale)
+        if self.steady_state_weight > 0:
+            self._add_steady_state(model, xbar, reference)
         for index, (output, sign, value, _) in enumerate(self.rows):
             samples = self.samples[index]  # y_k+d .. y_k+n_p-1
             rows = samples * r + output
@@ -253,6 +288,36 @@ class TrackingQp:
             self._upper[constraint_rows] = sign * (value - predicted)
         return QpData(self._hessian.copy(), self._linear.copy(), self._constraints.copy(), self._lower.copy(),
                       self._upper.copy())
+
+    def steady_state(self, model, xbar) -> tuple[np.ndarray, np.ndarray] | None:
+        """(K (r x m), y_0 (r,)) with y_ss = K u + y_0 the equilibrium of ``model`` (19) under a constant u,
+        the last ``bias_states`` states held at their values in ``xbar``; None where I - A' is singular."""
+        state, inputs, output = model.state_matrix, model.input_matrix, model.output_matrix
+        free = state.shape[0] - self.bias_states  # x' = the states that move
+        system = np.eye(free) - state[:free, :free]  # I - A'
+        right = np.column_stack([inputs[:free], state[:free, free:] @ xbar[free:]])  # [N', A_b b]
+        if not np.all(np.isfinite(system)) or np.linalg.cond(system) > 1e12:
+            return None
+        solved = output[:, :free] @ np.linalg.solve(system, right)
+        if not np.all(np.isfinite(solved)):
+            return None
+        return solved[:, :-1], solved[:, -1]
+
+    def _add_steady_state(self, model, xbar, reference) -> None:
+        """P and q += the steady-state error weight of the last move (module docstring)."""
+        steady = self.steady_state(model, xbar)
+        if steady is None:
+            return
+        gain, y0 = steady
+        m = self.lower.size
+        target = reference[-1] if reference.ndim == 2 else reference  # z_ref for y_k+n_p-1
+        slope = self.selection @ gain * self.scale  # L K D_m: e_ss per unit of v_last
+        residual = self.selection @ (gain @ self.lower + y0) - target  # e_ss at v_last = 0
+        weighted = self.steady_state_weight * self._output_weight @ slope
+        last = slice(self.inputs_size - m, self.inputs_size)  # v_k+n_c-1
+        self._hessian[last, last] += slope.T @ weighted
+        self._linear[last] += weighted.T @ residual
+        self.steady_state_used += 1
 
     def unconstrained_point(self, qp: QpData) -> np.ndarray | None:
         """The unconstrained minimiser -G^-1 f with zero slacks, if it satisfies every constraint.

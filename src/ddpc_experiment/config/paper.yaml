@@ -71,6 +71,8 @@
     reference_delay: 105.0
     reference_timing: next
     reference_preview: false
+    move_weights: []
+    steady_state_weight: 0.0
     reference_ends:
     - 400.0
     - 700.0

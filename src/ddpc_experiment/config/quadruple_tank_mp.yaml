@@ -78,6 +78,8 @@
     reference_delay: 205.0
     reference_timing: next
     reference_preview: false
+    move_weights: []
+    steady_state_weight: 0.0
     reference_ends:
     - 600.0
     - 1000.0

@@ -67,6 +67,7 @@ def node_parameters(scenario: Scenario, mode: str = "lockstep", rate: float = 1.
             "dither_seed": ctl.dither.seed,
             "reference_delay": scenario.time_offset, "reference_timing": ctl.reference_timing,
             "reference_preview": ctl.preview,
+            "move_weights": list(ctl.move_weights), "steady_state_weight": ctl.steady_state_weight,
             "reference_ends": list(ends), "reference_values": [value for row in rows for value in row],
             "setpoint_min": 0.0, "setpoint_max": plant.max_level,  # an operator's setpoint within the tanks
             "soft_bound_output": soft.output if soft else -1,

@@ -19,7 +19,7 @@ from ddpc_plant.three_tank import ThreeTankParameters
 
 _SAME = {"estimator": (*setting_names(FilterSettings), "filter"),  # FilterSettings declares its node parameters
          "controller": ("law", "horizon", "qp_backend", "rank_tolerance", "flow_min", "flow_max", "output_weights",
-                        "input_weights", "selection")}
+                        "input_weights", "selection", "move_weights", "steady_state_weight")}
 _TRAINING = ("duration", "amplitude", "offset", "period", "phases", "seed", "hold", "harmonics")
 _PLANTS = {executable: (*setting_names(kind), "sample_time")  # declared by the plant parameter classes
            for executable, kind in (("plant_node", ThreeTankParameters), ("quadruple_tank_node", QuadrupleTankParameters))}

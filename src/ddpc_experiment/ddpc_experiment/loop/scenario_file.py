@@ -35,7 +35,8 @@ SECTIONS = {
                  "harmonics"},
     "references": {"profiles", "timing", "preview"},
     "controller": {"law", "horizon", "control_horizon", "qp_backend", "rank_tolerance", "flow_min", "flow_max",
-                   "soft_bounds", "selection", "output_weights", "input_weights", "dither"},
+                   "soft_bounds", "selection", "output_weights", "input_weights", "dither",
+                   "move_weights", "steady_state_weight"},
     "metrics": {"samples", "error_alignment"},
     "events": None,  # a list of events (ddpc_plant/events.py; README, "Scenario events")
 }
@@ -152,6 +153,9 @@ def _controller(ctl: dict, refs: dict, training: TrainingExcitation, base: Contr
         preview=refs.get("preview", base.preview),
         rank_tolerance=_number("controller.rank_tolerance", ctl.get("rank_tolerance", base.rank_tolerance)),
         qp_backend=ctl.get("qp_backend", base.qp_backend),
+        move_weights=_numbers("controller.move_weights", ctl.get("move_weights", base.move_weights)),
+        steady_state_weight=_number("controller.steady_state_weight",
+                                    ctl.get("steady_state_weight", base.steady_state_weight)),
     )
 
 
@@ -254,6 +258,7 @@ def scenario_to_dict(scenario: Scenario) -> dict:
                        "flow_min": list(ctl.lower), "flow_max": list(ctl.upper),
                        "selection": [list(row) for row in ctl.selection],
                        "output_weights": list(ctl.output_weights), "input_weights": list(ctl.input_weights),
+                       "move_weights": list(ctl.move_weights), "steady_state_weight": ctl.steady_state_weight,
                        "dither": {"amplitude": list(ctl.dither.amplitudes), "hold": ctl.dither.hold,
                                   "seed": ctl.dither.seed},
                        "soft_bounds": [dataclasses.asdict(b) for b in ctl.soft_bounds]},
