@@ -58,8 +58,8 @@ peers: $(STAMP)
 	$(PY) -m pip install --quiet -r requirements-peers.txt
 
 compare: $(STAMP)
-	$(VENV)/bin/ddpc compare
-	$(VENV)/bin/ddpc compare --h3-max 0.3
+	$(VENV)/bin/ddpc compare --travel-window 500 700
+	$(VENV)/bin/ddpc compare --h3-max 0.3 --travel-window 500 700
 	$(VENV)/bin/ddpc compare --config scenarios/quadruple_tank_mp.yaml
 	$(VENV)/bin/ddpc compare --config scenarios/quadruple_tank_nmp.yaml
 

@@ -1,6 +1,7 @@
 """The controllers of ``ddpc.py compare``: CFDL-MFAC and DeePC on hand-worked cases, and the table."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from ddpc_experiment.loop.scenario import Scenario
 from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning, hankel
 from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
-from ddpc_experiment.results.compare import compare_rows, format_rows
+from ddpc_experiment.results.compare import RECOMMENDED, compare_rows, format_rows, recommended
 
 
 def test_mfac_one_step_by_hand():
@@ -70,8 +71,9 @@ def test_compare_fills_every_row():
     scenario = dataclasses.replace(Scenario(), duration=400.0, training_inside=True)
     rows, notes = compare_rows(scenario, deepc_samples=(60, 200))
     names = [row.controller for row in rows]
-    assert names[:4] == ["min-LS (eq. 28)", "PC n_p = 20 (eq. 32), held reference", "PC n_p = 20, reference preview",
-                         "CFDL-MFAC (Hou & Jin 2011)"]
+    recommended = "PC recommended, n_p = 20, move_weights 0.005, steady_state_weight 0"
+    assert names[:6] == ["min-LS (eq. 28)", "PC n_p = 20 (eq. 32), held reference", "PC n_p = 20, reference preview",
+                         f"{recommended}, held", f"{recommended}, preview", "CFDL-MFAC (Hou & Jin 2011)"]
     assert [n for n in names if n.startswith("DeePC")] == ["DeePC T_ini = 5, N = 20, T = 200, held",
                                                           "DeePC T_ini = 5, N = 20, T = 200, preview"]  # 60: too few
     assert any("DeePC, 60 offline samples" in note and "at least 89" in note for note in notes)
@@ -125,3 +127,20 @@ def test_the_nmpc_predicts_one_sample_of_the_quadruple_tank_as_the_plant_steps(p
     predicted = np.asarray(step(levels, flows)).ravel()
     np.testing.assert_allclose(predicted, expected, rtol=0, atol=1e-7)
     assert np.max(np.abs(expected - levels)) > 1e-3  # the step moved the levels: the check is not vacuous
+
+
+def test_the_recommended_options_per_plant_kind():
+    """RECOMMENDED reaches the controller: every input's move weight, the horizon (n_c back to n_p - 1 when it
+    changes), the steady-state weight; a soft bound's rows start one sample later than its relative degree."""
+    from ddpc_experiment.loop.paper import scenario_for
+    from ddpc_experiment.loop.scenario_file import load_scenario
+
+    bounded, label = recommended(scenario_for("mpc", 20, constrained=True))
+    ctl = bounded.controller
+    assert ctl.move_weights == (RECOMMENDED["three_tank"]["move_weight"],) * 2
+    assert ctl.horizon == 20 and [b.relative_degree for b in ctl.soft_bounds] == [3]  # the paper's h3: d = 2
+    assert "bound rows from y_k+d+1" in label
+    quadruple, label = recommended(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "quadruple_tank_nmp.yaml"))
+    ctl = quadruple.controller
+    assert (ctl.horizon, ctl.control_horizon, ctl.steady_state_weight) == (40, None, 10.0)
+    assert ctl.move_weights == (1e-2, 1e-2) and ctl.soft_bounds == () and "bound rows" not in label

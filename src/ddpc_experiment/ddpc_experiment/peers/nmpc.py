@@ -2,13 +2,14 @@
 adaptive controllers are measured against (issue 11; the quadruple tank since issue 23). Optional:
 ``pip install '.[peers]'``.
 
-The prediction model is the plant's own step with the flows scaled to [0, 1] by their range: for the
-three tanks its Euler step (eqs. 33-39), for Johansson's quadruple tank (ddpc_quadruple_tank) its
-``substeps`` explicit Euler sub-steps of Johansson's eq. 1 per sample, as the plant integrates; the cost is sum_i |L h_k+i - z_ref_i|^2 over the horizon (the held reference of
-eq. 30, or the previewed one), the input bounds (40) are hard and a soft output bound becomes
-do-mpc's soft nonlinear constraint. sgn(d) sqrt(|d|) is smoothed as d (d^2 + 1e-8)^(-1/4) so that
-IPOPT's derivatives exist at d = 0 (for the quadruple tank's sqrt(h), h >= 0 in the plant, the same
-expression); the plant itself is not smoothed.
+The prediction model is the plant's own step with the flows scaled to [0, 1] by their range: for
+the three tanks its Euler step (eqs. 33-39), for Johansson's quadruple tank (ddpc_quadruple_tank)
+its ``substeps`` explicit Euler sub-steps of Johansson's eq. 1 per sample, as the plant integrates.
+The cost is sum_i |L h_k+i - z_ref_i|^2 over the horizon (the held reference of eq. 30, or the
+previewed one), the input bounds (40) are hard and a soft output bound becomes do-mpc's soft
+nonlinear constraint. sgn(d) sqrt(|d|) is smoothed as d (d^2 + 1e-8)^(-1/4) so that IPOPT's
+derivatives exist at d = 0 (the quadruple tank's sqrt(h), h >= 0, the same way); the plant itself
+is not smoothed.
 """
 
 from __future__ import annotations

@@ -19,12 +19,19 @@ import numpy as np
 
 from ddpc_experiment.loop.closed_loop import build_plant, simulate
 from ddpc_experiment.loop.metrics import compute_metrics
-from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.trajectory import Trajectory
 from ddpc_experiment.peers import nmpc
 from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning
 from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
 
+# The MPC options recommended per plant kind (issue 23; docs/control-quality.md has the measurements behind
+# them): ControllerSettings changes, a move weight for every input, and soft-bound rows one sample later than
+# the bound's relative degree d (from y_k+d+1, so that u_k alone never has to meet a bound on its own)
+RECOMMENDED = {
+    "three_tank": {"move_weight": 5e-3, "steady_state_weight": 0.0},
+    "quadruple_tank": {"horizon": 40, "move_weight": 1e-2, "steady_state_weight": 10.0},
+}
 DEEPC_SAMPLES = (100, 200, 400, 800)  # offline data lengths shown; 400 is the row the issue's DeePC used
 NMPC_MISSING = ("do-mpc is not installed (make peers, or pip install 'src/ddpc_experiment[peers]'); the true-model "
                 "NMPC rows are not run")
@@ -110,6 +117,23 @@ def _with(scenario: Scenario, **controller_changes) -> Scenario:
     return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, **controller_changes))
 
 
+def recommended(scenario: Scenario) -> tuple[Scenario, str]:
+    """``scenario`` with the MPC options of RECOMMENDED for its plant, and a label that says them."""
+    options = dict(RECOMMENDED[plant_model(scenario.plant)])
+    ctl = scenario.controller
+    horizon = options.pop("horizon", ctl.horizon)
+    move = options.pop("move_weight")
+    changes = dict(law="mpc", horizon=horizon, control_horizon=None if horizon != ctl.horizon else ctl.control_horizon,
+                   move_weights=(move,) * len(ctl.lower), **options)
+    label = (f"PC recommended, n_p = {horizon}, move_weights {move:g}, steady_state_weight "
+             f"{options['steady_state_weight']:g}")
+    if ctl.soft_bounds:
+        changes["soft_bounds"] = tuple(dataclasses.replace(b, relative_degree=b.relative_degree + 1)
+                                       for b in ctl.soft_bounds)
+        label += ", bound rows from y_k+d+1"
+    return _with(scenario, **changes), label
+
+
 def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: int = 0,
                  mfac: MfacTuning | None = None, deepc: DeepcTuning | None = None,
                  travel_window: tuple[float, float] | None = None) -> tuple[list[CompareRow], list[str]]:
@@ -130,6 +154,9 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
         row(f"PC n_p = {scenario.controller.horizon}, reference preview", _with(scenario, law="mpc", preview=True),
             None, trained),
     ]
+    better, label = recommended(scenario)
+    for preview in (False, True):
+        rows.append(row(f"{label}, {'preview' if preview else 'held'}", _with(better, preview=preview), None, trained))
     ctl = scenario.controller
     rows.append(row("CFDL-MFAC (Hou & Jin 2011)", _with(scenario, law="minls", preview=False),
                     MfacLaw(ctl.selection, ctl.lower, ctl.upper, mfac), "the loop's last two samples"))
@@ -151,10 +178,12 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
     if not nmpc.available():
         notes.append(NMPC_MISSING)
     else:
-        for preview in (False, True):
-            law = nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower, ctl.upper, ctl.horizon, ctl.soft_bounds)
-            rows.append(row(f"true-model NMPC n_p = {ctl.horizon} (do-mpc/IPOPT), {'preview' if preview else 'held'}",
-                            _with(scenario, law="mpc", preview=preview), law, "the plant's own equations"))
+        for horizon in dict.fromkeys((ctl.horizon, better.controller.horizon)):  # and the recommended one's
+            for preview in (False, True):
+                law = nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.lower, ctl.upper, horizon, ctl.soft_bounds)
+                rows.append(row(f"true-model NMPC n_p = {horizon} (do-mpc/IPOPT), {'preview' if preview else 'held'}",
+                                _with(scenario, law="mpc", preview=preview, horizon=horizon, control_horizon=None),
+                                law, "the plant's own equations"))
     return rows, notes
 
 
