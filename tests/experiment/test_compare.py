@@ -144,3 +144,40 @@ def test_the_recommended_options_per_plant_kind():
     ctl = quadruple.controller
     assert (ctl.horizon, ctl.control_horizon, ctl.steady_state_weight) == (40, None, 10.0)
     assert ctl.move_weights == (1e-2, 1e-2) and ctl.soft_bounds == () and "bound rows" not in label
+
+
+def _scored(scenario, **changes):
+    from ddpc_experiment.loop.metrics import compute_metrics
+    from ddpc_experiment.results.compare import _with, run_law
+
+    changed = _with(scenario, **changes)
+    return compute_metrics(run_law(changed)[0], changed, travel_window=(500.0, 700.0))
+
+
+def test_the_recommended_paper_setting_stops_the_pumps_chattering_under_the_bound():
+    """Issue 23's target, side by side with the defaults: under h3 <= 0.3 m, held reference, the input travel
+    over 500-700 s at most 3 ranges (defaults: 22), Σe²/N no worse, max h3 <= 0.302 m."""
+    from ddpc_experiment.loop.paper import scenario_for
+
+    scenario = dataclasses.replace(scenario_for("mpc", 20, constrained=True), training_inside=True)
+    better, _ = recommended(scenario)
+    defaults, chosen = _scored(scenario), _scored(better)
+    assert defaults.input_travel_window > 10.0  # the chatter is there to stop
+    assert chosen.input_travel_window <= 3.0
+    assert chosen.e2 <= defaults.e2 and chosen.h3_max <= 0.302
+
+
+@pytest.mark.parametrize("name", ["quadruple_tank_mp", "quadruple_tank_nmp"])
+def test_the_recommended_quadruple_tank_setting_ends_on_its_setpoints(name):
+    """Issue 23's target: held and previewed, within 1 mm of each setpoint at the end and no worse than min-LS
+    over the control phase (the defaults end 28 mm off at P+)."""
+    from ddpc_experiment.loop.scenario_file import load_scenario
+
+    scenario = dataclasses.replace(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{name}.yaml"),
+                                   training_inside=True)
+    better, _ = recommended(scenario)
+    minls = _scored(scenario, law="minls", preview=False)
+    for preview in (False, True):
+        chosen = _scored(better, preview=preview)
+        assert max(abs(v) for v in chosen.final_offset) <= 1e-3, (preview, chosen.final_offset)
+        assert chosen.e2_control <= minls.e2_control, (preview, chosen.e2_control, minls.e2_control)
