@@ -32,9 +32,9 @@ def test_move_limit_rows_of_the_qp_by_hand():
     class Model:  # y_k+1 = y_k + u_k: one state, the integrator
         state_matrix, input_matrix, output_matrix = np.eye(1), np.eye(1), np.eye(1)
 
-    data = qp.update(Model, np.array([0.0]), np.array([1.5]), previous_flows=[1.8])
+    data = qp.update(Model, np.array([0.0]), np.array([1.5]), previous_input=[1.8])
     assert data.lower[0] == pytest.approx(0.65) and data.upper[0] == pytest.approx(1.0)  # (1.8 -+ 0.5) / 2
-    data = qp.update(Model, np.array([0.0]), np.array([1.5]), previous_flows=[3.0])  # far above the bound: it wins
+    data = qp.update(Model, np.array([0.0]), np.array([1.5]), previous_input=[3.0])  # far above the bound: it wins
     assert data.lower[0] == data.upper[0] == 1.0
 
 

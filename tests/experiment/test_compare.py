@@ -1,6 +1,7 @@
 """The controllers of ``ddpc.py compare``: CFDL-MFAC and DeePC on hand-worked cases, and the table."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from ddpc_experiment.loop.scenario import Scenario
 from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning, hankel
 from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
-from ddpc_experiment.results.compare import compare_rows, format_rows
+from ddpc_experiment.results.compare import RECOMMENDED, compare_rows, format_rows, recommended
 
 
 def test_mfac_one_step_by_hand():
@@ -70,8 +71,9 @@ def test_compare_fills_every_row():
     scenario = dataclasses.replace(Scenario(), duration=400.0, training_inside_duration=True)
     rows, notes = compare_rows(scenario, deepc_samples=(60, 200))
     names = [row.controller for row in rows]
-    assert names[:4] == ["min-LS (eq. 28)", "PC n_p = 20 (eq. 32), held reference", "PC n_p = 20, reference preview",
-                         "CFDL-MFAC (Hou & Jin 2011)"]
+    recommended = "PC recommended, n_p = 20, move_weights 0.005, steady_state_weight 0"
+    assert names[:6] == ["min-LS (eq. 28)", "PC n_p = 20 (eq. 32), held reference", "PC n_p = 20, reference preview",
+                         f"{recommended}, held", f"{recommended}, preview", "CFDL-MFAC (Hou & Jin 2011)"]
     assert [n for n in names if n.startswith("DeePC")] == ["DeePC T_ini = 5, N = 20, T = 200, held",
                                                           "DeePC T_ini = 5, N = 20, T = 200, preview"]  # 60: too few
     assert any("DeePC, 60 offline samples" in note and "at least 89" in note for note in notes)
@@ -100,3 +102,82 @@ def test_the_true_model_nmpc_reproduces_the_issue_figures():
     previewed = _row("nmpc", _with(scenario, reference_preview=True),
                      nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.flow_min, ctl.flow_max, ctl.horizon), "")
     assert previewed.e2 == pytest.approx(2.444e-3, rel=0.02)
+
+
+@pytest.mark.parametrize("point", ["minimum_phase", "non_minimum_phase"])
+def test_the_nmpc_predicts_one_sample_of_the_quadruple_tank_as_the_plant_steps(point):
+    """The true-model NMPC's prediction model (issue 23) is the plant's own step: from levels away from the
+    operating point, with unequal flows, CasADi's h_k+1 equals QuadrupleTankPlant.make_step to the sqrt
+    smoothing: h (h^2 + 1e-8)^(-1/4) = sqrt(h) (1 - 1e-8 / (4 h^2) + ...), a relative 4e-6 on the outflow of
+    h = 2.5 cm, 3e-8 m over the sample; swapped pumps or one Euler step in place of 50 are off by 1e-3 m or more."""
+    from ddpc_experiment.peers import nmpc
+
+    if not nmpc.available():
+        pytest.skip("do-mpc/casadi are not installed (make peers): the optional true-model NMPC is not tested")
+    import casadi
+    from ddpc_quadruple_tank.quadruple_tank import QuadrupleTankParameters, QuadrupleTankPlant
+
+    parameters = QuadrupleTankParameters(operating_point=point)
+    levels, flows = np.array([0.12, 0.05, 0.03, 0.08]), np.array([2.5e-5, 0.7e-5])
+    plant = QuadrupleTankPlant(parameters, levels)
+    expected = plant.make_step(flows).levels
+    h = casadi.SX.sym("h", 4)
+    q = casadi.SX.sym("q", 2)
+    step = casadi.Function("step", [h, q], [nmpc._quadruple_tank_step(casadi, parameters, h, q)])
+    predicted = np.asarray(step(levels, flows)).ravel()
+    np.testing.assert_allclose(predicted, expected, rtol=0, atol=1e-7)
+    assert np.max(np.abs(expected - levels)) > 1e-3  # the step moved the levels: the check is not vacuous
+
+
+def test_the_recommended_options_per_plant_kind():
+    """RECOMMENDED reaches the controller: every input's move weight, the horizon (n_c back to n_p - 1 when it
+    changes), the steady-state weight; a soft bound's rows start one sample later than its relative degree."""
+    from ddpc_experiment.loop.paper import scenario_for
+    from ddpc_experiment.loop.scenario_file import load_scenario
+
+    bounded, label = recommended(scenario_for("mpc", 20, constrained=True))
+    ctl = bounded.controller
+    assert ctl.move_weights == (RECOMMENDED["three_tank"]["move_weight"],) * 2
+    assert ctl.horizon == 20 and [b.relative_degree for b in ctl.soft_bounds] == [3]  # the paper's h3: d = 2
+    assert "bound rows from y_k+d+1" in label
+    quadruple, label = recommended(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "quadruple_tank_nmp.yaml"))
+    ctl = quadruple.controller
+    assert (ctl.horizon, ctl.control_horizon, ctl.steady_state_weight) == (40, None, 10.0)
+    assert ctl.move_weights == (1e-2, 1e-2) and ctl.soft_bounds == () and "bound rows" not in label
+
+
+def _scored(scenario, **changes):
+    from ddpc_experiment.loop.metrics import compute_metrics
+    from ddpc_experiment.results.compare import _with, run_law
+
+    changed = _with(scenario, **changes)
+    return compute_metrics(run_law(changed)[0], changed, travel_window=(500.0, 700.0))
+
+
+def test_the_recommended_paper_setting_stops_the_pumps_chattering_under_the_bound():
+    """Issue 23's target, side by side with the defaults: under h3 <= 0.3 m, held reference, the input travel
+    over 500-700 s at most 3 ranges (defaults: 22), Σe²/N no worse, max h3 <= 0.302 m."""
+    from ddpc_experiment.loop.paper import scenario_for
+
+    scenario = dataclasses.replace(scenario_for("mpc", 20, constrained=True), training_inside_duration=True)
+    better, _ = recommended(scenario)
+    defaults, chosen = _scored(scenario), _scored(better)
+    assert defaults.input_travel_window > 10.0  # the chatter is there to stop
+    assert chosen.input_travel_window <= 3.0
+    assert chosen.e2 <= defaults.e2 and chosen.h3_max <= 0.302
+
+
+@pytest.mark.parametrize("name", ["quadruple_tank_mp", "quadruple_tank_nmp"])
+def test_the_recommended_quadruple_tank_setting_ends_on_its_setpoints(name):
+    """Issue 23's target: held and previewed, within 1 mm of each setpoint at the end and no worse than min-LS
+    over the control phase (the defaults end 28 mm off at P+)."""
+    from ddpc_experiment.loop.scenario_file import load_scenario
+
+    scenario = dataclasses.replace(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{name}.yaml"),
+                                   training_inside_duration=True)
+    better, _ = recommended(scenario)
+    minls = _scored(scenario, law="minls", reference_preview=False)
+    for preview in (False, True):
+        chosen = _scored(better, reference_preview=preview)
+        assert max(abs(v) for v in chosen.final_offset) <= 1e-3, (preview, chosen.final_offset)
+        assert chosen.e2_control <= minls.e2_control, (preview, chosen.e2_control, minls.e2_control)

@@ -45,7 +45,7 @@ def _samples_and_sizes(bag: Path) -> tuple[dict, dict]:
     """Per topic: the sample indices in the bag, and the serialized sizes of its messages."""
     samples, sizes = {}, {}
     with AnyReader([bag]) as reader:
-        for connection, _, raw in reader.messages():
+        for connection, _, raw in reader.messages(connections=_arrays(reader)):
             samples.setdefault(connection.topic, set()).add(int(reader.deserialize(raw, connection.msgtype).data[0]))
             sizes.setdefault(connection.topic, []).append(len(raw))
     return samples, sizes
@@ -54,7 +54,13 @@ def _samples_and_sizes(bag: Path) -> tuple[dict, dict]:
 def _unique(bag: Path) -> int:
     """Distinct (topic, sample) pairs: a lockstep re-send repeats a sample, it adds none."""
     with AnyReader([bag]) as reader:
-        return len({(c.topic, int(reader.deserialize(raw, c.msgtype).data[0])) for c, _, raw in reader.messages()})
+        return len({(c.topic, int(reader.deserialize(raw, c.msgtype).data[0]))
+                    for c, _, raw in reader.messages(connections=_arrays(reader))})
+
+
+def _arrays(reader) -> list:
+    """The ddpc topics' connections (not /parameter_events, the audit trail)."""
+    return [c for c in reader.connections if c.msgtype == "std_msgs/msg/Float64MultiArray"]
 
 
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT])

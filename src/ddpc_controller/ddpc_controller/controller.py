@@ -67,6 +67,14 @@ class ControllerSettings:
     reference_preview: bool = setting(False, "MPC: use the schedule (and setpoints announced ahead) at every "
                                       "predicted sample, z_ref(t_k+i), instead of holding the target over the "
                                       "horizon (eq. 30, the paper)", live=True)
+    # issue 18 (MPC only; the defaults are the paper's QP, eq. 32; docs/control-quality.md)
+    move_weights: tuple[float, ...] = setting((), "MPC: penalty on each input's moves, 1/2 W_j ((u_k+i - u_k+i-1) / "
+                                              "(flow_max - flow_min))^2 over the n_c moves from the input applied "
+                                              "last; one per input or one for all ([] or 0: none, the paper)",
+                                              unit="output unit^2", minimum=0.0, maximum=1e12, live=True)
+    steady_state_weight: float = setting(0.0, "MPC: the error the last move would leave if held for ever (the "
+                                         "adapted model's equilibrium) costs this many predicted samples of Q^PC "
+                                         "(0: none, the paper)", minimum=0.0, maximum=1e12, live=True)
     control_mode: str = setting("auto", "auto: the law; manual: the operator's manual_flows, held (the estimator keeps "
                         "adapting); hold: the last flows frozen. Back to auto is bumpless", choices=MODES, live=True)
     manual_flows: tuple[float, ...] = setting((), "Manual mode: the flows to apply, one per input ([]: the flows "
@@ -91,7 +99,7 @@ class ControllerSettings:
         if self.dither.amplitudes and len(self.dither.amplitudes) != inputs:
             raise ControllerParameterError(f"dither.amplitudes={list(self.dither.amplitudes)} are invalid: valid is "
                                            f"none, one value for all, or m = {inputs} values, one per input")
-        for name, size in (("output_weights", controlled), ("input_weights", inputs)):
+        for name, size in (("output_weights", controlled), ("input_weights", inputs), ("move_weights", inputs)):
             weights = tuple(getattr(self, name))
             if len(weights) == 1:  # one value for all
                 weights = weights * size
@@ -146,6 +154,8 @@ class AdaptiveController:
                                     rank_tolerance=settings.rank_tolerance,
                                     output_weight=np.diag(settings.output_weights) if settings.output_weights else None,
                                     input_weight=np.diag(settings.input_weights) if settings.input_weights else None,
+                                    move_weight=np.diag(settings.move_weights) if any(settings.move_weights) else None,
+                                    steady_state_weight=settings.steady_state_weight,
                                     move_max=settings.move_max or None, **common)
 
     def retune(self, settings: ControllerSettings) -> None:

@@ -57,6 +57,8 @@
     input_weights: []
     reference_timing: next
     reference_preview: false
+    move_weights: []
+    steady_state_weight: 0.0
     control_mode: auto
     manual_flows: []
     setpoint_tracking: false

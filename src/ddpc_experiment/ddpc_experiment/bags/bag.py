@@ -186,7 +186,7 @@ def recover_bag(source: str | os.PathLike, target: str | os.PathLike) -> int:
     prefix = full_topic(namespace, "")
     kept = 0
     for topic, payload, stamp in pending:
-        relative = topic[len(prefix):] if topic.startswith(prefix) else topic
+        relative = topic if topic == PARAMETER_EVENTS else topic[len(prefix):] if topic.startswith(prefix) else topic
         if relative in writer.counts:
             writer.write_serialized(relative, payload, stamp)
             kept += 1
