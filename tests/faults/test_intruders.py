@@ -136,7 +136,7 @@ def test_the_controller_refuses_a_second_estimator_and_holds_on_a_conflict():
     np.testing.assert_allclose(ctx.last("flows").values, [1e-4, 1e-4])  # held, without waiting for weights
     status, _ = ctx.health[-1]  # /diagnostics: the safe action on a conflict is an ERROR
     assert status.level == health.ERROR and "safe mode" in status.message and status.hardware_id == "controller"
-    assert {key for key, _ in status.values} == set(contract.CONTROLLER_FIELDS)
+    assert {key for key, _ in status.values} == {*contract.CONTROLLER_FIELDS, "control_mode"}
 
 
 def test_on_a_runtime_that_cannot_attribute_messages_an_unexpected_writer_means_the_safe_action():

@@ -118,7 +118,7 @@ def test_the_runs_recorder_keeps_every_change_and_report_lists_them(tmp_path):
     assert report.returncode == 0, report.stderr
     lines = [line for line in report.stdout.splitlines() if "parameter change" in line]
     assert len(lines) == 4, report.stdout
-    assert re.search(r"t = 600 s \(after the levels of sample 120\): /controller_node set control_mode = 'manual', "
+    assert re.search(r"t = 600 s \(sample 120\): /controller_node set control_mode = 'manual', "
                      r"setpoint_tracking = True", lines[0])
     assert "horizon = 40" in lines[3] and "sample 200" in lines[3]
     live = re.search(r"Σe²/N = (\S+)", run.stdout).group(1)
@@ -127,3 +127,26 @@ def test_the_runs_recorder_keeps_every_change_and_report_lists_them(tmp_path):
                                         rel=1e-6)
     log = (bag / "controller_node.log").read_text(encoding="utf-8")
     assert "sample 200: scenario operations set horizon 20 -> 40" in log
+
+
+def test_diagnostics_say_the_control_mode_and_warn_out_of_auto():
+    from ddpc_common import contract, health
+
+    ctx = FakeContext(CONTROLLER_PARAMETERS, health_period=0.001)
+    node = ControllerNode(ctx)
+    weights = np.zeros((3, node.dims.regressor_size))
+    ctx.callbacks["levels"]([("tank", 3, 1)], 2, [0.0, 0.0, 0.1, 0.1, 0.1])
+    ctx.callbacks["weights"]([("output", 3, 3 * weights.shape[1]), ("regressor", weights.shape[1], 1)], 2,
+                             [0.0, 0.0, *weights.ravel()])
+    status, _ = ctx.health[-1]
+    assert dict(status.values)["control_mode"] == "auto" and status.level == health.OK
+    assert ctx.set_parameters({"control_mode": "manual"})[0]
+    ctx.callbacks["levels"]([("tank", 3, 1)], 2, [1.0, 5.0, 0.1, 0.1, 0.1])
+    ctx.callbacks["weights"]([("output", 3, 3 * weights.shape[1]), ("regressor", weights.shape[1], 1)], 2,
+                             [1.0, 5.0, *weights.ravel()])
+    status, _ = ctx.health[-1]
+    assert dict(status.values)["control_mode"] == "manual" and status.level == health.WARN
+    assert "control_mode manual" in status.message
+    _, _, data = ctx.sent["controller/diagnostics"][-1]
+    assert data[2] == contract.LAW_CODES["manual"]  # [sample, time, law, ...]
+    assert ctx.sent["flows"][-1][2][2:] == ctx.sent["flows"][-2][2][2:]  # manual from the flows in force

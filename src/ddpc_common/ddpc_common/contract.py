@@ -66,13 +66,14 @@ PLANT_TIMING_FIELDS = ("flows_age", "latency")
 def estimator_fields(outputs: int) -> tuple[str, ...]:
     """estimator/diagnostics for r = ``outputs``: one innovation per output, then the fixed fields."""
     return tuple(f"innovation_{i + 1}" for i in range(outputs)) + ("covariance_trace", "updated", "resets",
-                                                                   "warming_up") + REJECT_FIELDS
+                                                                   "warming_up", "changes") + REJECT_FIELDS
 
 
 # Diagnostics fields read off the wall clock (s): two runs of one scenario differ in these and only these
 WALL_CLOCK_FIELDS = ("latency", "solve_time")
+# changes: live parameter changes applied so far (issue 17): the sample where it steps is where one took effect
 CONTROLLER_FIELDS = ("law", "status", "rank", "iterations", "solve_time", "slack", "saturated", "fallback",
-                     "watchdog") + REJECT_FIELDS
+                     "watchdog", "changes") + REJECT_FIELDS
 # Sizes None: set by the receiving node's parameters (outputs r, inputs m, controlled outputs l, lags)
 LEVELS = TopicSpec("levels", ("tank",), "m", 0.0, 10.0)  # r measured outputs
 FLOWS = TopicSpec("flows", ("pump",), "m^3/s", 0.0, 1.0)  # m inputs

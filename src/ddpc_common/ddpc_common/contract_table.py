@@ -29,8 +29,8 @@ ROLES = {
                           "flows_age (samples the applied flows are late, -1 none yet), latency (s, levels_k to "
                           f"flows_k, -1 not received), then the {len(contract.REJECT_FIELDS)} guard counts"),
     "estimator/diagnostics": ("estimator_node", "(recorder)", "innovation_1 … innovation_r, "
-                              + ", ".join(contract.estimator_fields(0)[:4]) + f", then the {len(contract.REJECT_FIELDS)} guard counts"),
-    "controller/diagnostics": ("controller_node", "(recorder)", ", ".join(contract.CONTROLLER_FIELDS[:9])
+                              + ", ".join(contract.estimator_fields(0)[:5]) + f", then the {len(contract.REJECT_FIELDS)} guard counts"),
+    "controller/diagnostics": ("controller_node", "(recorder)", ", ".join(contract.CONTROLLER_FIELDS[:10])
                                + f", then the {len(contract.REJECT_FIELDS)} guard counts"),
 }
 
@@ -47,7 +47,7 @@ def valid_range(spec: contract.TopicSpec) -> str:
 
 def dims(spec: contract.TopicSpec) -> str:
     by_parameter = {"levels": ("r",), "flows": ("m",), "weights": ("r", "n"), "reference": ("l",),
-                    "setpoint": ("l",), "estimator/diagnostics": (f"r + {4 + len(contract.REJECT_FIELDS)}",),
+                    "setpoint": ("l",), "estimator/diagnostics": (f"r + {5 + len(contract.REJECT_FIELDS)}",),
                     "plant/diagnostics": (f"m + 2r + {1 + len(contract.PLANT_TIMING_FIELDS) + len(contract.REJECT_FIELDS)}",)}
     sizes = spec.sizes or by_parameter[spec.name]
     return ", ".join(f"`{label}: {size}`" for label, size in zip(spec.labels, sizes))

@@ -41,5 +41,6 @@ def health(name: str, hardware_id: str, fields, values, problems) -> Health:
     problems = list(problems)
     level = level_of(problems)
     message = "; ".join(text for _, text in problems) or "ok"
-    pairs = tuple((field, f"{float(value):g}") for field, value in zip(fields, values))
+    pairs = tuple((field, value if isinstance(value, str) else f"{float(value):g}")
+                  for field, value in zip(fields, values))
     return Health(level, name, message, hardware_id, pairs)

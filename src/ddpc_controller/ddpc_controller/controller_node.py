@@ -248,13 +248,18 @@ class ControllerNode(DdpcNode):
             contract.LAW_CODES[result.law], contract.STATUS_CODES.get(result.status, -1),
             -1 if result.rank is None else result.rank, result.iterations, result.solve_time, result.slack,
             float(result.saturated), float(bool(result.fallback_reason)), float(self.stale),
-            *self.rejected_counts(),
+            float(self.changes_applied), *self.rejected_counts(),
         ]
         self.publish_diagnostics(sample, time_s, values)
         problems = [(health.WARN, f"fallback: {result.fallback_reason}")] if result.fallback_reason else []
         if self.stale:
             problems.append((health.WARN, "watchdog: the weights are late, the safe action holds"))
-        self.publish_health(time_s, "controller", contract.CONTROLLER_FIELDS, values, problems)
+        mode = self.controller.settings.control_mode
+        if mode != "auto":  # a loop out of auto is what an operator's overview shows first
+            problems.append((health.WARN, f"control_mode {mode}: " + ("the operator's flows" if mode == "manual"
+                                                                      else "the last flows frozen")))
+        self.publish_health(time_s, "controller", (*contract.CONTROLLER_FIELDS, "control_mode"), (*values, mode),
+                            problems)
 
 
 def main(args=None):

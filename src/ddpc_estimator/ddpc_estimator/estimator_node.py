@@ -241,7 +241,7 @@ class EstimatorNode(DdpcNode):
     def _publish(self, sample: int, time_s: float, step) -> None:
         self.publish_weights(sample, time_s, step.weights)
         values = [*step.innovation, step.covariance_trace, float(step.updated), float(self.estimator.resets),
-                  float(self.estimator.warmup), *self.rejected_counts()]
+                  float(self.estimator.warmup), float(self.changes_applied), *self.rejected_counts()]
         self.publish_diagnostics(sample, time_s, values)
         problems = [(health.WARN, "warming up: the regressor refills after a gap")] if self.estimator.warmup else []
         self.publish_health(time_s, "estimator", contract.estimator_fields(self.dims.outputs), values, problems)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from ddpc_common import contract
 from ddpc_experiment.bags.bag import read_bag
 from ddpc_experiment.bags.bag_facts import BagFacts, bag_facts, parameter_changes, scenario_for_bag
 from ddpc_experiment.bags.samples import SampleStore
@@ -35,8 +36,8 @@ class LoadedRun:
     changes: list = field(default_factory=list)  # [(t s, sample, node, {name: value})]: the bag's audit trail
 
     def change_lines(self) -> list[str]:
-        return [f"t = {t:g} s (after the levels of sample {k}): {node} set "
-                + ", ".join(f"{n} = {v!r}" for n, v in values.items()) for t, k, node, values in self.changes]
+        return [f"t = {t:g} s (sample {k}): {node} set " + ", ".join(f"{n} = {v!r}" for n, v in values.items())
+                for t, k, node, values in self.changes]
 
 
 def load_run(bag, config: str | None = None, namespace: str | None = None) -> LoadedRun:
@@ -75,21 +76,46 @@ def load_run(bag, config: str | None = None, namespace: str | None = None) -> Lo
                      _changes(contents, scenario.sample_time))
 
 
+DIAGNOSTICS = {"controller_node": ("controller/diagnostics", contract.CONTROLLER_FIELDS),
+               "estimator_node": ("estimator/diagnostics", None)}
+
+
+def _effective_samples(contents, node: str) -> list[tuple[int, float]]:
+    """(sample, time) at which each live change of ``node`` took effect: where its diagnostics' ``changes``
+    count steps (one step per change applied)."""
+    topic, fields = DIAGNOSTICS.get(node.rsplit("/", 1)[-1], (None, None))
+    steps, count = [], 0.0
+    for name, message, _ in sorted((m for m in contents.messages if m[0] == topic), key=lambda m: m[1].sample):
+        names = fields or contract.estimator_fields(len(message.values) - 5 - len(contract.REJECT_FIELDS))
+        value = float(message.values[names.index("changes")])
+        steps += [(message.sample, message.time)] * int(value - count)
+        count = max(count, value)
+    return steps
+
+
 def _changes(contents, sample_time: float) -> list:
-    """The audit trail on the bag's sample clock, grouped by event: a change the recorder saw after the levels
-    of sample k (a scenario's operation is in force from that sample, a ros2 param set from the node's next
-    one; the node's log line says which)."""
+    """The audit trail, grouped by event, each at the sample it took effect: the k-th change event of a node
+    at the k-th step of its diagnostics' ``changes`` count. A bag without those (another recorder's, an older
+    one) places a change after the newest levels the recorder had seen."""
     levels = [(m.time, log_time) for topic, m, log_time in contents.messages if topic == "levels"]
     if not levels:
         return []
     start = levels[0][1] - int(round(levels[0][0] * 1e9))  # the bag's clock at t = 0
-    grouped: dict = {}
+    events: dict = {}
     for change in parameter_changes(contents, contents.namespace):
-        seen = (change.log_time - start) / 1e9
-        sample = int(round(seen / sample_time))
-        grouped.setdefault((change.log_time, change.node), (sample * sample_time, sample, change.node, {}))[3][
-            change.name] = change.value
-    return list(grouped.values())
+        events.setdefault((change.log_time, change.node), {})[change.name] = change.value
+    effective = {node: _effective_samples(contents, node) for _, node in events}
+    seen: dict = {}
+    result = []
+    for (log_time, node), values in events.items():
+        index = seen[node] = seen.get(node, -1) + 1
+        if index < len(effective[node]):
+            sample, time_s = effective[node][index]
+        else:
+            sample = int(round((log_time - start) / 1e9 / sample_time))
+            time_s = sample * sample_time
+        result.append((time_s, sample, node, values))
+    return sorted(result, key=lambda change: change[1])
 
 
 def describe(scenario) -> str:
