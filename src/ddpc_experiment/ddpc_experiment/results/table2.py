@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from ddpc_common.settings import default_of
+from ddpc_controller.controller import ControllerSettings
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.loop.scenario import Scenario
@@ -37,7 +39,7 @@ class Table2Row:
         return dataclasses.asdict(self)
 
 
-def table2_rows(base: Scenario | None = None, horizons=(5, 10, 15, 20, 25), qp_backend: str = "daqp",
+def table2_rows(base: Scenario | None = None, horizons=(5, 10, 15, 20, 25), qp_backend: str = default_of(ControllerSettings, "qp_backend"),
                 include_constrained: bool = True):
     """min-LS, MPC for each horizon (n_c = n_p - 1), and MPC n_p = 20 with h3 <= 0.3 m."""
     cases = [("minls", None, False)] + [("mpc", h, False) for h in horizons]
