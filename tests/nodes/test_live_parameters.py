@@ -150,3 +150,45 @@ def test_diagnostics_say_the_control_mode_and_warn_out_of_auto():
     _, _, data = ctx.sent["controller/diagnostics"][-1]
     assert data[2] == contract.LAW_CODES["manual"]  # [sample, time, law, ...]
     assert ctx.sent["flows"][-1][2][2:] == ctx.sent["flows"][-2][2][2:]  # manual from the flows in force
+
+
+def test_ddpc_param_set_on_a_running_loop_equals_the_scenario_with_that_operation(caplog):
+    """Issue 17: n_p 20 -> 40 by the parameter services (ddpc param's client) while the loop runs over DDS; the
+    node logs the sample it took effect at, and the run equals, to 1e-12, the in-process run of the scenario
+    with that operation at that sample."""
+    import dataclasses
+    import re
+
+    from ddpc_common import runtime
+    from ddpc_common.runtime.cyclone_runtime import CycloneNodeContext
+    from ddpc_common.runtime.parameter_services import ParameterClient
+    from ddpc_experiment.loop.operations import Operation
+    from ddpc_experiment.loop.paper import scenario_for
+
+    if runtime.runtime_name() != "cyclonedds":
+        pytest.skip("the Cyclone runtime's client; tests/ros2 has the rclpy one")
+    scenario = scenario_for("mpc", 20)
+    namespace = fresh_namespace()
+    asked = []
+
+    def operator(executor, nodes):
+        if not asked and nodes["controller"].next_sample >= 190:
+            client = ParameterClient(CycloneNodeContext("ddpc_param", namespace, {}), f"{namespace}/controller_node",
+                                     timeout=10.0, spin=executor.spin_once)
+            asked.append(client.set({"horizon": 40})["horizon"])
+            client.close()
+
+    applied = []
+    with caplog.at_level(logging.INFO):
+        collector = run_stack_in_process(scenario, namespace, between=lambda executor, nodes: (
+            operator(executor, nodes), applied.__setitem__(slice(None), nodes["controller"].applied_changes)))
+    assert collector.complete() and asked == [(True, "")]
+    ((effective, caller, changes),) = applied
+    assert changes == {"horizon": 40} and caller.endswith("/ddpc_param")
+    assert re.search(rf"sample {effective}: {re.escape(caller)} set horizon 20 -> 40", caplog.text)
+    assert 190 <= effective < scenario.samples
+    operated = dataclasses.replace(scenario, operations=(
+        Operation(effective * scenario.sample_time, "controller", {"horizon": 40}),))
+    trajectory, _ = simulate(operated)
+    np.testing.assert_allclose(collector.trajectory().flows, trajectory.flows, rtol=1e-12, atol=1e-300)
+    assert not np.allclose(trajectory.flows, simulate(scenario)[0].flows)  # the change did act

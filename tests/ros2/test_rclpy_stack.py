@@ -344,3 +344,43 @@ def test_every_node_reports_its_health_on_diagnostics():
         assert status.level == b"\x00" and status.message == "ok", (status.name, status.message)
     keys = {kv.key for kv in ours[f"{namespace}/controller_node"].values}
     assert {"law", "status", "fallback", "watchdog"} <= keys and ours[f"{namespace}/plant_node"].hardware_id == "plant"
+
+
+def test_ros2_param_set_on_a_running_rclpy_loop_equals_the_scenario_with_that_operation():
+    """Issue 17: n_p 20 -> 40 through the SetParameters service (what ros2 param set calls) while the loop runs on
+    rclpy; the controller's diagnostics count the change at the sample it took effect, and the run equals the
+    in-process run of the scenario with that operation at that sample."""
+    import rclpy
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    from ddpc_experiment.loop.operations import Operation
+
+    scenario = scenario_for("mpc", 20)
+    namespace = fresh_namespace()
+    operator = rclpy.create_node("operator")
+    setter = operator.create_client(SetParameters, f"{namespace}/controller_node/set_parameters")
+    asked = []
+
+    def act(executor, nodes):
+        if not asked and nodes["controller"].next_sample >= 190:
+            future = setter.call_async(SetParameters.Request(parameters=[Parameter("horizon", value=40)
+                                                                         .to_parameter_msg()]))
+            while not future.done():
+                executor.spin_once(0.01)
+                rclpy.spin_once(operator, timeout_sec=0.01)
+            asked.append(future.result().results[0].successful)
+
+    applied = []
+    collector = run_stack_in_process(scenario, namespace, timeout=300, between=lambda executor, nodes: (
+        act(executor, nodes), applied.__setitem__(slice(None), nodes["controller"].applied_changes)))
+    operator.destroy_node()
+    assert collector.complete() and asked == [True]
+    trajectory = collector.trajectory()
+    ((effective, _, changes),) = applied
+    assert changes == {"horizon": 40}
+    operated = dataclasses.replace(scenario, operations=(
+        Operation(effective * scenario.sample_time, "controller", {"horizon": 40}),))
+    expected, _ = simulate(operated)
+    assert 190 <= effective < scenario.samples
+    assert abs(trajectory.flows - expected.flows).max() <= 1e-12 * abs(expected.flows).max()

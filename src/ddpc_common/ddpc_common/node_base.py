@@ -108,6 +108,7 @@ class DdpcNode:
         self.live = LiveParameters(items, self.parameters, check, self.context.logger, errors)
         self.operations = operations_from_json(self.parameters.get("operations", ""), self.live.specs)
         self.changes_applied = 0
+        self.applied_changes = collections.deque(maxlen=1000)  # (sample, caller, changes): the newest thousand
         self.context.serve_parameters(self.live, offer=self.parameters.get("parameter_services", True))
 
     def due_changes(self, sample: int, time_s: float) -> list[tuple[dict, str, dict]]:
@@ -123,6 +124,7 @@ class DdpcNode:
         taken = self.live.take()
         for changes, caller, old in taken:
             self.changes_applied += 1
+            self.applied_changes.append((sample, caller, dict(changes)))
             self.context.logger.info(f"sample {sample}: {caller} set {describe_change(changes, old)}")
         return taken
 

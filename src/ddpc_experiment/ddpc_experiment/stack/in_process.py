@@ -27,10 +27,12 @@ PLANTS = {"three_tank": (PlantNode, PLANT_PARAMETERS), "quadruple_tank": (Quadru
 
 
 def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode: str = "lockstep", rate: float = 1.0,
-                         extra_readers: int = 0) -> CollectorNode:
+                         extra_readers: int = 0, between=None) -> CollectorNode:
     """Run ``scenario`` until the collector has every sample (or ``timeout`` s); returns the collector.
 
     ``extra_readers``: levels readers outside this process the plant must also wait for (a recorder).
+    ``between(executor, nodes)``, if given, runs between two spins (an operator acting on the running loop:
+    nodes by role, "plant", "estimator", "controller").
     """
     params = node_parameters(scenario, mode, rate)
     params["plant"]["wait_for_subscribers"] = 3 + extra_readers  # estimator, controller, collector, others
@@ -44,8 +46,11 @@ def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode:
     for node in nodes:
         executor.add_node(node)
     deadline = time.monotonic() + timeout
+    by_role = dict(zip(("plant", "estimator", "controller"), nodes))
     while not collector.complete() and time.monotonic() < deadline:
         executor.spin_once(0.05)
+        if between is not None:
+            between(executor, by_role)
     for node in nodes:
         if not node.context.done:
             node.context.shutdown()  # every reader, here or elsewhere (a recorder), has acknowledged
