@@ -117,3 +117,29 @@ def test_with_a_move_limit_the_switches_keep_it():
 def test_a_bad_operation_is_refused_with_its_reason(operation, words):
     with pytest.raises(ScenarioError, match=words):
         scenario_from_dict({"operations": [operation]})
+
+
+def test_an_estimator_reset_and_freeze_in_a_scenario_act_on_the_model():
+    """estimator operations: reset_model restarts from x_0 and P_0 (eq. 9: trace P back to the order of
+    p0 nr), adapt false freezes the weights."""
+    from ddpc_experiment.loop.closed_loop import build_blocks
+    from ddpc_experiment.loop.operations import InProcessOperations
+
+    data = scenario_to_dict(scenario_for("minls", 20))
+    data["operations"] = [{"at": 500.0, "node": "estimator", "set": {"reset_model": True}},
+                          {"at": 800.0, "node": "estimator", "set": {"adapt": False}}]
+    scenario = scenario_from_dict(data)
+    plant, estimator, controller = build_blocks(scenario)
+    operations = InProcessOperations(scenario.operations)
+    steps, previous = [], None
+    for k in range(scenario.samples):
+        time = k * scenario.sample_time
+        measured = plant.measure(time)
+        operations.apply(time, estimator, controller)
+        steps.append(estimator.make_step(measured, previous, adapt=operations.adapt))
+        previous = controller.make_step(time, measured, steps[-1].weights).flows
+        plant.make_step(time, previous)
+    p0 = scenario.estimator.initial_covariance * scenario.dims.weight_count
+    assert steps[99].covariance_trace < 0.1 * p0 < 0.5 * p0 < steps[100].covariance_trace  # P back near P_0
+    assert all(np.array_equal(steps[k].weights, steps[160].weights) for k in range(160, scenario.samples))
+    assert not np.array_equal(steps[159].weights, steps[140].weights)  # adapting before the freeze

@@ -192,3 +192,14 @@ def test_ddpc_param_set_on_a_running_loop_equals_the_scenario_with_that_operatio
     trajectory, _ = simulate(operated)
     np.testing.assert_allclose(collector.trajectory().flows, trajectory.flows, rtol=1e-12, atol=1e-300)
     assert not np.allclose(trajectory.flows, simulate(scenario)[0].flows)  # the change did act
+
+
+def test_the_estimator_resets_its_model_on_request_and_clears_the_request():
+    ctx = FakeContext(ESTIMATOR_PARAMETERS)
+    node = EstimatorNode(ctx)
+    node.estimator.filter.reset(np.full((3, node.dims.regressor_size), 0.5))  # a model that has learnt
+    assert ctx.set_parameters({"reset_model": True}) == (True, "")
+    node._apply_changes(7, 35.0)
+    np.testing.assert_array_equal(node.estimator.filter.weights, node.estimator.filter.settings.initial_vector(
+        node.dims).reshape(3, -1, order="F"))
+    assert node.parameters["reset_model"] is False  # cleared by the node, through its own parameters

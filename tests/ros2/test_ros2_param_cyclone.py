@@ -144,3 +144,35 @@ def test_the_cyclone_runtime_client_calls_an_rclpy_nodes_parameter_services():
     assert answers["describe"]["horizon"] == {"read_only": False, "integer_range": [[2, 200, 1]],
                                               "description": "n_p"}
     assert answers["describe"]["topic"]["read_only"] is True
+
+
+def test_ros2_param_on_the_real_controller_node_on_the_cyclone_runtime():
+    """The mixed graph (issue 17): our controller_node on the Cyclone runtime, a real `ros2 param` from a ROS 2 on
+    rmw_cyclonedds_cpp: a live setting set and read back, a read-only one and an inconsistent one refused with
+    the node's reason, and `describe` saying which is which."""
+    require_ros2_cli()
+    require_rmw_cyclonedds()
+    namespace = "/param_real"
+    node = subprocess.Popen([sys.executable, "-m", "ddpc_controller.controller_node", "--ros-args", "-r",
+                             f"__ns:={namespace}"], cwd=ROOT, env=env("cyclonedds"), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    target = f"{namespace}/controller_node"
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:  # until its services are discovered
+            listed = run(["ros2", "param", "list", target, "--no-daemon", "--spin-time", "2"], timeout=60)
+            if "horizon" in listed.stdout.split():
+                break
+        assert "soft_bound_names" in listed.stdout.split() and "control_mode" in listed.stdout.split()
+        assert param("set", target, "horizon", "40").strip() == "Set parameter successful"
+        assert param("get", target, "horizon").strip() == "Integer value is: 40"
+        assert param("set", target, "control_mode", "manual").strip() == "Set parameter successful"
+        assert "read-only while the node runs" in param("set", target, "outputs", "4")
+        refused = param("set", target, "flow_max", "[0.0, 0.0]")
+        assert "Setting parameter failed" in refused and "flow_min < flow_max" in refused
+        described = param("describe", target, "horizon", "outputs")
+        assert "Read only: true" in described.split("Parameter name: outputs")[1]
+        assert "Read only" not in described.split("Parameter name: outputs")[0]
+    finally:
+        output = stop(node)
+    assert "set horizon 20 -> 40" not in output  # accepted; applied at a sample, and no sample came

@@ -71,6 +71,12 @@ class NetworkEstimator:
         self.warmup = 0  # samples to go before updates resume after a gap
         self._healthy_weights = self.filter.weights
 
+    def reset_model(self) -> None:
+        """The model back to its initial state: x_0 and P_0 (eq. 9), as at the first sample (the history stays,
+        so the next update uses the measured regressor)."""
+        self.filter.reset()
+        self._healthy_weights = self.filter.weights
+
     def resync(self, levels, previous_flows) -> None:
         """Take y_k and u_{k-1} into the history after a gap, without updating the filter."""
         if previous_flows is not None:

@@ -64,8 +64,13 @@ class EstimatorNode(DdpcNode):
         from_parameters(FilterSettings, {**self.parameters, **changes})
 
     def _apply_changes(self, k: int, time_s: float) -> None:
-        if self.due_changes(k, time_s):
+        taken = self.due_changes(k, time_s)
+        if taken:
             self.estimator.filter.retune(from_parameters(FilterSettings, self.parameters))
+        if any(changes.get("reset_model") for changes, _, _ in taken):
+            self.estimator.reset_model()
+            self.context.logger.info(f"sample {k}: the model restarts from x_0 and P_0 (reset_model)")
+            self.context.set_parameters({"reset_model": False}, "the estimator, after the reset")
 
     def describe(self) -> str:
         p = self.parameters

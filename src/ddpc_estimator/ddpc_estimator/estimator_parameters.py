@@ -35,5 +35,7 @@ PARAMETERS = [
     HEALTH_PERIOD,
     ParameterSpec("adapt", True, "Adapt the weights (eqs. 9-15); false freezes the model, the history still moves",
                   live=True),
+    ParameterSpec("reset_model", False, "Set true to restart the model from x_0 and P_0 (eq. 9) at the next sample; "
+                  "the node sets it back to false", live=True),
     *LIVE,
 ]

@@ -70,7 +70,7 @@ def check_consistent(operations, dims, controller: ControllerSettings, estimator
                 controller = apply_parameter_changes(controller, op.changes)
                 AdaptiveController.build_law(dims, controller)
             else:
-                changes = {k: v for k, v in op.changes.items() if k != "adapt"}
+                changes = {k: v for k, v in op.changes.items() if k not in ("adapt", "reset_model")}
                 estimator = dataclasses.replace(estimator, **changes)
         except (ValueError, ParameterError) as error:
             raise ScenarioError(f"scenario field 'operations[{index}]' (at {op.at:g} s) is invalid: {error}") from None
@@ -99,6 +99,9 @@ class InProcessOperations:
             else:
                 changes = dict(op.changes)
                 self.adapt = changes.pop("adapt", self.adapt)
+                reset = changes.pop("reset_model", False)
                 if changes:
                     estimator.filter.retune(dataclasses.replace(estimator.filter.settings, **changes))
+                if reset:
+                    estimator.reset_model()
         return due
