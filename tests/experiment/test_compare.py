@@ -142,7 +142,7 @@ def test_the_recommended_options_per_plant_kind():
     assert "bound rows from y_k+d+1" in label
     quadruple, label = recommended(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "quadruple_tank_nmp.yaml"))
     ctl = quadruple.controller
-    assert (ctl.horizon, ctl.control_horizon, ctl.steady_state_weight) == (40, None, 10.0)
+    assert (ctl.horizon, ctl.control_horizon, ctl.steady_state_weight) == (40, 0, 10.0)
     assert ctl.move_weights == (1e-2, 1e-2) and ctl.soft_bounds == () and "bound rows" not in label
 
 
