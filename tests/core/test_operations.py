@@ -136,7 +136,7 @@ def test_an_estimator_reset_and_freeze_in_a_scenario_act_on_the_model():
         time = k * scenario.sample_time
         measured = plant.measure(time)
         operations.apply(time, estimator, controller)
-        steps.append(estimator.make_step(measured, previous, adapt=operations.adapt))
+        steps.append(estimator.make_step(measured, previous, adapt=estimator.adapt))
         previous = controller.make_step(time, measured, steps[-1].weights).flows
         plant.make_step(time, previous)
     p0 = scenario.estimator.initial_covariance * scenario.dims.weight_count

@@ -17,6 +17,7 @@ skips updates until n_y and n_u consecutive samples are in again.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,7 +70,21 @@ class NetworkEstimator:
         self.max_covariance_trace = max_covariance_trace
         self.resets = 0
         self.warmup = 0  # samples to go before updates resume after a gap
+        self.adapt = True  # the live setting: False freezes the weights (the history still moves)
         self._healthy_weights = self.filter.weights
+
+    def apply_changes(self, changes: dict) -> bool:
+        """Live changes (issue 17), the one function the estimator node and the in-process loop both use:
+        ``alpha``/``beta`` from the next update on (the weights and P kept), ``adapt`` on or off,
+        ``reset_model`` true restarts the model (:meth:`reset_model`). Returns whether it reset."""
+        changes = dict(changes)
+        self.adapt = changes.pop("adapt", self.adapt)
+        reset = changes.pop("reset_model", False)
+        if changes:
+            self.filter.retune(dataclasses.replace(self.filter.settings, **changes))
+        if reset:
+            self.reset_model()
+        return bool(reset)
 
     def reset_model(self) -> None:
         """The model back to its initial state: x_0 and P_0 (eq. 9), as at the first sample (the history stays,

@@ -64,13 +64,10 @@ class EstimatorNode(DdpcNode):
         from_parameters(FilterSettings, {**self.parameters, **changes})
 
     def _apply_changes(self, k: int, time_s: float) -> None:
-        taken = self.due_changes(k, time_s)
-        if taken:
-            self.estimator.filter.retune(from_parameters(FilterSettings, self.parameters))
-        if any(changes.get("reset_model") for changes, _, _ in taken):
-            self.estimator.reset_model()
-            self.context.logger.info(f"sample {k}: the model restarts from x_0 and P_0 (reset_model)")
-            self.context.set_parameters({"reset_model": False}, "the estimator, after the reset")
+        for changes, _, _ in self.due_changes(k, time_s):
+            if self.estimator.apply_changes(changes):
+                self.context.logger.info(f"sample {k}: the model restarts from x_0 and P_0 (reset_model)")
+                self.context.set_parameters({"reset_model": False}, "the estimator, after the reset")
 
     def describe(self) -> str:
         p = self.parameters
@@ -204,7 +201,7 @@ class EstimatorNode(DdpcNode):
             self.used_levels.add(k, message.values)
             self._apply_changes(k, message.time)
             step = self.estimator.make_step(message.values, previous,
-                                            adapt=self.parameters["adapt"] and not self.safe_mode)
+                                            adapt=self.estimator.adapt and not self.safe_mode)
             if step.reset_reason:
                 self.warn_limited("reset", f"sample {k}: filter reset ({step.reset_reason}); "
                                            f"{self.estimator.resets} reset(s) so far")

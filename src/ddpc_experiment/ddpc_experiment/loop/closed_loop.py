@@ -73,7 +73,7 @@ def simulate(scenario: Scenario, observe=None, wrap_law=None) -> tuple[Trajector
         measured = plant.measure(time)
         true_levels[k] = plant.plant.levels
         operations.apply(time, estimator, controller)  # before both steps, as the nodes apply them
-        weights = estimator.make_step(measured, previous, adapt=operations.adapt).weights
+        weights = estimator.make_step(measured, previous, adapt=estimator.adapt).weights
         result = controller.make_step(time, measured, weights)
         if observe is not None:
             observe(k, controller, result)

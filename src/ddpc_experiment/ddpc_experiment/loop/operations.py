@@ -88,7 +88,6 @@ class InProcessOperations:
 
     def __init__(self, operations):
         self.pending = list(operations)
-        self.adapt = True
 
     def apply(self, time: float, estimator, controller) -> list[Operation]:
         due = [op for op in self.pending if op.at <= time + 1e-9]
@@ -97,11 +96,5 @@ class InProcessOperations:
             if op.node == "controller":
                 controller.retune(apply_parameter_changes(controller.settings, op.changes))
             else:
-                changes = dict(op.changes)
-                self.adapt = changes.pop("adapt", self.adapt)
-                reset = changes.pop("reset_model", False)
-                if changes:
-                    estimator.filter.retune(dataclasses.replace(estimator.filter.settings, **changes))
-                if reset:
-                    estimator.reset_model()
+                estimator.apply_changes(op.changes)
         return due
