@@ -13,8 +13,15 @@ def test_ros2_bag_info_opens_a_ddpc_bag(paper_bag):
     require_ros2_cli()
     result = run(["ros2", "bag", "info", str(paper_bag)], timeout=60)
     assert result.returncode == 0, result.stderr
-    assert "Messages:" in result.stdout and "2248" in result.stdout
+    from mcap.reader import make_reader
+
+    from ddpc_experiment.bags.bag import find_mcap
+
+    with open(find_mcap(paper_bag), "rb") as handle:
+        total = make_reader(handle).get_summary().statistics.message_count  # 2248 of the loop + /parameter_events
+    assert total > 2248 and "Messages:" in result.stdout and str(total) in result.stdout
     assert "mcap" in result.stdout and "/levels" in result.stdout
+    assert "/parameter_events" in result.stdout and "rcl_interfaces/msg/ParameterEvent" in result.stdout
 
 
 def test_ros2_bag_play_reaches_ddpc_echo(paper_bag):
