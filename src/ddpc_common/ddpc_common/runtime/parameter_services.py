@@ -374,30 +374,29 @@ def endpoint_id(participant) -> str:
     return id_text(bytes(participant.guid.bytes[:12]) + next(_service_ids).to_bytes(4, "big"))
 
 
-def service_qos(typehash: str, role: str, ident: str, depth: int) -> Qos:
-    """A service endpoint's QoS as rmw_cyclonedds_cpp makes it (``create_readwrite_qos``): reliable, volatile,
-    keep last ``depth``, autodispose off, USER_DATA ``<role>=<id>;typehash=<hash>;`` (role: serviceid, clientid)."""
+def _keep_last_qos(depth: int, user_data: str) -> Qos:
+    """Reliable, volatile, keep last ``depth``, autodispose off, with ``user_data``: what rmw_cyclonedds_cpp
+    gives the parameter services and /parameter_events."""
     return Qos(
         Policy.Reliability.Reliable(duration(milliseconds=100)),
         Policy.Durability.Volatile,
         Policy.History.KeepLast(depth),
         Policy.WriterDataLifecycle(autodispose=False),
-        Policy.Userdata(f"{role}={ident};typehash={typehash};".encode()),
+        Policy.Userdata(user_data.encode()),
         Policy.DataRepresentation(use_cdrv0_representation=True),
     )
+
+
+def service_qos(typehash: str, role: str, ident: str, depth: int) -> Qos:
+    """A service endpoint's QoS as rmw_cyclonedds_cpp makes it (``create_readwrite_qos``): reliable, volatile,
+    keep last ``depth``, autodispose off, USER_DATA ``<role>=<id>;typehash=<hash>;`` (role: serviceid, clientid)."""
+    return _keep_last_qos(depth, f"{role}={ident};typehash={typehash};")
 
 
 def events_qos() -> Qos:
     """``/parameter_events`` as rclpy publishes it (``qos_profile_parameter_events``: reliable, volatile, keep
     last 1000), with its type hash."""
-    return Qos(
-        Policy.Reliability.Reliable(duration(milliseconds=100)),
-        Policy.Durability.Volatile,
-        Policy.History.KeepLast(EVENTS_DEPTH),
-        Policy.WriterDataLifecycle(autodispose=False),
-        Policy.Userdata(f"typehash={rcl.PARAMETER_EVENT_TYPEHASH};".encode()),
-        Policy.DataRepresentation(use_cdrv0_representation=True),
-    )
+    return _keep_last_qos(EVENTS_DEPTH, f"typehash={rcl.PARAMETER_EVENT_TYPEHASH};")
 
 
 def user_data_key(qos, key: str) -> str | None:
