@@ -158,11 +158,18 @@ def test_live_parameters_are_writable_and_the_rest_read_only_for_ros2_param_set(
         assert describe.wait_for_service(timeout_sec=30) and setter.wait_for_service(timeout_sec=30)
 
         def call(client, request):
-            future = client.call_async(request)
+            # rmw_fastrtps drops a response whose client reader it has not matched yet ("failed to send response
+            # (timeout)"), just after wait_for_service: ask again, as a ROS 2 client would, up to 30 s in all
             deadline = time.monotonic() + 30
-            while not future.done() and time.monotonic() < deadline:
-                rclpy.spin_once(client_node, timeout_sec=0.1)
-            return future.result()
+            while time.monotonic() < deadline:
+                future = client.call_async(request)
+                attempt = min(deadline, time.monotonic() + 5)
+                while not future.done() and time.monotonic() < attempt:
+                    rclpy.spin_once(client_node, timeout_sec=0.1)
+                if future.done():
+                    return future.result()
+                client.remove_pending_request(future)
+            raise AssertionError(f"no answer from {client.srv_name} within 30 s")
 
         horizon, outputs = call(describe, DescribeParameters.Request(names=["horizon", "outputs"])).descriptors
         assert not horizon.read_only and horizon.integer_range[0].to_value == 500 and outputs.read_only
