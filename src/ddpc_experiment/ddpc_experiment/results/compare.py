@@ -30,7 +30,8 @@ from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
 # the bound's relative degree d (from y_k+d+1, so that u_k alone never has to meet a bound on its own)
 RECOMMENDED = {
     "three_tank": {"move_weight": 5e-3, "steady_state_weight": 0.0},
-    "quadruple_tank": {"horizon": 40, "move_weight": 1e-2, "steady_state_weight": 10.0},
+    # n_p = 40 (2.4 x the P+ zero's 78 s), n_c = 10 free moves, a light move weight: the same setting at P- and P+
+    "quadruple_tank": {"horizon": 40, "control_horizon": 10, "move_weight": 5e-4, "steady_state_weight": 0.0},
 }
 DEEPC_SAMPLES = (100, 200, 400, 800)  # offline data lengths shown; 400 is the row the DeePC used
 NMPC_MISSING = ("do-mpc is not installed (make peers, or pip install 'src/ddpc_experiment[peers]'); the true-model "
@@ -122,11 +123,12 @@ def recommended(scenario: Scenario) -> tuple[Scenario, str]:
     options = dict(RECOMMENDED[plant_model(scenario.plant)])
     ctl = scenario.controller
     horizon = options.pop("horizon", ctl.horizon)
+    free_moves = options.pop("control_horizon", 0 if horizon != ctl.horizon else ctl.control_horizon)
     move = options.pop("move_weight")
-    changes = dict(law="mpc", horizon=horizon, control_horizon=0 if horizon != ctl.horizon else ctl.control_horizon,
-                   move_weights=(move,) * len(ctl.flow_min), **options)
-    label = (f"PC recommended, n_p = {horizon}, move_weights {move:g}, steady_state_weight "
-             f"{options['steady_state_weight']:g}")
+    changes = dict(law="mpc", horizon=horizon, control_horizon=free_moves, move_weights=(move,) * len(ctl.flow_min),
+                   **options)
+    label = (f"PC recommended, n_p = {horizon}{f', n_c = {free_moves}' if free_moves else ''}, move_weights {move:g}, "
+             f"steady_state_weight {options['steady_state_weight']:g}")
     if ctl.soft_bounds:
         changes["soft_bounds"] = tuple(dataclasses.replace(b, relative_degree=b.relative_degree + 1)
                                        for b in ctl.soft_bounds)
