@@ -152,6 +152,20 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
                          "(a 336-point grid) instead of its documented defaults")
     compare.add_argument("--out", default="out/compare", metavar="DIR", help="directory for the figure")
     compare.add_argument("--travel-window", type=float, nargs=2, metavar=("T0", "T1"), help=TRAVEL_WINDOW_HELP)
+    sweep = command("sweep", results.cmd_sweep, "a tuning study in process: every combination of the `--set` "
+                    "values of the controller's parameters (named and parsed as `ros2 param set` takes them), held "
+                    "reference and preview, with the metrics of `compare` (docs/control-quality.md)",
+                    [_scenario_options("scenario YAML (default: the paper's)")])
+    sweep.add_argument("--set", dest="grid", nargs="+", action="append", default=[], metavar=("NAME", "VALUE"),
+                       help="a controller parameter and its values, e.g. --set control_horizon 8 10 12 --set "
+                       "move_weights [5e-4,5e-4]; repeat for a grid")
+    sweep.add_argument("--reference", choices=("both", "held", "preview"), default="both",
+                       help="held reference (eq. 30), the schedule previewed, or both (default)")
+    sweep.add_argument("--split", type=float, metavar="T", help="also the control phase's Σe²/N before T and "
+                       "from T on (s of the run's clock; they add up to the control phase's)")
+    sweep.add_argument("--training-first", action="store_true",
+                       help="Table 2's convention (default: training inside the run, as compare)")
+    sweep.add_argument("--travel-window", type=float, nargs=2, metavar=("T0", "T1"), help=TRAVEL_WINDOW_HELP)
     command("robustness", results.cmd_robustness, "noise, a valve change, a leak, a sensor bias and a stuck pump "
             "against the nominal run (\"Scenario events\")")
     fleet = command("fleet", results.cmd_fleet, "N namespaced loops in realtime in 3 W container processes: a live "

@@ -80,6 +80,43 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    import dataclasses
+
+    from ddpc_experiment.errors import ScenarioError
+    from ddpc_experiment.results import sweep
+
+    scenario = scenario_or_none(args, "sweep")
+    if scenario is None:
+        return 2
+    scenario = dataclasses.replace(scenario, training_inside_duration=not args.training_first)
+    grid = {}
+    for name, *values in args.grid:
+        if name in grid or not values:
+            print(f"{prog()} sweep: --set {name}: " + ("given twice" if values else "needs at least one value"),
+                  file=sys.stderr)
+            return 2
+        grid[name] = values
+    previews = {"both": (False, True), "held": (False,), "preview": (True,)}[args.reference]
+    try:
+        grid = sweep.coerce_grid(scenario, grid)
+        total = max(1, len(sweep.grid_points(grid))) * len(previews)
+        from tqdm import tqdm
+
+        with tqdm(total=total, desc="sweep", unit="run", disable=not sys.stderr.isatty()) as bar:
+            rows = sweep.sweep_rows(scenario, grid, previews, args.split,
+                                    tuple(args.travel_window) if args.travel_window else None,
+                                    lambda done, _: bar.update(1))
+    except ScenarioError as error:
+        print(f"{prog()} sweep: {error}", file=sys.stderr)
+        return 2
+    name = Path(args.config).stem if args.config else "paper"
+    print(f"{name}: {total} runs, training {'first' if args.training_first else 'inside the run'}, QP backend "
+          f"{scenario.controller.qp_backend}\n")
+    print(sweep.format_sweep(rows, args.split))
+    return 0
+
+
 def cmd_fleet(args) -> int:
     from ddpc_experiment.stack import fleet
 

@@ -52,6 +52,25 @@ def input_travel(flows, lower, upper, counted=None) -> float:
     return float(np.sum(moves[counted[1:]]))
 
 
+def sample_errors(trajectory, scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The errors e_i (n, l), m, of the counted samples, and which samples of the trajectory (N,) bool they
+    are, by the scenario's conventions: ``error_alignment`` "next" is e_i = z_i+1 - z_ref(t_i+1) (the error
+    that u_i produced), else z_i - z_ref(t_i); ``metric_samples`` "control" counts the samples after training
+    only, else every one."""
+    selection = np.asarray(scenario.controller.selection, dtype=float)
+    levels = np.asarray(trajectory.levels)
+    if scenario.error_alignment == "next":
+        nxt = np.vstack([levels[1:], np.asarray(trajectory.final_levels)[None, :]])
+        references = np.vstack([trajectory.references[1:], trajectory.references[-1:]])
+        errors = nxt @ selection.T - references
+    else:
+        errors = levels @ selection.T - trajectory.references
+    counted = np.ones(len(levels), dtype=bool)
+    if scenario.metric_samples == "control":
+        counted = ~np.asarray(trajectory.training)
+    return errors[counted], counted
+
+
 def compute_metrics(trajectory, scenario, h3_bound: float | None = None,
                     travel_window: tuple[float, float] | None = None) -> Metrics:
     """Metrics over the samples the scenario's conventions select (see scenario.py).
@@ -64,19 +83,9 @@ def compute_metrics(trajectory, scenario, h3_bound: float | None = None,
     """
     selection = np.asarray(scenario.controller.selection, dtype=float)
     levels = np.asarray(trajectory.levels)
-    if scenario.error_alignment == "next":
-        # e_i = z_{i+1} - z_ref(t_{i+1}), so the error that u_i produced
-        nxt = np.vstack([levels[1:], np.asarray(trajectory.final_levels)[None, :]])
-        references = np.vstack([trajectory.references[1:], trajectory.references[-1:]])
-        errors = nxt @ selection.T - references
-    else:
-        errors = levels @ selection.T - trajectory.references
-    counted = np.ones(len(levels), dtype=bool)
-    if scenario.metric_samples == "control":
-        counted = ~np.asarray(trajectory.training)
+    errors, counted = sample_errors(trajectory, scenario)
     control = ~np.asarray(trajectory.training)[counted]
     flows = np.asarray(trajectory.flows)[counted]
-    errors = errors[counted]
     upper_bounds = [b for b in scenario.controller.soft_bounds if b.has_upper]
     watched = upper_bounds[0].output if upper_bounds else min(PAPER_BOUNDED_OUTPUT, levels.shape[1] - 1)
     h3 = levels[counted, watched]

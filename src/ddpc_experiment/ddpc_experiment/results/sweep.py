@@ -1,0 +1,137 @@
+"""A tuning study in process (``ddpc sweep``): one scenario, a grid of controller settings, held reference and
+preview, every metric ``compare`` prints, and optionally the control phase split at a time.
+
+The settings are the controller node's parameters by name and parsed as ``ros2 param set`` parses them
+(``horizon``, ``move_weights``, ``training.phases``, ``soft_bounds.h3.relative_degree``, ...), applied by the
+same function the node applies a live change with (``controller_parameters.apply_parameter_changes``), so a
+point of the grid is what the node would run with those parameters. docs/control-quality.md was measured so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import re
+
+import numpy as np
+
+from ddpc_common.parameters import documented
+from ddpc_common.settings import setting_names
+from ddpc_controller.controller import ControllerSettings
+from ddpc_controller.controller_parameters import PARAMETERS, apply_parameter_changes
+from ddpc_experiment.errors import ScenarioError
+from ddpc_experiment.loop.metrics import Metrics, compute_metrics, sample_errors
+from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.results.compare import run_law
+
+_GROUP = re.compile(r"^soft_bounds\.([^.]+)\.([a-z_]+)$")
+_NESTED = ("training.", "dither.")
+
+
+@dataclasses.dataclass
+class SweepRow:
+    """One run: the grid point's ``settings`` (parameter name -> value), the reference ``preview`` flag, the
+    ``metrics`` (loop.metrics.Metrics) and, with a split time T, the control phase's Σe²/N before T and from T
+    on (``e2_before + e2_after == metrics.e2_control``, both divided by the run's N)."""
+
+    settings: dict
+    preview: bool
+    metrics: Metrics
+    e2_before: float | None = None
+    e2_after: float | None = None
+
+
+def _specs() -> dict:
+    return {spec.name: spec for spec in documented(PARAMETERS)}
+
+
+def sweepable(scenario: Scenario) -> list[str]:
+    """The parameter names a sweep on ``scenario`` takes: the controller's settings, ``training.*``,
+    ``dither.*`` and ``soft_bounds.<name>.*`` of the scenario's named soft bounds."""
+    own = set(setting_names(ControllerSettings)) - {"reference_preview"}  # every point runs held and preview
+    names = [name for name in _specs() if name in own or name.startswith(_NESTED)]
+    for bound in scenario.controller.soft_bounds:
+        names += [name.replace("<name>", bound.name) for name in _specs() if name.startswith("soft_bounds.<name>.")]
+    return names
+
+
+def coerce_grid(scenario: Scenario, grid: dict[str, list]) -> dict[str, list]:
+    """``grid`` (name -> values, e.g. strings from the command line) checked and converted by each
+    parameter's spec; ScenarioError names what is wrong and what is valid."""
+    valid, specs, coerced = sweepable(scenario), _specs(), {}
+    for name, values in grid.items():
+        if name not in valid:
+            raise ScenarioError(f"'{name}' is not a controller setting of this scenario: valid are {valid}")
+        if not values:
+            raise ScenarioError(f"'{name}' has no values")
+        match = _GROUP.match(name)
+        spec = specs[f"soft_bounds.<name>.{match.group(2)}" if match else name]
+        try:
+            coerced[name] = [spec.coerce(value) for value in values]
+        except ValueError as error:
+            raise ScenarioError(str(error)) from None
+    return coerced
+
+
+def grid_points(grid: dict[str, list]) -> list[dict]:
+    """Every combination of the grid's values, the first name varying slowest."""
+    names = list(grid)
+    return [dict(zip(names, values)) for values in itertools.product(*(grid[name] for name in names))]
+
+
+def _with_settings(scenario: Scenario, changes: dict) -> Scenario:
+    try:
+        controller = apply_parameter_changes(scenario.controller, changes)
+    except ValueError as error:
+        raise ScenarioError(f"{changes}: {error}") from None
+    return dataclasses.replace(scenario, controller=controller)
+
+
+def sweep_rows(scenario: Scenario, grid: dict[str, list], previews=(False, True), split: float | None = None,
+               travel_window: tuple[float, float] | None = None, progress=None) -> list[SweepRow]:
+    """One :class:`SweepRow` per grid point and reference mode, in process (``compare.run_law``); ``grid`` as
+    :func:`coerce_grid` returns it; ``split`` (s of the run's clock) splits the control phase's Σe²/N at
+    t_i < split; ``progress(done, total)`` after each run."""
+    points = grid_points(grid) or [{}]
+    rows, total = [], len(points) * len(previews)
+    for point in points:
+        for preview in previews:
+            changed = _with_settings(scenario, dict(point, reference_preview=preview))
+            trajectory, _ = run_law(changed)
+            metrics = compute_metrics(trajectory, changed, travel_window=travel_window)
+            row = SweepRow(point, preview, metrics)
+            if split is not None:
+                errors, counted = sample_errors(trajectory, changed)
+                control = ~np.asarray(trajectory.training)[counted]
+                early = np.asarray(trajectory.times)[counted] < split
+                squared = np.sum(errors**2, axis=1)
+                row.e2_before = float(np.sum(squared[control & early]) / metrics.samples)
+                row.e2_after = float(np.sum(squared[control & ~early]) / metrics.samples)
+            rows.append(row)
+            if progress:
+                progress(len(rows), total)
+    return rows
+
+
+def _value(value) -> str:
+    return "[" + ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in value) + "]" \
+        if isinstance(value, (list, tuple)) else f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
+    """A markdown table: the grid's names as columns, then the reference and the metrics."""
+    names = list(rows[0].settings) if rows else []
+    head = names + ["reference", "Σe²/N control", "Σe²/N run", "final offset (mm)", "Σ|Δu| control"]
+    window = rows and rows[0].metrics.input_travel_window is not None
+    head += ["Σ|Δu| window"] if window else []
+    head += [f"control, t < {split:g} s", f"control, t ≥ {split:g} s"] if split is not None else []
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in rows:
+        m = row.metrics
+        cells = [_value(row.settings[name]) for name in names]
+        cells += ["preview" if row.preview else "held", f"{m.e2_control:.4e}", f"{m.e2:.4e}",
+                  " / ".join(f"{1e3 * v:+.2f}" for v in m.final_offset), f"{m.input_travel:.2f}"]
+        cells += [f"{m.input_travel_window:.2f}"] if window else []
+        cells += [f"{row.e2_before:.4e}", f"{row.e2_after:.4e}"] if split is not None else []
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

@@ -1,0 +1,103 @@
+"""`ddpc sweep` (results/sweep.py): a grid of controller parameters, each point what the node would run."""
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from ddpc_experiment.cli import main
+from ddpc_experiment.errors import ScenarioError
+from ddpc_experiment.loop.metrics import compute_metrics
+from ddpc_experiment.loop.paper import scenario_for
+from ddpc_experiment.loop.scenario_file import load_scenario
+from ddpc_experiment.results.compare import _with, run_law
+from ddpc_experiment.results.sweep import coerce_grid, format_sweep, sweep_rows
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _paper():
+    return dataclasses.replace(scenario_for("mpc", 20), training_inside_duration=True)
+
+
+def test_a_grid_runs_every_combination_held_and_previewed_and_scores_as_compare_does():
+    scenario = _paper()
+    grid = coerce_grid(scenario, {"control_horizon": ["5", "0"], "move_weights": ["[0, 0]", "[5e-3, 5e-3]"]})
+    assert grid == {"control_horizon": [5, 0], "move_weights": [[0.0, 0.0], [5e-3, 5e-3]]}
+    rows = sweep_rows(scenario, grid, split=400.0, travel_window=(500.0, 700.0))
+    assert [(r.settings["control_horizon"], r.settings["move_weights"][0], r.preview) for r in rows] == [
+        (5, 0.0, False), (5, 0.0, True), (5, 5e-3, False), (5, 5e-3, True),
+        (0, 0.0, False), (0, 0.0, True), (0, 5e-3, False), (0, 5e-3, True)]
+    for row in rows[2:4] + rows[6:8]:  # scored as compare scores the same settings
+        changed = _with(scenario, control_horizon=row.settings["control_horizon"], move_weights=(5e-3, 5e-3),
+                        reference_preview=row.preview)
+        expected = compute_metrics(run_law(changed)[0], changed, travel_window=(500.0, 700.0))
+        assert row.metrics == expected
+    for row in rows:
+        assert row.e2_before + row.e2_after == pytest.approx(row.metrics.e2_control, rel=1e-12)
+        assert row.e2_before > 0 and row.e2_after > 0  # the paper's steps fall on both sides of 400 s
+    assert len({r.metrics.e2_control for r in rows}) == len(rows)  # every point a different run
+    table = format_sweep(rows, split=400.0)
+    assert table.splitlines()[0].startswith("| control_horizon | move_weights | reference |")
+    assert "| 5 | [0.005, 0.005] | preview |" in table and "t ≥ 400 s" in table and len(table.splitlines()) == 10
+
+
+def test_a_soft_bound_group_and_the_training_are_sweepable_by_their_node_names():
+    scenario = dataclasses.replace(scenario_for("mpc", 20, constrained=True), training_inside_duration=True)
+    name = scenario.controller.soft_bounds[0].name
+    grid = coerce_grid(scenario, {f"soft_bounds.{name}.relative_degree": ["3"], "training.phases": ["[0, 1.5708]"]})
+    (held,) = sweep_rows(scenario, grid, previews=(False,))
+    changed = _with(scenario, soft_bounds=(dataclasses.replace(scenario.controller.soft_bounds[0], relative_degree=3),),
+                    training=dataclasses.replace(scenario.controller.training, phases=(0.0, 1.5708)))
+    assert held.metrics == compute_metrics(run_law(changed)[0], changed)
+
+
+@pytest.mark.parametrize("grid, message", [
+    ({"banana": ["1"]}, "'banana' is not a controller setting of this scenario: valid are ['law', 'horizon'"),
+    ({"outputs": ["3"]}, "'outputs' is not a controller setting"),  # the node's, not the controller's
+    ({"reference_preview": ["true"]}, "'reference_preview' is not a controller setting"),  # every point runs both
+    ({"soft_bounds.h3.upper": ["0.3"]}, "'soft_bounds.h3.upper' is not a controller setting"),  # no bound here
+    ({"horizon": ["1"]}, "parameter 'horizon' = '1' is invalid: valid is an integer in [2, 500]"),
+    ({"horizon": []}, "'horizon' has no values"),
+])
+def test_a_bad_grid_is_refused_naming_what_is_valid(grid, message):
+    with pytest.raises(ScenarioError) as error:
+        coerce_grid(_paper(), grid)
+    assert message in str(error.value)
+
+
+def test_settings_that_do_not_fit_together_are_refused_before_any_run():
+    scenario = _paper()
+    grid = coerce_grid(scenario, {"flow_max": ["[0, 0]"]})
+    with pytest.raises(ScenarioError, match="flow_min < flow_max"):
+        sweep_rows(scenario, grid)
+
+
+def test_the_command_prints_the_table_and_exits_2_on_a_bad_grid(capsys):
+    config = str(ROOT / "scenarios" / "quadruple_tank_nmp.yaml")
+    assert main(["sweep", "--config", config, "--horizon", "40", "--set", "control_horizon", "10",
+                 "--set", "move_weights", "[5e-4,5e-4]", "--reference", "held", "--split", "400"]) == 0
+    out = capsys.readouterr().out
+    assert "quadruple_tank_nmp: 1 runs, training inside the run" in out
+    # docs/control-quality.md: the recommended setting at P+, 82 % of its control-phase error in the fill
+    line = next(line for line in out.splitlines() if line.startswith("| 10 |"))
+    cells = [cell.strip() for cell in line.strip("|").split("|")]
+    e2_control, before, after = float(cells[3]), float(cells[-2]), float(cells[-1])
+    assert before + after == pytest.approx(e2_control, rel=1e-3) and 0.75 < before / e2_control < 0.9
+    assert main(["sweep", "--set", "banana", "1"]) == 2
+    assert "ddpc sweep: 'banana' is not a controller setting" in capsys.readouterr().err
+    assert main(["sweep", "--set", "horizon", "20", "--set", "horizon", "40"]) == 2
+    assert "--set horizon: given twice" in capsys.readouterr().err
+
+
+def test_the_recommended_quadruple_tank_setting_as_a_sweep_equals_compares_row():
+    from ddpc_experiment.results.compare import recommended
+
+    scenario = dataclasses.replace(load_scenario(ROOT / "scenarios" / "quadruple_tank_nmp.yaml"),
+                                   training_inside_duration=True)
+    better, _ = recommended(scenario)
+    ctl = better.controller
+    grid = coerce_grid(scenario, {"horizon": [str(ctl.horizon)], "control_horizon": [str(ctl.control_horizon)],
+                                  "move_weights": [str(list(ctl.move_weights))]})
+    (held,) = sweep_rows(scenario, grid, previews=(False,))
+    assert held.metrics == compute_metrics(run_law(better)[0], better)
