@@ -15,6 +15,7 @@ What makes the Cyclone runtime wire-compatible with ROS 2 (rmw_cyclonedds_cpp):
 
 from __future__ import annotations
 
+import atexit
 import time
 
 from cyclonedds.domain import Domain, DomainParticipant
@@ -173,7 +174,8 @@ _graph: RosGraph | None = None
 
 
 def participant() -> DomainParticipant:
-    """The process's participant, created once with the loopback configuration by default."""
+    """The process's participant, created once with the loopback configuration by default; deleted, with its
+    domain, when the interpreter exits (:func:`close_participant`)."""
     global _participant, _domain
     if _participant is None:
         ident = domain_id()
@@ -181,7 +183,29 @@ def participant() -> DomainParticipant:
         if config is not None:
             _domain = Domain(ident, config)
         _participant = DomainParticipant(ident, qos=Qos(Policy.Userdata(b"enclave=/;")))
+        atexit.register(close_participant)
     return _participant
+
+
+def close_participant() -> None:
+    """Delete the process's participant and its domain, and with them every DDS entity of the process; Cyclone's
+    threads are stopped and joined before this returns. For the end of a process: the entities made on the
+    participant (the process's /diagnostics writer among them) are no use afterwards.
+
+    Run at exit (atexit), while the interpreter is still whole. Left to the interpreter's finalization, the
+    entities still referenced then (the process's /diagnostics and /parameter_events writers, the
+    ros_discovery_info endpoints, the participant) were deleted while it clears the modules, and a process could
+    hang there for ever: deleting a reader or writer waits for Cyclone's gc thread, and that thread runs
+    cyclonedds-python's sertype_free, which takes the GIL (PyGILState_Ensure) after checking that Python is not
+    finalizing. When finalization starts between that check and the GIL, CPython ends the thread
+    (PyThread_exit_thread), and the next deletion waits for it in dds_writer_close. Once the domain is gone
+    no Cyclone thread is left to be ended, and what finalization deletes is already deleted (dds_delete
+    returns at once on a stale handle)."""
+    global _participant, _domain, _graph
+    entities = [entity for entity in (_participant, _domain) if entity is not None]
+    _participant, _domain, _graph = None, None, None
+    for entity in entities:  # the participant, then the domain it was made in (an implicit one goes with it)
+        entity.__del__()
 
 
 def ros_graph() -> RosGraph:
