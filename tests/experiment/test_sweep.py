@@ -88,6 +88,14 @@ def test_the_command_prints_the_table_and_exits_2_on_a_bad_grid(capsys):
     assert "ddpc sweep: 'banana' is not a controller setting" in capsys.readouterr().err
     assert main(["sweep", "--set", "horizon", "20", "--set", "horizon", "40"]) == 2
     assert "--set horizon: given twice" in capsys.readouterr().err
+    assert main(["sweep", "--set", "horizon"]) == 2
+    assert "ddpc sweep: 'horizon' has no values" in capsys.readouterr().err
+
+
+def test_an_empty_grid_is_the_scenarios_own_settings():
+    scenario = _paper()
+    (held,) = sweep_rows(scenario, {}, previews=(False,))
+    assert held.settings == {} and held.metrics == compute_metrics(run_law(scenario)[0], scenario)
 
 
 def test_the_recommended_quadruple_tank_setting_as_a_sweep_equals_compares_row():

@@ -91,16 +91,15 @@ def cmd_sweep(args) -> int:
         return 2
     scenario = dataclasses.replace(scenario, training_inside_duration=not args.training_first)
     grid = {}
-    for name, *values in args.grid:
-        if name in grid or not values:
-            print(f"{prog()} sweep: --set {name}: " + ("given twice" if values else "needs at least one value"),
-                  file=sys.stderr)
+    for name, *values in args.grid:  # a name without values is coerce_grid's to refuse
+        if name in grid:
+            print(f"{prog()} sweep: --set {name}: given twice", file=sys.stderr)
             return 2
         grid[name] = values
     previews = {"both": (False, True), "held": (False,), "preview": (True,)}[args.reference]
     try:
         grid = sweep.coerce_grid(scenario, grid)
-        total = max(1, len(sweep.grid_points(grid))) * len(previews)
+        total = len(sweep.grid_points(grid)) * len(previews)
         from tqdm import tqdm
 
         with tqdm(total=total, desc="sweep", unit="run", disable=not sys.stderr.isatty()) as bar:

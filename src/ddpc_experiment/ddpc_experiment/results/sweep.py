@@ -92,7 +92,7 @@ def sweep_rows(scenario: Scenario, grid: dict[str, list], previews=(False, True)
     """One :class:`SweepRow` per grid point and reference mode, in process (``compare.run_law``); ``grid`` as
     :func:`coerce_grid` returns it; ``split`` (s of the run's clock) splits the control phase's Σe²/N at
     t_i < split; ``progress(done, total)`` after each run."""
-    points = grid_points(grid) or [{}]
+    points = grid_points(grid)  # an empty grid is one point: the scenario's own settings
     rows, total = [], len(points) * len(previews)
     for point in points:
         for preview in previews:
