@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import re
 
 import numpy as np
 
-from ddpc_common.parameters import documented
+from ddpc_common.parameters import ParameterSpec, documented
 from ddpc_common.settings import setting_names
 from ddpc_controller.controller import ControllerSettings
 from ddpc_controller.controller_parameters import PARAMETERS, apply_parameter_changes
@@ -24,7 +23,7 @@ from ddpc_experiment.loop.metrics import Metrics, compute_metrics, sample_errors
 from ddpc_experiment.loop.scenario import Scenario
 from ddpc_experiment.results.compare import run_law
 
-_GROUP = re.compile(r"^soft_bounds\.([^.]+)\.([a-z_]+)$")
+_GROUP = "<name>"  # the soft-bound groups' placeholder in the documented names: soft_bounds.<name>.upper
 _NESTED = ("training.", "dither.")
 
 
@@ -41,31 +40,28 @@ class SweepRow:
     e2_after: float | None = None
 
 
-def _specs() -> dict:
-    return {spec.name: spec for spec in documented(PARAMETERS)}
-
-
-def sweepable(scenario: Scenario) -> list[str]:
-    """The parameter names a sweep on ``scenario`` takes: the controller's settings, ``training.*``,
-    ``dither.*`` and ``soft_bounds.<name>.*`` of the scenario's named soft bounds."""
+def sweepable(scenario: Scenario) -> dict[str, ParameterSpec]:
+    """The parameters a sweep on ``scenario`` takes, by name, with their specs: the controller's settings,
+    ``training.*``, ``dither.*`` and ``soft_bounds.<name>.*`` of the scenario's named soft bounds."""
     own = set(setting_names(ControllerSettings)) - {"reference_preview"}  # every point runs held and preview
-    names = [name for name in _specs() if name in own or name.startswith(_NESTED)]
+    specs = documented(PARAMETERS)
+    valid = {spec.name: spec for spec in specs if spec.name in own or spec.name.startswith(_NESTED)}
     for bound in scenario.controller.soft_bounds:
-        names += [name.replace("<name>", bound.name) for name in _specs() if name.startswith("soft_bounds.<name>.")]
-    return names
+        valid.update({spec.name.replace(_GROUP, bound.name): spec for spec in specs
+                      if spec.name.startswith(f"soft_bounds.{_GROUP}.")})
+    return valid
 
 
 def coerce_grid(scenario: Scenario, grid: dict[str, list]) -> dict[str, list]:
     """``grid`` (name -> values, e.g. strings from the command line) checked and converted by each
     parameter's spec; ScenarioError names what is wrong and what is valid."""
-    valid, specs, coerced = sweepable(scenario), _specs(), {}
+    valid, coerced = sweepable(scenario), {}
     for name, values in grid.items():
-        if name not in valid:
-            raise ScenarioError(f"'{name}' is not a controller setting of this scenario: valid are {valid}")
+        spec = valid.get(name)
+        if spec is None:
+            raise ScenarioError(f"'{name}' is not a controller setting of this scenario: valid are {list(valid)}")
         if not values:
             raise ScenarioError(f"'{name}' has no values")
-        match = _GROUP.match(name)
-        spec = specs[f"soft_bounds.<name>.{match.group(2)}" if match else name]
         try:
             coerced[name] = [spec.coerce(value) for value in values]
         except ValueError as error:
