@@ -109,3 +109,37 @@ def test_the_recommended_quadruple_tank_setting_as_a_sweep_equals_compares_row()
                                   "move_weights": [str(list(ctl.move_weights))]})
     (held,) = sweep_rows(scenario, grid, previews=(False,))
     assert held.metrics == compute_metrics(run_law(better)[0], better)
+
+
+def test_the_oracle_runs_once_per_information_and_stands_beside_every_row(monkeypatch):
+    """--nmpc: the NMPC's run depends on the horizon, training, dither, bounds and reference, not on the MPC's
+    own cost, so a grid over the move weight runs it once per horizon and reference. A stand-in law (min-LS)
+    takes the NMPC's place here: do-mpc is optional."""
+    from ddpc_experiment.results import sweep
+
+    calls = []
+
+    def stand_in(scenario, horizon, preview):
+        calls.append((horizon, preview))
+        return _with(scenario, law="minls", reference_preview=False), None
+
+    monkeypatch.setattr(sweep, "true_model_nmpc", stand_in)
+    scenario = _paper()
+    grid = coerce_grid(scenario, {"horizon": ["10", "20"], "move_weights": ["[0, 0]", "[5e-3, 5e-3]"]})
+    rows = sweep_rows(scenario, grid, oracle=True)
+    assert calls == [(10, False), (10, True), (20, False), (20, True)]
+    minls = _with(scenario, law="minls", reference_preview=False)
+    expected = compute_metrics(run_law(minls)[0], minls)
+    assert all(row.nmpc == expected for row in rows)
+    table = format_sweep(rows)
+    assert table.splitlines()[0].endswith("| NMPC Σe²/N control | ÷ NMPC | NMPC final offset (mm) |")
+    ratio = rows[-1].metrics.e2_control / expected.e2_control
+    assert table.splitlines()[-1].endswith(f"| {expected.e2_control:.4e} | {ratio:.2f} | +0.00 / +0.00 |")
+
+
+def test_the_oracle_without_do_mpc_is_refused_with_what_to_install(monkeypatch, capsys):
+    from ddpc_experiment.peers import nmpc
+
+    monkeypatch.setattr(nmpc, "available", lambda: False)
+    assert main(["sweep", "--set", "horizon", "10", "--nmpc"]) == 2
+    assert "sweep: --nmpc: do-mpc is not installed (make peers" in capsys.readouterr().err

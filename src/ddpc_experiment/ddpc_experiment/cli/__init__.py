@@ -166,6 +166,8 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     sweep.add_argument("--training-first", action="store_true",
                        help="Table 2's convention (default: training inside the run, as compare)")
     sweep.add_argument("--travel-window", type=float, nargs=2, metavar=("T0", "T1"), help=TRAVEL_WINDOW_HELP)
+    sweep.add_argument("--nmpc", action="store_true", help="beside each row the true-model NMPC with the same "
+                       "horizon, training, dither, bounds and reference, and the ratio (needs `make peers`)")
     command("robustness", results.cmd_robustness, "noise, a valve change, a leak, a sensor bias and a stuck pump "
             "against the nominal run (\"Scenario events\")")
     fleet = command("fleet", results.cmd_fleet, "N namespaced loops in realtime in 3 W container processes: a live "

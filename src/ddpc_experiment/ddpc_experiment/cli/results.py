@@ -97,6 +97,13 @@ def cmd_sweep(args) -> int:
             return 2
         grid[name] = values
     previews = {"both": (False, True), "held": (False,), "preview": (True,)}[args.reference]
+    if args.nmpc:
+        from ddpc_experiment.peers import nmpc
+        from ddpc_experiment.results.compare import NMPC_MISSING
+
+        if not nmpc.available():
+            print(f"{prog()} sweep: --nmpc: {NMPC_MISSING}", file=sys.stderr)
+            return 2
     try:
         grid = sweep.coerce_grid(scenario, grid)
         total = len(sweep.grid_points(grid)) * len(previews)
@@ -105,7 +112,7 @@ def cmd_sweep(args) -> int:
         with tqdm(total=total, desc="sweep", unit="run", disable=not sys.stderr.isatty()) as bar:
             rows = sweep.sweep_rows(scenario, grid, previews, args.split,
                                     tuple(args.travel_window) if args.travel_window else None,
-                                    lambda done, _: bar.update(1))
+                                    lambda done, _: bar.update(1), oracle=args.nmpc)
     except ScenarioError as error:
         print(f"{prog()} sweep: {error}", file=sys.stderr)
         return 2

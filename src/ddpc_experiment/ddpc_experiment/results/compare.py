@@ -136,6 +136,14 @@ def recommended(scenario: Scenario) -> tuple[Scenario, str]:
     return _with(scenario, **changes), label
 
 
+def true_model_nmpc(scenario: Scenario, horizon: int, preview: bool):
+    """(the scenario its run takes, the law) of the true-model NMPC (do-mpc, ``make peers``) at ``horizon``: the
+    scenario's plant, selection, flow limits and soft bounds, after the scenario's own training and dither."""
+    ctl = scenario.controller
+    law = nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.flow_min, ctl.flow_max, horizon, ctl.soft_bounds)
+    return _with(scenario, law="mpc", reference_preview=preview, horizon=horizon, control_horizon=0), law
+
+
 def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: int = 0,
                  mfac: MfacTuning | None = None, deepc: DeepcTuning | None = None,
                  travel_window: tuple[float, float] | None = None) -> tuple[list[CompareRow], list[str]]:
@@ -182,10 +190,8 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
     else:
         for horizon in dict.fromkeys((ctl.horizon, better.controller.horizon)):  # and the recommended one's
             for preview in (False, True):
-                law = nmpc.NmpcLaw(scenario.plant, ctl.selection, ctl.flow_min, ctl.flow_max, horizon, ctl.soft_bounds)
                 rows.append(row(f"true-model NMPC n_p = {horizon} (do-mpc/IPOPT), {'preview' if preview else 'held'}",
-                                _with(scenario, law="mpc", reference_preview=preview, horizon=horizon, control_horizon=0),
-                                law, "the plant's own equations"))
+                                *true_model_nmpc(scenario, horizon, preview), "the plant's own equations"))
     return rows, notes
 
 

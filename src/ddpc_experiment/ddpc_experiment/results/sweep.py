@@ -21,7 +21,7 @@ from ddpc_controller.controller_parameters import PARAMETERS, apply_parameter_ch
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics, sample_errors
 from ddpc_experiment.loop.scenario import Scenario
-from ddpc_experiment.results.compare import run_law
+from ddpc_experiment.results.compare import run_law, true_model_nmpc
 
 _GROUP = "<name>"  # the soft-bound groups' placeholder in the documented names: soft_bounds.<name>.upper
 _NESTED = ("training.", "dither.")
@@ -31,13 +31,15 @@ _NESTED = ("training.", "dither.")
 class SweepRow:
     """One run: the grid point's ``settings`` (parameter name -> value), the reference ``preview`` flag, the
     ``metrics`` (loop.metrics.Metrics) and, with a split time T, the control phase's Σe²/N before T and from T
-    on (``e2_before + e2_after == metrics.e2_control``, both divided by the run's N)."""
+    on (``e2_before + e2_after == metrics.e2_control``, both divided by the run's N); with the oracle, ``nmpc``:
+    the true-model NMPC's metrics with the same information (horizon, training, dither, bounds, reference)."""
 
     settings: dict
     preview: bool
     metrics: Metrics
     e2_before: float | None = None
     e2_after: float | None = None
+    nmpc: Metrics | None = None
 
 
 def sweepable(scenario: Scenario) -> dict[str, ParameterSpec]:
@@ -83,19 +85,33 @@ def _with_settings(scenario: Scenario, changes: dict) -> Scenario:
     return dataclasses.replace(scenario, controller=controller)
 
 
+def _information(scenario: Scenario) -> tuple:
+    """What the true-model NMPC's run depends on: all that it shares with the MPC's (not the MPC's own cost)."""
+    ctl = scenario.controller
+    return tuple(repr(v) for v in (ctl.horizon, ctl.reference_preview, ctl.reference_timing, ctl.training, ctl.dither,
+                                   ctl.soft_bounds, ctl.selection, ctl.flow_min, ctl.flow_max))
+
+
 def sweep_rows(scenario: Scenario, grid: dict[str, list], previews=(False, True), split: float | None = None,
-               travel_window: tuple[float, float] | None = None, progress=None) -> list[SweepRow]:
+               travel_window: tuple[float, float] | None = None, progress=None, oracle: bool = False) -> list[SweepRow]:
     """One :class:`SweepRow` per grid point and reference mode, in process (``compare.run_law``); ``grid`` as
     :func:`coerce_grid` returns it; ``split`` (s of the run's clock) splits the control phase's Σe²/N at
-    t_i < split; ``progress(done, total)`` after each run."""
+    t_i < split; ``progress(done, total)`` after each run. ``oracle``: each row also gets the true-model NMPC
+    (``compare.true_model_nmpc``, do-mpc) run once per distinct horizon, training, dither, bounds and reference."""
     points = grid_points(grid)  # an empty grid is one point: the scenario's own settings
-    rows, total = [], len(points) * len(previews)
+    rows, total, oracles = [], len(points) * len(previews), {}
     for point in points:
         for preview in previews:
             changed = _with_settings(scenario, dict(point, reference_preview=preview))
             trajectory, _ = run_law(changed)
             metrics = compute_metrics(trajectory, changed, travel_window=travel_window)
             row = SweepRow(point, preview, metrics)
+            if oracle:
+                key = _information(changed)
+                if key not in oracles:
+                    run, law = true_model_nmpc(changed, changed.controller.horizon, preview)
+                    oracles[key] = compute_metrics(run_law(run, law)[0], run, travel_window=travel_window)
+                row.nmpc = oracles[key]
             if split is not None:
                 errors, counted = sample_errors(trajectory, changed)
                 control = ~np.asarray(trajectory.training)[counted]
@@ -114,6 +130,10 @@ def _value(value) -> str:
         if isinstance(value, (list, tuple)) else f"{value:g}" if isinstance(value, float) else str(value)
 
 
+def _offsets(offsets) -> str:
+    return " / ".join(f"{1e3 * v:+.2f}" for v in offsets)
+
+
 def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
     """A markdown table: the grid's names as columns, then the reference and the metrics."""
     names = list(rows[0].settings) if rows else []
@@ -121,13 +141,18 @@ def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
     window = rows and rows[0].metrics.input_travel_window is not None
     head += ["Σ|Δu| window"] if window else []
     head += [f"control, t < {split:g} s", f"control, t ≥ {split:g} s"] if split is not None else []
+    oracle = rows and rows[0].nmpc is not None
+    head += ["NMPC Σe²/N control", "÷ NMPC", "NMPC final offset (mm)"] if oracle else []
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
         m = row.metrics
         cells = [_value(row.settings[name]) for name in names]
         cells += ["preview" if row.preview else "held", f"{m.e2_control:.4e}", f"{m.e2:.4e}",
-                  " / ".join(f"{1e3 * v:+.2f}" for v in m.final_offset), f"{m.input_travel:.2f}"]
+                  _offsets(m.final_offset), f"{m.input_travel:.2f}"]
         cells += [f"{m.input_travel_window:.2f}"] if window else []
         cells += [f"{row.e2_before:.4e}", f"{row.e2_after:.4e}"] if split is not None else []
+        if oracle:
+            cells += [f"{row.nmpc.e2_control:.4e}", f"{m.e2_control / row.nmpc.e2_control:.2f}",
+                      _offsets(row.nmpc.final_offset)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
