@@ -19,11 +19,14 @@ estimator:
   initial_covariance: 1.0e+10
   initial_weights: unit
   filter: fast
-training:                   # the excitation (41) around the operating flows (about 1.0e-5 m^3/s per pump)
+training:                   # an identification experiment around the operating flows (about 1.0e-5 m^3/s per pump)
   duration: 200.0
+  signals: [prbs]           # each pump offset +- amplitude, a new random level every sample, the two uncorrelated:
+  hold: 5.0                 # the network sees Q1 - Q2, and the levels stay at the operating point (s)
+  seed: 0
   amplitude: 3.0e-6
   offset: 1.0e-5
-  period: 100.0
+  period: 100.0             # unused by prbs; [cosine] trains with the paper's (41): docs/control-quality.md
   inside_duration: false
 references:                 # steps of h1 and h2 around the operating point, m
   profiles:                 # one per controlled output (selection order): h1, h2

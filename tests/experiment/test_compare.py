@@ -142,9 +142,9 @@ def test_the_recommended_options_per_plant_kind():
     assert "bound rows from y_k+d+1" in label
     quadruple, label = recommended(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "quadruple_tank_nmp.yaml"))
     ctl = quadruple.controller
-    assert (ctl.horizon, ctl.control_horizon, ctl.steady_state_weight) == (40, 10, 0.0)
-    assert ctl.move_weights == (5e-4, 5e-4) and ctl.soft_bounds == () and "bound rows" not in label
-    assert "n_p = 40, n_c = 10" in label
+    assert (ctl.horizon, ctl.control_horizon, ctl.steady_state_weight) == (40, 15, 0.0)
+    assert ctl.move_weights == (0.0, 0.0) and ctl.soft_bounds == () and "bound rows" not in label
+    assert "n_p = 40, n_c = 15" in label
 
 
 def _scored(scenario, **changes):
@@ -171,18 +171,19 @@ def test_the_recommended_paper_setting_stops_the_pumps_chattering_under_the_boun
 @pytest.mark.parametrize("name", ["quadruple_tank_mp", "quadruple_tank_nmp"])
 def test_the_recommended_quadruple_tank_setting_ends_on_its_setpoints(name):
     """Issue 23's target: held and previewed, within 1 mm of each setpoint at the end and no worse than min-LS
-    over the control phase (the defaults end 28 mm off at P+), by a margin that the previous recommendation
-    (n_p = 40, move weight 1e-2, steady-state weight 10) did not have."""
+    over the control phase. With the scenarios' PRBS training min-LS acts in Q1 - Q2 too, and at P+ (a
+    right-half-plane zero) the one-step inverse loses the loop, as do the MPC defaults (n_p = 20)."""
     from ddpc_experiment.loop.scenario_file import load_scenario
 
     scenario = dataclasses.replace(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{name}.yaml"),
                                    training_inside_duration=True)
     better, _ = recommended(scenario)
     minls = _scored(scenario, law="minls", reference_preview=False)
+    defaults = _scored(scenario, law="mpc", reference_preview=False)
     for preview in (False, True):
         chosen = _scored(better, reference_preview=preview)
         assert max(abs(v) for v in chosen.final_offset) <= 1e-3, (preview, chosen.final_offset)
         assert chosen.e2_control <= minls.e2_control, (preview, chosen.e2_control, minls.e2_control)
-        # measured, held / preview: 0.37 / 0.37 (P-), 0.48 / 0.41 (P+) of min-LS; the previous recommendation
-        # had 0.60 / 0.74 and 0.87 / 0.78
-        assert chosen.e2_control <= 0.55 * minls.e2_control, (preview, chosen.e2_control, minls.e2_control)
+        if name == "quadruple_tank_nmp":  # measured: 3.9e-3 / 9e-4 of min-LS, which ends 70 mm off
+            assert max(abs(v) for v in minls.final_offset) > 0.05 and max(abs(v) for v in defaults.final_offset) > 0.05
+            assert chosen.e2_control <= 0.01 * minls.e2_control, (preview, chosen.e2_control, minls.e2_control)

@@ -76,13 +76,15 @@ def test_settings_that_do_not_fit_together_are_refused_before_any_run():
 def test_the_command_prints_the_table_and_exits_2_on_a_bad_grid(capsys):
     config = str(ROOT / "scenarios" / "quadruple_tank_nmp.yaml")
     assert main(["sweep", "--config", config, "--horizon", "40", "--set", "control_horizon", "10",
-                 "--set", "move_weights", "[5e-4,5e-4]", "--reference", "held", "--split", "400"]) == 0
+                 "--set", "move_weights", "[5e-4,5e-4]", "--set", "training.signals", "[cosine]",
+                 "--reference", "held", "--split", "400"]) == 0
     out = capsys.readouterr().out
     assert "quadruple_tank_nmp: 1 runs, training inside the run" in out
-    # docs/control-quality.md: the recommended setting at P+, 82 % of its control-phase error in the fill
+    # docs/control-quality.md: the previous recommendation at P+ on the paper's training (41), 82 % of its
+    # control-phase error in the fill after the training
     line = next(line for line in out.splitlines() if line.startswith("| 10 |"))
     cells = [cell.strip() for cell in line.strip("|").split("|")]
-    e2_control, before, after = float(cells[3]), float(cells[-2]), float(cells[-1])
+    e2_control, before, after = float(cells[4]), float(cells[-2]), float(cells[-1])
     assert before + after == pytest.approx(e2_control, rel=1e-3) and 0.75 < before / e2_control < 0.9
     assert main(["sweep", "--set", "banana", "1"]) == 2
     assert "ddpc sweep: 'banana' is not a controller setting" in capsys.readouterr().err

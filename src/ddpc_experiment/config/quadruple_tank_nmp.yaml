@@ -78,9 +78,10 @@
       offset: 1.0e-05
       period: 100.0
       phases: []
-      signals: []
+      signals:
+      - prbs
       seed: 0
-      hold: 10.0
+      hold: 5.0
       harmonics: 3
     dither:
       amplitudes: []

@@ -30,8 +30,9 @@ from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
 # the bound's relative degree d (from y_k+d+1, so that u_k alone never has to meet a bound on its own)
 RECOMMENDED = {
     "three_tank": {"move_weight": 5e-3, "steady_state_weight": 0.0},
-    # n_p = 40 (2.4 x the P+ zero's 78 s), n_c = 10 free moves, a light move weight: the same setting at P- and P+
-    "quadruple_tank": {"horizon": 40, "control_horizon": 10, "move_weight": 5e-4, "steady_state_weight": 0.0},
+    # n_p = 40 (2.4 x the P+ zero's 78 s), n_c = 15 free moves (the held tail of 25 samples acts as a terminal
+    # condition), no move weight once the training excites Q1 - Q2 (the scenarios' PRBS): the same at P- and P+
+    "quadruple_tank": {"horizon": 40, "control_horizon": 15, "move_weight": 0.0, "steady_state_weight": 0.0},
 }
 DEEPC_SAMPLES = (100, 200, 400, 800)  # offline data lengths shown; 400 is the row the issue's DeePC used
 NMPC_MISSING = ("do-mpc is not installed (make peers, or pip install 'src/ddpc_experiment[peers]'); the true-model "
