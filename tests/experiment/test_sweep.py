@@ -128,15 +128,21 @@ def test_the_oracle_runs_once_per_information_and_stands_beside_every_row(monkey
     monkeypatch.setattr(sweep, "true_model_nmpc", stand_in)
     scenario = _paper()
     grid = coerce_grid(scenario, {"horizon": ["10", "20"], "move_weights": ["[0, 0]", "[5e-3, 5e-3]"]})
-    rows = sweep_rows(scenario, grid, oracle=True)
+    rows = sweep_rows(scenario, grid, split=400.0, oracle=True)
     assert calls == [(10, False), (10, True), (20, False), (20, True)]
     minls = _with(scenario, law="minls", reference_preview=False)
     expected = compute_metrics(run_law(minls)[0], minls)
-    assert all(row.nmpc == expected for row in rows)
-    table = format_sweep(rows)
-    assert table.splitlines()[0].endswith("| NMPC Σe²/N control | ÷ NMPC | NMPC final offset (mm) |")
+    (alone,) = sweep_rows(minls, {}, previews=(False,), split=400.0)  # the stand-in's own split
+    for row in rows:
+        assert row.nmpc == expected
+        assert (row.nmpc_before, row.nmpc_after) == (alone.e2_before, alone.e2_after)
+    assert alone.e2_before + alone.e2_after == pytest.approx(expected.e2_control, rel=1e-12)
+    table = format_sweep(rows, split=400.0)
+    assert table.splitlines()[0].endswith("| NMPC Σe²/N control | ÷ NMPC | NMPC final offset (mm) | NMPC, t < 400 s "
+                                          "| NMPC, t ≥ 400 s |")
     ratio = rows[-1].metrics.e2_control / expected.e2_control
-    assert table.splitlines()[-1].endswith(f"| {expected.e2_control:.4e} | {ratio:.2f} | +0.00 / +0.00 |")
+    assert table.splitlines()[-1].endswith(f"| {expected.e2_control:.4e} | {ratio:.2f} | +0.00 / +0.00 | "
+                                           f"{alone.e2_before:.4e} | {alone.e2_after:.4e} |")
 
 
 def test_the_oracle_without_do_mpc_is_refused_with_what_to_install(monkeypatch, capsys):

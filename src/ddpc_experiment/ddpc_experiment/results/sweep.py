@@ -40,6 +40,8 @@ class SweepRow:
     e2_before: float | None = None
     e2_after: float | None = None
     nmpc: Metrics | None = None
+    nmpc_before: float | None = None  # the NMPC's e2_before and e2_after, with the oracle and a split
+    nmpc_after: float | None = None
 
 
 def sweepable(scenario: Scenario) -> dict[str, ParameterSpec]:
@@ -92,6 +94,18 @@ def _information(scenario: Scenario) -> tuple:
                                    ctl.soft_bounds, ctl.selection, ctl.flow_min, ctl.flow_max))
 
 
+def _split(trajectory, scenario: Scenario, metrics: Metrics, split: float | None) -> tuple:
+    """The control phase's Σe²/N over t_i < split and t_i >= split (both / the run's N), or (None, None)."""
+    if split is None:
+        return None, None
+    errors, counted = sample_errors(trajectory, scenario)
+    control = ~np.asarray(trajectory.training)[counted]
+    early = np.asarray(trajectory.times)[counted] < split
+    squared = np.sum(errors**2, axis=1)
+    return (float(np.sum(squared[control & early]) / metrics.samples),
+            float(np.sum(squared[control & ~early]) / metrics.samples))
+
+
 def sweep_rows(scenario: Scenario, grid: dict[str, list], previews=(False, True), split: float | None = None,
                travel_window: tuple[float, float] | None = None, progress=None, oracle: bool = False) -> list[SweepRow]:
     """One :class:`SweepRow` per grid point and reference mode, in process (``compare.run_law``); ``grid`` as
@@ -105,20 +119,15 @@ def sweep_rows(scenario: Scenario, grid: dict[str, list], previews=(False, True)
             changed = _with_settings(scenario, dict(point, reference_preview=preview))
             trajectory, _ = run_law(changed)
             metrics = compute_metrics(trajectory, changed, travel_window=travel_window)
-            row = SweepRow(point, preview, metrics)
+            row = SweepRow(point, preview, metrics, *_split(trajectory, changed, metrics, split))
             if oracle:
                 key = _information(changed)
                 if key not in oracles:
                     run, law = true_model_nmpc(changed, changed.controller.horizon, preview)
-                    oracles[key] = compute_metrics(run_law(run, law)[0], run, travel_window=travel_window)
-                row.nmpc = oracles[key]
-            if split is not None:
-                errors, counted = sample_errors(trajectory, changed)
-                control = ~np.asarray(trajectory.training)[counted]
-                early = np.asarray(trajectory.times)[counted] < split
-                squared = np.sum(errors**2, axis=1)
-                row.e2_before = float(np.sum(squared[control & early]) / metrics.samples)
-                row.e2_after = float(np.sum(squared[control & ~early]) / metrics.samples)
+                    run_trajectory = run_law(run, law)[0]
+                    run_metrics = compute_metrics(run_trajectory, run, travel_window=travel_window)
+                    oracles[key] = (run_metrics, *_split(run_trajectory, run, run_metrics, split))
+                row.nmpc, row.nmpc_before, row.nmpc_after = oracles[key]
             rows.append(row)
             if progress:
                 progress(len(rows), total)
@@ -143,6 +152,7 @@ def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
     head += [f"control, t < {split:g} s", f"control, t ≥ {split:g} s"] if split is not None else []
     oracle = rows and rows[0].nmpc is not None
     head += ["NMPC Σe²/N control", "÷ NMPC", "NMPC final offset (mm)"] if oracle else []
+    head += [f"NMPC, t < {split:g} s", f"NMPC, t ≥ {split:g} s"] if oracle and split is not None else []
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
         m = row.metrics
@@ -154,5 +164,6 @@ def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
         if oracle:
             cells += [f"{row.nmpc.e2_control:.4e}", f"{m.e2_control / row.nmpc.e2_control:.2f}",
                       _offsets(row.nmpc.final_offset)]
+            cells += [f"{row.nmpc_before:.4e}", f"{row.nmpc_after:.4e}"] if split is not None else []
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
