@@ -56,6 +56,18 @@ def test_signals_are_chosen_per_input_and_bad_ones_are_named():
         TrainingExcitation(hold=0.0)
 
 
+@pytest.mark.parametrize("changes, in_phase", [
+    ({}, True),  # the paper's (41): one cosine for both pumps
+    ({"signals": ("cosine", "cosine"), "phases": (0.0, 0.0)}, True),  # the same, spelt out
+    ({"phases": (0.0, math.pi / 2)}, False),
+    ({"signals": ("prbs",)}, False),  # each input its own sequence
+    ({"signals": ("cosine", "prbs")}, False),
+    ({"inputs": 1, "signals": ("prbs",)}, True),  # one input has no difference to excite
+])
+def test_in_phase_says_whether_the_inputs_differences_are_excited(changes, in_phase):
+    assert TrainingExcitation(**changes).in_phase is in_phase
+
+
 def test_dither_is_added_during_control_only_and_kept_within_the_bounds():
     dims = NetworkDimensions(3, 2, 1, 1)
     dither = Dither((1e-5, 1e-5), hold=5.0, seed=2)

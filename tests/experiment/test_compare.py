@@ -9,7 +9,7 @@ import pytest
 from ddpc_experiment.loop.scenario import Scenario
 from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning, hankel
 from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
-from ddpc_experiment.results.compare import RECOMMENDED, compare_rows, format_rows, recommended
+from ddpc_experiment.results.compare import RECOMMENDED, _with, compare_rows, format_rows, recommended
 
 
 def test_mfac_one_step_by_hand():
@@ -144,7 +144,13 @@ def test_the_recommended_options_per_plant_kind():
     ctl = quadruple.controller
     assert (ctl.horizon, ctl.control_horizon, ctl.steady_state_weight) == (40, 15, 0.0)
     assert ctl.move_weights == (0.0, 0.0) and ctl.soft_bounds == () and "bound rows" not in label
-    assert "n_p = 40, n_c = 15" in label
+    assert "n_p = 40, n_c = 15" in label and "in-phase" not in label
+    cosine = dataclasses.replace(quadruple, controller=dataclasses.replace(
+        quadruple.controller, training=dataclasses.replace(quadruple.controller.training, signals=("cosine",))))
+    in_phase, label = recommended(cosine)  # the paper's training (41): the setting that needs
+    ctl = in_phase.controller
+    assert (ctl.horizon, ctl.control_horizon, ctl.move_weights) == (40, 10, (5e-4, 5e-4))
+    assert "n_p = 40, n_c = 10" in label and label.endswith("for an in-phase training")
 
 
 def _scored(scenario, **changes):
@@ -166,6 +172,23 @@ def test_the_recommended_paper_setting_stops_the_pumps_chattering_under_the_boun
     assert defaults.input_travel_window > 10.0  # the chatter is there to stop
     assert chosen.input_travel_window <= 3.0
     assert chosen.e2 <= defaults.e2 and chosen.h3_max <= 0.302
+
+
+@pytest.mark.parametrize("name", ["quadruple_tank_mp", "quadruple_tank_nmp"])
+def test_after_the_papers_training_the_in_phase_recommendation_ends_on_its_setpoints(name):
+    """The scenarios with the paper's training (41) in place of their PRBS: the recommendation for it ends
+    within 1 mm and beats min-LS (measured 0.37 at P-, 0.48 at P+), where the PRBS one ends 15 mm off at P+."""
+    from ddpc_experiment.loop.scenario_file import load_scenario
+
+    scenario = dataclasses.replace(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{name}.yaml"),
+                                   training_inside_duration=True)
+    ctl = scenario.controller
+    scenario = _with(scenario, training=dataclasses.replace(ctl.training, signals=("cosine",)))
+    better, _ = recommended(scenario)
+    minls = _scored(scenario, law="minls", reference_preview=False)
+    chosen = _scored(better, reference_preview=False)
+    assert max(abs(v) for v in chosen.final_offset) <= 1e-3, chosen.final_offset
+    assert chosen.e2_control <= 0.55 * minls.e2_control, (chosen.e2_control, minls.e2_control)
 
 
 @pytest.mark.parametrize("name", ["quadruple_tank_mp", "quadruple_tank_nmp"])

@@ -77,6 +77,12 @@ class TrainingExcitation:
                                            for i in range(self.inputs)])
         object.__setattr__(self, "_multisine", [self._multisine_terms(i) for i in range(self.inputs)])
 
+    @property
+    def in_phase(self) -> bool:
+        """True if every input gets the same signal (the paper's (41): one cosine, one phase), so that a model
+        learns nothing of the inputs' differences from it."""
+        return self.inputs == 1 or (not self.signals and not self.phases)
+
     def signal(self, index: int) -> str:
         """The excitation of input ``index``: cosine, prbs or multisine."""
         return self.signals[index if len(self.signals) > 1 else 0] if self.signals else "cosine"

@@ -34,6 +34,11 @@ RECOMMENDED = {
     # condition), no move weight once the training excites Q1 - Q2 (the scenarios' PRBS): the same at P- and P+
     "quadruple_tank": {"horizon": 40, "control_horizon": 15, "move_weight": 0.0, "steady_state_weight": 0.0},
 }
+# After a training that drives every input alike (the paper's (41); TrainingExcitation.in_phase) the network knows
+# nothing of Q1 - Q2, and the quadruple tank needs a light move weight and fewer free moves (the setting before)
+RECOMMENDED_IN_PHASE = {
+    "quadruple_tank": {"horizon": 40, "control_horizon": 10, "move_weight": 5e-4, "steady_state_weight": 0.0},
+}
 DEEPC_SAMPLES = (100, 200, 400, 800)  # offline data lengths shown; 400 is the row the issue's DeePC used
 NMPC_MISSING = ("do-mpc is not installed (make peers, or pip install 'src/ddpc_experiment[peers]'); the true-model "
                 "NMPC rows are not run")
@@ -120,16 +125,19 @@ def _with(scenario: Scenario, **controller_changes) -> Scenario:
 
 
 def recommended(scenario: Scenario) -> tuple[Scenario, str]:
-    """``scenario`` with the MPC options of RECOMMENDED for its plant, and a label that says them."""
-    options = dict(RECOMMENDED[plant_model(scenario.plant)])
+    """``scenario`` with the MPC options of RECOMMENDED for its plant (RECOMMENDED_IN_PHASE's, where it has the
+    plant, after an in-phase training), and a label that says them."""
     ctl = scenario.controller
+    plant = plant_model(scenario.plant)
+    in_phase = ctl.training.in_phase and plant in RECOMMENDED_IN_PHASE
+    options = dict((RECOMMENDED_IN_PHASE if in_phase else RECOMMENDED)[plant])
     horizon = options.pop("horizon", ctl.horizon)
     free_moves = options.pop("control_horizon", 0 if horizon != ctl.horizon else ctl.control_horizon)
     move = options.pop("move_weight")
     changes = dict(law="mpc", horizon=horizon, control_horizon=free_moves, move_weights=(move,) * len(ctl.flow_min),
                    **options)
     label = (f"PC recommended, n_p = {horizon}{f', n_c = {free_moves}' if free_moves else ''}, move_weights {move:g}, "
-             f"steady_state_weight {options['steady_state_weight']:g}")
+             f"steady_state_weight {options['steady_state_weight']:g}{', for an in-phase training' if in_phase else ''}")
     if ctl.soft_bounds:
         changes["soft_bounds"] = tuple(dataclasses.replace(b, relative_degree=b.relative_degree + 1)
                                        for b in ctl.soft_bounds)
