@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 
 import numpy as np
 
@@ -162,8 +163,8 @@ def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
         cells += [f"{m.input_travel_window:.2f}"] if window else []
         cells += [f"{row.e2_before:.4e}", f"{row.e2_after:.4e}"] if split is not None else []
         if oracle:
-            cells += [f"{row.nmpc.e2_control:.4e}", f"{m.e2_control / row.nmpc.e2_control:.2f}",
-                      _offsets(row.nmpc.final_offset)]
+            ratio = m.e2_control / row.nmpc.e2_control if row.nmpc.e2_control > 0 else math.inf
+            cells += [f"{row.nmpc.e2_control:.4e}", f"{ratio:.2f}", _offsets(row.nmpc.final_offset)]
             cells += [f"{row.nmpc_before:.4e}", f"{row.nmpc_after:.4e}"] if split is not None else []
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
