@@ -68,7 +68,7 @@ def test_a_fleet_runs_every_loop_and_restarts_a_killed_controller_worker(tmp_pat
     assert restarted.loops == [0, 1] and restarted.log.read_text().count("[ddpc_container] 2 nodes") == 2
     samples_seen = [point[1] for point in result.trace]  # the reports' trace: loop-samples, CPU, memory
     assert len(result.trace) >= 10 and samples_seen == sorted(samples_seen) and samples_seen[-1] > 0
-    assert all(point[2] > 0 and point[3] > 0 for point in result.trace[1:])
+    assert all(point[2] > 0 and point[3] > 0 for point in result.trace[1:]), result.trace
     table = format_result(result)
     assert f"/{fleet}/loop0000" in table and "restarts 1" in table
 

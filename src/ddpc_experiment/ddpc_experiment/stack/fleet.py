@@ -286,7 +286,8 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             if now >= next_report:
                 rss = sum(_rss_mb(w.process.pid) for w in pool if w.process.poll() is None)
                 peak = max(peak, rss)
-                trace.append((now - start, loop_samples, total_cpu, rss))
+                if rss > 0:  # not when the last workers are exiting (a zombie has no VmRSS): nothing to measure
+                    trace.append((now - start, loop_samples, total_cpu, rss))
                 if report:
                     report(summary_line(stats, samples, now - start))
                 next_report = now + report_every
