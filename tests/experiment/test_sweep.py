@@ -143,6 +143,9 @@ def test_the_oracle_runs_once_per_information_and_stands_beside_every_row(monkey
     ratio = rows[-1].metrics.e2_control / expected.e2_control
     assert table.splitlines()[-1].endswith(f"| {expected.e2_control:.4e} | {ratio:.2f} | +0.00 / +0.00 | "
                                            f"{alone.e2_before:.4e} | {alone.e2_after:.4e} |")
+    calls.clear()  # a move limit acts on any law's flows, the NMPC's too: one run per value
+    sweep_rows(scenario, coerce_grid(scenario, {"move_max": ["[]", "[1e-5, 1e-5]"]}), previews=(False,), oracle=True)
+    assert calls == [(20, False), (20, False)]
 
 
 def test_the_oracle_without_do_mpc_is_refused_with_what_to_install(monkeypatch, capsys):

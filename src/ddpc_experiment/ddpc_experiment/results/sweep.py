@@ -88,11 +88,16 @@ def _with_settings(scenario: Scenario, changes: dict) -> Scenario:
     return dataclasses.replace(scenario, controller=controller)
 
 
-def _information(scenario: Scenario) -> tuple:
-    """What the true-model NMPC's run depends on: all that it shares with the MPC's (not the MPC's own cost)."""
-    ctl = scenario.controller
-    return tuple(repr(v) for v in (ctl.horizon, ctl.reference_preview, ctl.reference_timing, ctl.training, ctl.dither,
-                                   ctl.soft_bounds, ctl.selection, ctl.flow_min, ctl.flow_max))
+# the MPC law's own settings (its cost, free moves and solver), which the true-model NMPC in its place ignores
+_MPC_OWN = ("law", "control_horizon", "qp_backend", "rank_tolerance", "output_weights", "input_weights",
+            "move_weights", "steady_state_weight")
+
+
+def _information(scenario: Scenario) -> str:
+    """What the true-model NMPC's run depends on: every controller setting but the MPC law's own (the horizon,
+    training, dither, bounds, references, and what the controller does to any law's flows: move_max, the mode)."""
+    defaults = ControllerSettings()
+    return repr(dataclasses.replace(scenario.controller, **{name: getattr(defaults, name) for name in _MPC_OWN}))
 
 
 def _split(trajectory, scenario: Scenario, metrics: Metrics, split: float | None) -> tuple:
@@ -112,7 +117,7 @@ def sweep_rows(scenario: Scenario, grid: dict[str, list], previews=(False, True)
     """One :class:`SweepRow` per grid point and reference mode, in process (``compare.run_law``); ``grid`` as
     :func:`coerce_grid` returns it; ``split`` (s of the run's clock) splits the control phase's Σe²/N at
     t_i < split; ``progress(done, total)`` after each run. ``oracle``: each row also gets the true-model NMPC
-    (``compare.true_model_nmpc``, do-mpc) run once per distinct horizon, training, dither, bounds and reference."""
+    (``compare.true_model_nmpc``, do-mpc), run once per distinct :func:`_information`."""
     points = grid_points(grid)  # an empty grid is one point: the scenario's own settings
     rows, total, oracles = [], len(points) * len(previews), {}
     for point in points:
