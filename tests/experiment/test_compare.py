@@ -92,7 +92,7 @@ def test_the_true_model_nmpc_reproduces_the_issue_figures():
 
     if not nmpc.available():
         pytest.skip("do-mpc/casadi are not installed (make peers): the optional true-model NMPC is not tested")
-    from ddpc_experiment.results.compare import _row, _with
+    from ddpc_experiment.results.compare import _row
 
     scenario = dataclasses.replace(Scenario(), training_inside_duration=True)
     ctl = scenario.controller
@@ -155,7 +155,7 @@ def test_the_recommended_options_per_plant_kind():
 
 def _scored(scenario, **changes):
     from ddpc_experiment.loop.metrics import compute_metrics
-    from ddpc_experiment.results.compare import _with, run_law
+    from ddpc_experiment.results.compare import run_law
 
     changed = _with(scenario, **changes)
     return compute_metrics(run_law(changed)[0], changed, travel_window=(500.0, 700.0))
