@@ -53,17 +53,36 @@ def test_a_soft_bound_group_and_the_training_are_sweepable_by_their_node_names()
 
 
 @pytest.mark.parametrize("grid, message", [
-    ({"banana": ["1"]}, "'banana' is not a controller setting of this scenario: valid are ['law', 'horizon'"),
-    ({"outputs": ["3"]}, "'outputs' is not a controller setting"),  # the node's, not the controller's
-    ({"reference_preview": ["true"]}, "'reference_preview' is not a controller setting"),  # every point runs both
-    ({"soft_bounds.h3.upper": ["0.3"]}, "'soft_bounds.h3.upper' is not a controller setting"),  # no bound here
+    ({"banana": ["1"]}, "'banana' is not a controller or estimator setting of this scenario: valid are ['law', "
+                        "'horizon'"),
+    ({"outputs": ["3"]}, "'outputs' is not a controller or estimator setting"),  # the node's, not the controller's
+    ({"reference_preview": ["true"]}, "'reference_preview' is not a controller"),  # every point runs both
+    ({"soft_bounds.h3.upper": ["0.3"]}, "'soft_bounds.h3.upper' is not a controller"),  # no bound here
+    ({"alpha": ["0.1"]}, "'alpha' is not a controller or estimator setting"),  # the estimator's: estimator.alpha
+    ({"estimator.filter": ["full"]}, "'estimator.filter' is not a controller"),  # the node's, not a filter setting
     ({"horizon": ["1"]}, "parameter 'horizon' = '1' is invalid: valid is an integer in [2, 500]"),
+    ({"estimator.beta": ["0"]}, "parameter 'estimator.beta' = '0' is invalid: valid is a number in [1e-300, 1e+12]"),
+    ({"estimator.initial_weights": ["eye"]}, "valid is one of ['unit', 'ones', 'zeros']"),
     ({"horizon": []}, "'horizon' has no values"),
 ])
 def test_a_bad_grid_is_refused_naming_what_is_valid(grid, message):
     with pytest.raises(ScenarioError) as error:
         coerce_grid(_paper(), grid)
     assert message in str(error.value)
+
+
+def test_the_estimators_filter_settings_are_sweepable_as_estimator_dot_their_node_names():
+    scenario = _paper()
+    grid = coerce_grid(scenario, {"estimator.initial_covariance": ["1e8", "1e10"], "estimator.alpha": ["0.05"]})
+    assert grid == {"estimator.initial_covariance": [1e8, 1e10], "estimator.alpha": [0.05]}
+    rows = sweep_rows(scenario, grid, previews=(False,))
+    for row, p0 in zip(rows, (1e8, 1e10)):
+        changed = dataclasses.replace(scenario, estimator=dataclasses.replace(scenario.estimator, alpha=0.05,
+                                                                              initial_covariance=p0))
+        assert row.metrics == compute_metrics(run_law(changed)[0], changed)
+    assert rows[0].metrics.e2 != rows[1].metrics.e2  # P_0 reaches the run
+    assert scenario.estimator.alpha == 0.01  # the scenario itself is left as it was
+    assert format_sweep(rows).splitlines()[0].startswith("| estimator.initial_covariance | estimator.alpha |")
 
 
 def test_settings_that_do_not_fit_together_are_refused_before_any_run():
@@ -87,7 +106,7 @@ def test_the_command_prints_the_table_and_exits_2_on_a_bad_grid(capsys):
     e2_control, before, after = float(cells[4]), float(cells[-2]), float(cells[-1])
     assert before + after == pytest.approx(e2_control, rel=1e-3) and 0.75 < before / e2_control < 0.9
     assert main(["sweep", "--set", "banana", "1"]) == 2
-    assert "ddpc sweep: 'banana' is not a controller setting" in capsys.readouterr().err
+    assert "ddpc sweep: 'banana' is not a controller or estimator setting" in capsys.readouterr().err
     assert main(["sweep", "--set", "horizon", "20", "--set", "horizon", "40"]) == 2
     assert "--set horizon: given twice" in capsys.readouterr().err
     assert main(["sweep", "--set", "horizon"]) == 2

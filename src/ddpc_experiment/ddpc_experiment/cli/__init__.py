@@ -153,12 +153,13 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     compare.add_argument("--out", default="out/compare", metavar="DIR", help="directory for the figure")
     compare.add_argument("--travel-window", type=float, nargs=2, metavar=("T0", "T1"), help=TRAVEL_WINDOW_HELP)
     sweep = command("sweep", results.cmd_sweep, "a tuning study in process: every combination of the `--set` "
-                    "values of the controller's parameters (named and parsed as `ros2 param set` takes them), held "
-                    "reference and preview, with the metrics of `compare` (docs/control-quality.md)",
+                    "values of the controller's parameters (named and parsed as `ros2 param set` takes them) and "
+                    "the estimator's (estimator.alpha, ...), held reference and preview, with the metrics of `compare` (docs/control-quality.md)",
                     [_scenario_options("scenario YAML (default: the paper's)")])
     sweep.add_argument("--set", dest="grid", nargs="+", action="append", default=[], metavar=("NAME", "VALUE"),
                        help="a controller parameter and its values, e.g. --set control_horizon 8 10 12 --set "
-                       "move_weights [5e-4,5e-4]; repeat for a grid")
+                       "move_weights [5e-4,5e-4], or an estimator one with estimator. in front (--set "
+                       "estimator.alpha 0.01 0.1); repeat for a grid")
     sweep.add_argument("--reference", choices=("both", "held", "preview"), default="both",
                        help="held reference (eq. 30), the schedule previewed, or both (default)")
     sweep.add_argument("--split", type=float, metavar="T", help="also the control phase's Σe²/N before T and "

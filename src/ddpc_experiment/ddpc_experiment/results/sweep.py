@@ -1,10 +1,12 @@
-"""A tuning study in process (``ddpc sweep``): one scenario, a grid of controller settings, held reference and
-preview, every metric ``compare`` prints, and optionally the control phase split at a time.
+"""A tuning study in process (``ddpc sweep``): one scenario, a grid of controller and estimator settings, held
+reference and preview, every metric ``compare`` prints, and optionally the control phase split at a time.
 
-The settings are the controller node's parameters by name and parsed as ``ros2 param set`` parses them
-(``horizon``, ``move_weights``, ``training.phases``, ``soft_bounds.h3.relative_degree``, ...), applied by the
-same function the node applies a live change with (``controller_parameters.apply_parameter_changes``), so a
-point of the grid is what the node would run with those parameters. docs/control-quality.md was measured so.
+The controller's settings are the controller node's parameters by name and parsed as ``ros2 param set`` parses
+them (``horizon``, ``move_weights``, ``training.phases``, ``soft_bounds.h3.relative_degree``, ...), applied by
+the same function the node applies a live change with (``controller_parameters.apply_parameter_changes``), so a
+point of the grid is what the node would run with those parameters. The estimator's filter settings (eqs. 9-12)
+are its node's parameters of the same name with ``estimator.`` in front (``estimator.alpha``,
+``estimator.initial_covariance``, ...). docs/control-quality.md was measured so.
 """
 
 from __future__ import annotations
@@ -16,9 +18,10 @@ import math
 import numpy as np
 
 from ddpc_common.parameters import ParameterSpec, documented
-from ddpc_common.settings import setting_names
+from ddpc_common.settings import parameter_specs, setting_names
 from ddpc_controller.controller import ControllerSettings
 from ddpc_controller.controller_parameters import PARAMETERS, apply_parameter_changes
+from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics, sample_errors
 from ddpc_experiment.loop.scenario import Scenario
@@ -26,6 +29,7 @@ from ddpc_experiment.results.compare import run_law, true_model_nmpc
 
 _GROUP = "<name>"  # the soft-bound groups' placeholder in the documented names: soft_bounds.<name>.upper
 _NESTED = ("training.", "dither.")
+ESTIMATOR = "estimator."  # the estimator node's filter settings: estimator.alpha, estimator.beta, ...
 
 
 @dataclasses.dataclass
@@ -47,13 +51,15 @@ class SweepRow:
 
 def sweepable(scenario: Scenario) -> dict[str, ParameterSpec]:
     """The parameters a sweep on ``scenario`` takes, by name, with their specs: the controller's settings,
-    ``training.*``, ``dither.*`` and ``soft_bounds.<name>.*`` of the scenario's named soft bounds."""
+    ``training.*``, ``dither.*`` and ``soft_bounds.<name>.*`` of the scenario's named soft bounds, and the
+    estimator's filter settings as ``estimator.*``."""
     own = set(setting_names(ControllerSettings)) - {"reference_preview"}  # every point runs held and preview
     specs = documented(PARAMETERS)
     valid = {spec.name: spec for spec in specs if spec.name in own or spec.name.startswith(_NESTED)}
     for bound in scenario.controller.soft_bounds:
         valid.update({spec.name.replace(_GROUP, bound.name): spec for spec in specs
                       if spec.name.startswith(f"soft_bounds.{_GROUP}.")})
+    valid.update({spec.name: spec for spec in parameter_specs(FilterSettings, prefix=ESTIMATOR)})
     return valid
 
 
@@ -64,7 +70,8 @@ def coerce_grid(scenario: Scenario, grid: dict[str, list]) -> dict[str, list]:
     for name, values in grid.items():
         spec = valid.get(name)
         if spec is None:
-            raise ScenarioError(f"'{name}' is not a controller setting of this scenario: valid are {list(valid)}")
+            raise ScenarioError(f"'{name}' is not a controller or estimator setting of this scenario: valid are "
+                                f"{list(valid)}")
         if not values:
             raise ScenarioError(f"'{name}' has no values")
         try:
@@ -81,11 +88,16 @@ def grid_points(grid: dict[str, list]) -> list[dict]:
 
 
 def _with_settings(scenario: Scenario, changes: dict) -> Scenario:
+    """``scenario`` with the grid point's ``changes``: the controller's as its node applies them, the
+    ``estimator.*`` ones on the filter settings; ScenarioError for settings that do not fit together."""
+    filter_changes = {name[len(ESTIMATOR):]: value for name, value in changes.items() if name.startswith(ESTIMATOR)}
     try:
-        controller = apply_parameter_changes(scenario.controller, changes)
+        controller = apply_parameter_changes(scenario.controller, {name: value for name, value in changes.items()
+                                                                   if not name.startswith(ESTIMATOR)})
+        estimator = dataclasses.replace(scenario.estimator, **filter_changes)
     except ValueError as error:
         raise ScenarioError(f"{changes}: {error}") from None
-    return dataclasses.replace(scenario, controller=controller)
+    return dataclasses.replace(scenario, controller=controller, estimator=estimator)
 
 
 # the MPC law's own settings (its cost, free moves and solver), which the true-model NMPC in its place ignores
@@ -95,7 +107,8 @@ _MPC_OWN = ("law", "control_horizon", "qp_backend", "rank_tolerance", "output_we
 
 def _information(scenario: Scenario) -> str:
     """What the true-model NMPC's run depends on: every controller setting but the MPC law's own (the horizon,
-    training, dither, bounds, references, and what the controller does to any law's flows: move_max, the mode)."""
+    training, dither, bounds, references, and what the controller does to any law's flows: move_max, the mode).
+    Not the estimator's settings: the NMPC has the plant's model and no network."""
     defaults = ControllerSettings()
     return repr(dataclasses.replace(scenario.controller, **{name: getattr(defaults, name) for name in _MPC_OWN}))
 
