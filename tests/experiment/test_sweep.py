@@ -1,6 +1,7 @@
 """`ddpc sweep` (results/sweep.py): a grid of controller parameters, each point what the node would run."""
 
 import dataclasses
+import re
 from pathlib import Path
 
 import pytest
@@ -40,6 +41,8 @@ def test_a_grid_runs_every_combination_held_and_previewed_and_scores_as_compare_
     table = format_sweep(rows, split=400.0)
     assert table.splitlines()[0].startswith("| control_horizon | move_weights | reference |")
     assert "| 5 | [0.005, 0.005] | preview |" in table and "t ≥ 400 s" in table and len(table.splitlines()) == 10
+    # a Markdown table: every line has as many cells as the header (the | of Σ|Δu| escaped)
+    assert len({len(re.split(r"(?<!\\)\|", line)) for line in table.splitlines()}) == 1
 
 
 def test_a_soft_bound_group_and_the_training_are_sweepable_by_their_node_names():

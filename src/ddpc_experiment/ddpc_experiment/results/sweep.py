@@ -165,9 +165,9 @@ def _offsets(offsets) -> str:
 def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
     """A markdown table: the grid's names as columns, then the reference and the metrics."""
     names = list(rows[0].settings) if rows else []
-    head = names + ["reference", "Σe²/N control", "Σe²/N run", "final offset (mm)", "Σ|Δu| control"]
+    head = names + ["reference", "Σe²/N control", "Σe²/N run", "final offset (mm)", "Σ\\|Δu\\| control"]
     window = rows and rows[0].metrics.input_travel_window is not None
-    head += ["Σ|Δu| window"] if window else []
+    head += ["Σ\\|Δu\\| window"] if window else []
     head += [f"control, t < {split:g} s", f"control, t ≥ {split:g} s"] if split is not None else []
     oracle = rows and rows[0].nmpc is not None
     head += ["NMPC Σe²/N control", "÷ NMPC", "NMPC final offset (mm)"] if oracle else []
