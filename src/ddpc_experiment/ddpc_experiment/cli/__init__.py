@@ -154,7 +154,8 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     compare.add_argument("--travel-window", type=float, nargs=2, metavar=("T0", "T1"), help=TRAVEL_WINDOW_HELP)
     sweep = command("sweep", results.cmd_sweep, "a tuning study in process: every combination of the `--set` "
                     "values of the controller's parameters (named and parsed as `ros2 param set` takes them) and "
-                    "the estimator's (estimator.alpha, ...), held reference and preview, with the metrics of `compare` (docs/control-quality.md)",
+                    "the estimator's (estimator.alpha, ...), held reference and preview, with the metrics of "
+                    "`compare` (docs/control-quality.md)",
                     [_scenario_options("scenario YAML (default: the paper's)")])
     sweep.add_argument("--set", dest="grid", nargs="+", action="append", default=[], metavar=("NAME", "VALUE"),
                        help="a controller parameter and its values, e.g. --set control_horizon 8 10 12 --set "
