@@ -204,6 +204,11 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
     return rows, notes
 
 
+def format_offsets(offsets) -> str:
+    """Final offsets (m, one per controlled output) as a table cell in mm: "+0.03 / -0.04"."""
+    return " / ".join(f"{1e3 * value:+.2f}" for value in offsets)
+
+
 def format_rows(rows: list[CompareRow], bounded: str, travel_window: tuple[float, float] | None = None) -> str:
     window = "" if travel_window is None else f" Σ\\|Δu\\| {travel_window[0]:g}–{travel_window[1]:g} s |"
     lines = [f"| controller | Σe²/N (m²) | control phase | Σu²/N | max {bounded} | violation | Σ\\|Δu\\| (control) |"
@@ -213,10 +218,9 @@ def format_rows(rows: list[CompareRow], bounded: str, travel_window: tuple[float
         travel = f" {row.input_travel:.2f} |"
         if window:
             travel += f" {row.input_travel_window:.2f} |"
-        offset = " / ".join(f"{1e3 * value:+.2f}" for value in row.final_offset)
         lines.append(f"| {row.controller} | {row.e2:.4e} | {row.e2_control:.4e} | {row.u2:.4e} | "
-                     f"{row.bounded_max:.4f} | {row.violation:.4f} |{travel} {offset} | {row.data} | "
-                     f"{row.step_median_ms:.2f} / {row.step_p99_ms:.2f} |")
+                     f"{row.bounded_max:.4f} | {row.violation:.4f} |{travel} {format_offsets(row.final_offset)} | "
+                     f"{row.data} | {row.step_median_ms:.2f} / {row.step_p99_ms:.2f} |")
     return "\n".join(lines)
 
 

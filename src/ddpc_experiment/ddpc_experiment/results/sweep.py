@@ -25,7 +25,7 @@ from ddpc_estimator.kalman import FilterSettings
 from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics, sample_errors
 from ddpc_experiment.loop.scenario import Scenario
-from ddpc_experiment.results.compare import run_law, true_model_nmpc
+from ddpc_experiment.results.compare import format_offsets, run_law, true_model_nmpc
 
 _GROUP = "<name>"  # the soft-bound groups' placeholder in the documented names: soft_bounds.<name>.upper
 _NESTED = ("training.", "dither.")
@@ -158,10 +158,6 @@ def _value(value) -> str:
         if isinstance(value, (list, tuple)) else f"{value:g}" if isinstance(value, float) else str(value)
 
 
-def _offsets(offsets) -> str:
-    return " / ".join(f"{1e3 * v:+.2f}" for v in offsets)
-
-
 def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
     """A markdown table: the grid's names as columns, then the reference and the metrics."""
     names = list(rows[0].settings) if rows else []
@@ -177,12 +173,12 @@ def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
         m = row.metrics
         cells = [_value(row.settings[name]) for name in names]
         cells += ["preview" if row.preview else "held", f"{m.e2_control:.4e}", f"{m.e2:.4e}",
-                  _offsets(m.final_offset), f"{m.input_travel:.2f}"]
+                  format_offsets(m.final_offset), f"{m.input_travel:.2f}"]
         cells += [f"{m.input_travel_window:.2f}"] if window else []
         cells += [f"{row.e2_before:.4e}", f"{row.e2_after:.4e}"] if split is not None else []
         if oracle:
             ratio = m.e2_control / row.nmpc.e2_control if row.nmpc.e2_control > 0 else math.inf
-            cells += [f"{row.nmpc.e2_control:.4e}", f"{ratio:.2f}", _offsets(row.nmpc.final_offset)]
+            cells += [f"{row.nmpc.e2_control:.4e}", f"{ratio:.2f}", format_offsets(row.nmpc.final_offset)]
             cells += [f"{row.nmpc_before:.4e}", f"{row.nmpc_after:.4e}"] if split is not None else []
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
