@@ -153,6 +153,8 @@ def test_weights_that_are_not_symmetric_are_refused():
 @pytest.mark.parametrize("tolerance, rank", [(1e-9, 2), (0.25, 1)])
 def test_the_min_ls_fallback_uses_the_configured_rank_tolerance(tolerance, rank):
     class Broken:
+        exact = False  # the law tries the unconstrained minimiser first
+
         def __init__(self, *_):
             pass
 
@@ -170,6 +172,8 @@ def test_the_min_ls_fallback_uses_the_configured_rank_tolerance(tolerance, rank)
 
 def test_failing_solver_falls_back_to_min_ls_and_says_why():
     class Broken:
+        exact = False  # the law tries the unconstrained minimiser first
+
         def __init__(self, *_):
             pass
 

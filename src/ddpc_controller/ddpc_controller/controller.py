@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ddpc_common.ordered import matmul
 from ddpc_common.settings import setting
 from ddpc_common.validation import check_choice
 from ddpc_estimator.network import NetworkDimensions, RegressorHistory
@@ -271,7 +272,7 @@ class AdaptiveController:
     def _manual_or_hold(self, levels) -> ControlResult:
         """Manual: the operator's flows (or the flows in force when manual began); hold: the last flows."""
         if self.settings.setpoint_tracking:
-            self.tracked = np.asarray(self.settings.selection) @ np.asarray(levels, dtype=float)
+            self.tracked = matmul(self.settings.selection, levels)
         if self.settings.control_mode == "manual":
             flows = self.last_flows if self.manual_output is None else self.manual_output
             return ControlResult(flows=np.clip(flows, self.settings.flow_min, self.settings.flow_max), law="manual",

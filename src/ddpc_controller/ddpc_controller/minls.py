@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ddpc_common.ordered import matmul
 from ddpc_estimator.network import NetworkDimensions
 
 from .errors import ControllerParameterError
@@ -31,7 +32,7 @@ def min_norm_solution(matrix: np.ndarray, rhs: np.ndarray, rank_tolerance: float
         return np.zeros(matrix.shape[1]), 0
     rank = int(np.sum(sigma > rank_tolerance * sigma[0]))
     u1, s1, v1 = left[:, :rank], sigma[:rank], right_t[:rank].T
-    return v1 @ ((u1.T @ rhs) / s1), rank  # (28)
+    return matmul(v1, matmul(u1.T, rhs) / s1), rank  # (28)
 
 
 class MinNormLeastSquaresController:
@@ -49,9 +50,9 @@ class MinNormLeastSquaresController:
         """u_k from X_hat_k, ybar_k, ubar_{k-1} and z_ref_{k+1} (l,)."""
         a_hat, n_hat, b_hat, bias = self.dims.split(weights)
         sel = self.selection
-        free = a_hat @ outputs_history + b_hat @ inputs_history + bias
-        target = np.asarray(reference, dtype=float) - sel @ free  # c_k (25)
-        flows, rank = min_norm_solution(sel @ n_hat, target, self.rank_tolerance)
+        free = matmul(a_hat, outputs_history) + matmul(b_hat, inputs_history) + bias
+        target = np.asarray(reference, dtype=float) - matmul(sel, free)  # c_k (25)
+        flows, rank = min_norm_solution(matmul(sel, n_hat), target, self.rank_tolerance)
         clipped = np.clip(flows, self.lower, self.upper)
         status = "ok" if rank == min(sel.shape[0], self.dims.inputs) else "rank_deficient"
         return ControlResult(

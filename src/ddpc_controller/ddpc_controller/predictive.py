@@ -118,7 +118,8 @@ class PredictiveController:
         qp = self.build_qp(weights, outputs_history, inputs_history, reference)
         self.last_qp = qp  # (P, q, A, l, u) of this step, for inspection (conditioning, residuals)
         try:
-            solution = self.unconstrained_solution(*qp) or self.backend.solve(*qp)
+            # an exact backend (DAQP) finds the unconstrained minimiser itself; ADMM (OSQP) would stop short of it
+            solution = (None if self.backend.exact else self.unconstrained_solution(*qp)) or self.backend.solve(*qp)
         except QpError as error:
             held = np.asarray(reference, dtype=float)
             held = held[1] if held.ndim == 2 else held  # min-LS aims at y_k+1 only

@@ -18,7 +18,29 @@ import numpy as np
 import osqp
 import scipy.sparse as sparse
 
+from ddpc_common.ordered import matmul
+
 from .errors import QpError
+
+
+DAQP_INFINITY = 1e30  # DAQP reads a bound beyond this as none
+
+
+def unconstrained_minimiser(hessian: np.ndarray, linear: np.ndarray) -> np.ndarray | None:
+    """argmin 1/2 x^T H x + f^T x = -H^-1 f (n,) for a positive definite H (n x n); None if H is not.
+
+    DAQP with no constraints, i.e. its own Cholesky factorization of H, C code compiled for the
+    baseline instruction set: the same bits on every CPU, where ``np.linalg.solve`` (LAPACK on the BLAS
+    kernel chosen for the CPU at run time) differs in the last bit from one CPU to another
+    (:mod:`ddpc_common.ordered`).
+    """
+    import daqp  # optional dependency, as in DaqpBackend
+
+    n = linear.size
+    unbounded = np.full(n, DAQP_INFINITY)
+    x, _, flag, _ = daqp.solve(np.ascontiguousarray(hessian, dtype=float), np.ascontiguousarray(linear, dtype=float),
+                               np.zeros((0, n)), unbounded, -unbounded)
+    return None if flag < 1 or x is None else np.asarray(x, dtype=float)
 
 
 @dataclass
@@ -43,6 +65,7 @@ class OsqpBackend:
     """OSQP, set up once and then updated and warm-started."""
 
     name = "osqp"
+    exact = False  # ADMM stops within its tolerance
 
     def __init__(self, hessian_mask: np.ndarray, constraint_mask: np.ndarray, eps: float = 1e-10,
                  max_iter: int = 100000, residual_tolerance: float = 1e-6):
@@ -78,7 +101,7 @@ class OsqpBackend:
         status = str(result.info.status)
         if result.x is None or not np.all(np.isfinite(result.x)):
             raise QpError(f"OSQP returned no finite solution (status {status!r})")
-        ax = constraints @ result.x
+        ax = matmul(constraints, result.x)
         residual = float(max(np.max(lower - ax, initial=0.0), np.max(ax - upper, initial=0.0)))
         if result.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
             raise QpError(f"OSQP status {status!r} after {result.info.iter} iterations")
@@ -97,7 +120,7 @@ class DaqpBackend:
     """
 
     name = "daqp"
-    _INFINITY = 1e30
+    exact = True  # an active-set method: the minimiser up to round-off
 
     def __init__(self, hessian_mask: np.ndarray, constraint_mask: np.ndarray, residual_tolerance: float = 1e-6):
         import daqp  # optional dependency, imported only when chosen
@@ -113,7 +136,7 @@ class DaqpBackend:
         n = self._n
         if not np.array_equal(constraints[:n], np.eye(n)):
             raise QpError("DAQP backend needs the first n constraint rows to be simple bounds (identity)")
-        data = dict(f=linear, bupper=np.minimum(upper, self._INFINITY), blower=np.maximum(lower, -self._INFINITY))
+        data = dict(f=linear, bupper=np.minimum(upper, DAQP_INFINITY), blower=np.maximum(lower, -DAQP_INFINITY))
         # H and A only when they changed (a constant H, as DeePC's, is then factorized once)
         if self._model is None or not np.array_equal(hessian, self._hessian):
             data["H"], self._hessian = 0.5 * (hessian + hessian.T), hessian.copy()
@@ -135,7 +158,7 @@ class DaqpBackend:
         if flag < 1 or x is None or not np.all(np.isfinite(x)):
             self._model = None  # a failed active set is not a warm start: set up afresh next sample
             raise QpError(f"DAQP exit flag {flag}")
-        ax = constraints @ x
+        ax = matmul(constraints, x)
         residual = float(max(np.max(lower - ax, initial=0.0), np.max(ax - upper, initial=0.0)))
         if residual > self.residual_tolerance:
             raise QpError(f"DAQP solution violates its constraints by {residual:.3g}")

@@ -57,9 +57,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ddpc_common.ordered import matmul
 from ddpc_common.settings import setting
 
 from .errors import ControllerParameterError
+from .qp import unconstrained_minimiser
 
 SLACKS = ("per_sample", "shared")
 
@@ -168,12 +170,12 @@ def prediction_matrices(state_matrix, input_matrix, output_matrix, horizon):
     done, square = 1, state_matrix
     while done < horizon:
         take = min(done, horizon - done)
-        powers[done : done + take] = (powers[:take].reshape(take * q, ns) @ square).reshape(take, q, ns)
+        powers[done : done + take] = matmul(powers[:take].reshape(take * q, ns), square).reshape(take, q, ns)
         done += take
         if done < horizon:
-            square = square @ square
+            square = matmul(square, square)
     markov = np.zeros((horizon, q, m))  # markov[i] = C A^i B; the last one stays zero (the "no effect" block)
-    markov[: horizon - 1] = powers[: horizon - 1] @ input_matrix
+    markov[: horizon - 1] = matmul(powers[: horizon - 1], input_matrix)
     rows, cols = np.indices((horizon, moves))
     index = np.where(cols < rows, rows - 1 - cols, horizon - 1)
     forced = markov[index].transpose(0, 2, 1, 3).reshape(horizon * q, moves * m)
@@ -296,28 +298,28 @@ class TrackingQp:
                                            f"({horizon}, {l}) previewed")
         y_free, y_forced = prediction_matrices(model.state_matrix, model.input_matrix, model.output_matrix, horizon)
         r = model.output_matrix.shape[0]
-        free_outputs = (y_free @ xbar).reshape(horizon, r)  # y_k .. y_k+n_p-1 with u = 0
-        errors0 = (free_outputs @ self.selection.T - reference).reshape(-1)  # (30), (31)
+        free_outputs = matmul(y_free, xbar).reshape(horizon, r)  # y_k .. y_k+n_p-1 with u = 0
+        errors0 = (matmul(free_outputs, self.selection.T) - reference).reshape(-1)  # (30), (31)
         forced = np.einsum("lr,irj->ilj", self.selection, y_forced.reshape(horizon, r, -1)).reshape(horizon * l, -1)
-        forced_blocked = forced @ self._blocked_scaled
-        residual0 = errors0 + forced @ self._offset_moves
-        weighted = self._weight_q @ forced_blocked
+        forced_blocked = matmul(forced, self._blocked_scaled)
+        residual0 = errors0 + matmul(forced, self._offset_moves)
+        weighted = matmul(self._weight_q, forced_blocked)
         n_u = self.inputs_size
-        self._hessian[:n_u, :n_u] = forced_blocked.T @ weighted + self._hessian_r  # D G D (32)
-        self._linear[:n_u] = weighted.T @ residual0 + self._linear_r  # D f (32)
+        self._hessian[:n_u, :n_u] = matmul(forced_blocked.T, weighted) + self._hessian_r  # D G D (32)
+        self._linear[:n_u] = matmul(weighted.T, residual0) + self._linear_r  # D f (32)
         if self.move_weight is not None:
             if previous_input is None:
                 raise ControllerParameterError("a move penalty needs the input applied last, u_k-1")
-            self._linear[:n_u] += self._move_linear @ ((np.asarray(previous_input, dtype=float) - self.lower)
-                                                      / self.scale)
+            self._linear[:n_u] += matmul(self._move_linear, (np.asarray(previous_input, dtype=float) - self.lower)
+                                          / self.scale)
         if self.steady_state_weight > 0:
             self._add_steady_state(model, xbar, reference)
         for index, (output, sign, value, _) in enumerate(self.rows):
             samples = self.samples[index]  # y_k+d .. y_k+n_p-1
             rows = samples * r + output
             constraint_rows = self._constraint_rows(index)
-            self._constraints[constraint_rows, :n_u] = sign * (y_forced[rows] @ self._blocked_scaled)
-            predicted = free_outputs[samples, output] + y_forced[rows] @ self._offset_moves
+            self._constraints[constraint_rows, :n_u] = sign * matmul(y_forced[rows], self._blocked_scaled)
+            predicted = free_outputs[samples, output] + matmul(y_forced[rows], self._offset_moves)
             self._upper[constraint_rows] = sign * (value - predicted)
         if self.move_max is not None:
             if previous_input is None:
@@ -335,10 +337,10 @@ class TrackingQp:
         state, inputs, output = model.state_matrix, model.input_matrix, model.output_matrix
         free = state.shape[0] - self.bias_states  # x' = the states that move
         system = np.eye(free) - state[:free, :free]  # I - A'
-        right = np.column_stack([inputs[:free], state[:free, free:] @ xbar[free:]])  # [N', A_b b]
+        right = np.column_stack([inputs[:free], matmul(state[:free, free:], xbar[free:])])  # [N', A_b b]
         if not np.all(np.isfinite(system)) or np.linalg.cond(system) > 1e12:
             return None
-        solved = output[:, :free] @ np.linalg.solve(system, right)
+        solved = matmul(output[:, :free], np.linalg.solve(system, right))  # LAPACK: this optional term is not CPU-exact
         if not np.all(np.isfinite(solved)):
             return None
         return solved[:, :-1], solved[:, -1]
@@ -351,12 +353,12 @@ class TrackingQp:
         gain, y0 = steady
         m = self.lower.size
         target = reference[-1] if reference.ndim == 2 else reference  # z_ref for y_k+n_p-1
-        slope = self.selection @ gain * self.scale  # L K D_m: e_ss per unit of v_last
-        residual = self.selection @ (gain @ self.lower + y0) - target  # e_ss at v_last = 0
-        weighted = self.steady_state_weight * self._output_weight @ slope
+        slope = matmul(self.selection, gain) * self.scale  # L K D_m: e_ss per unit of v_last
+        residual = matmul(self.selection, matmul(gain, self.lower) + y0) - target  # e_ss at v_last = 0
+        weighted = self.steady_state_weight * matmul(self._output_weight, slope)
         last = slice(self.inputs_size - m, self.inputs_size)  # v_k+n_c-1
-        self._hessian[last, last] += slope.T @ weighted
-        self._linear[last] += weighted.T @ residual
+        self._hessian[last, last] += matmul(slope.T, weighted)
+        self._linear[last] += matmul(weighted.T, residual)
         self.steady_state_used += 1
 
     def unconstrained_point(self, qp: QpData) -> np.ndarray | None:
@@ -368,14 +370,17 @@ class TrackingQp:
         eigenvalues down to 1e-8 (scaled units) in the Q1 - Q2 direction that
         the training (41) never excites, and ADMM's answer in that flat
         direction is off by up to a few % of Q_max. Returns None otherwise.
+
+        The minimiser comes from :func:`~ddpc_controller.qp.unconstrained_minimiser`, the same bits on
+        every CPU (:mod:`ddpc_common.ordered` says why that matters).
         """
         n_u = self.inputs_size
-        point = np.zeros(self.size)
-        try:
-            point[:n_u] = np.linalg.solve(qp.hessian[:n_u, :n_u], -qp.linear[:n_u])
-        except np.linalg.LinAlgError:
+        minimiser = unconstrained_minimiser(qp.hessian[:n_u, :n_u], qp.linear[:n_u])
+        if minimiser is None:
             return None
-        values = qp.constraints @ point
+        point = np.zeros(self.size)
+        point[:n_u] = minimiser
+        values = matmul(qp.constraints, point)
         if not (np.all(np.isfinite(point)) and np.all(values >= qp.lower) and np.all(values <= qp.upper)):
             return None
         return point

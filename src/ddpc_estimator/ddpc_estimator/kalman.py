@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ddpc_common.ordered import matmul
 from ddpc_common.settings import setting
 
 from .errors import EstimatorParameterError, NetworkShapeError
@@ -182,14 +183,14 @@ class FastKalmanFilter(_KalmanFilter):
         regressor, output = _check_sample(self.dims, regressor, output)
         beta = self.settings.beta
         pi = self.pi + self._process_noise  # (9), (10): P_k+1|k = P_k|k + alpha I
-        pi_p = pi @ regressor
-        scale = float(regressor @ pi_p) + beta  # H P H^T + R = scale I_r
+        pi_p = matmul(pi, regressor)
+        scale = float(matmul(regressor, pi_p)) + beta  # H P H^T + R = scale I_r
         gain = pi_p / scale  # K = gain kron I_r (12)
-        innovation = output - self._weights @ regressor
+        innovation = output - matmul(self._weights, regressor)
         self._weights += innovation[:, None] * gain[None, :]  # (11)
         # Joseph form (13-14): (I - k p^T) Pi (I - k p^T)^T + beta k k^T, Pi symmetric so p^T Pi = (Pi p)^T
         left = pi - gain[:, None] * pi_p[None, :]  # (I - k p^T) Pi
-        pi_new = left - (left @ regressor - beta * gain)[:, None] * gain[None, :]
+        pi_new = left - (matmul(left, regressor) - beta * gain)[:, None] * gain[None, :]
         pi_new += pi_new.T.copy()
         pi_new *= 0.5  # keep exactly symmetric
         self.pi = pi_new

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ddpc_common.ordered import matmul
+
 from .errors import NetworkShapeError
 
 
@@ -141,4 +143,4 @@ def predict(dims: NetworkDimensions, weights: np.ndarray, regressor: np.ndarray)
     regressor = np.asarray(regressor, dtype=float)
     if regressor.shape != (dims.regressor_size,):
         raise NetworkShapeError(f"regressor has shape {regressor.shape}, expected ({dims.regressor_size},)")
-    return weights @ regressor
+    return matmul(weights, regressor)
