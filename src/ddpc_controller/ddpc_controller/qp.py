@@ -22,7 +22,6 @@ from ddpc_common.ordered import matmul
 
 from .errors import QpError
 
-
 DAQP_INFINITY = 1e30  # DAQP reads a bound beyond this as none
 
 
