@@ -3,7 +3,7 @@
 <package format="3">
   <name>ddpc_common</name>
   <version>0.1.0</version>
-  <description>Shared by the ddpc nodes: topic contract, parameters, ROS command line, rclpy and Cyclone DDS runtimes.</description>
+  <description>Shared by the ddpc nodes: topic contract, parameters, the rclpy node base and executor.</description>
   <maintainer email="dev@ddpc.invalid">ddpc developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,8 +13,6 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- Optional: PyPI cyclonedds runs the nodes where rclpy is absent (no rosdep key; requirements.txt).
-       On ROS 2 the nodes run on rclpy and never import it. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer="ddpc developers",
     maintainer_email="dev@ddpc.invalid",
-    description="Shared by the ddpc nodes: topic contract, parameters, ROS command line, rclpy and Cyclone DDS runtimes.",
+    description="Shared by the ddpc nodes: topic contract, parameters, the rclpy node base and executor.",
     license="Apache-2.0",
     entry_points={"console_scripts": []},
 )

@@ -1,2 +1,1 @@
-"""Shared by the ddpc nodes: topic contract, parameters, ROS command line, and the
-two runtimes (rclpy where it imports, Cyclone DDS otherwise)."""
+"""Shared by the ddpc nodes: topic contract, parameters, the rclpy node base and executor."""

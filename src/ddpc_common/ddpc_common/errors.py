@@ -11,11 +11,3 @@ class ContractError(ValueError):
 
 class ParameterError(ValueError):
     """A parameter value is invalid; the message names the parameter, the value and the valid range."""
-
-
-class RuntimeChoiceError(ValueError):
-    """DDPC_RUNTIME names no runtime, or one that does not import here."""
-
-
-class ServiceError(RuntimeError):
-    """A ROS 2 service call found no server, or got no reply, in time; the message names the node and service."""

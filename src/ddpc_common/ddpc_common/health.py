@@ -1,7 +1,7 @@
 """A node's health as ROS tools show it: one ``diagnostic_msgs/DiagnosticStatus`` per node on the standard
 ``/diagnostics`` topic (``rqt_robot_monitor``, Foxglove's diagnostics panel, ``ros2 topic echo /diagnostics``),
-published with each of the node's own diagnostics messages (every sample). No middleware: the runtimes turn a
-:class:`Health` into their message.
+published at a fixed period as diagnostic_updater does, also while the node waits (node_base.DdpcNode). No
+middleware: the node turns a :class:`Health` into its message.
 
 Levels are diagnostic_msgs' own: OK, WARN (the loop runs, degraded: a fallback, the watchdog, an unexpected
 writer, late or held flows, a filter reset), ERROR (the node took its safe action on a conflict).
@@ -28,11 +28,6 @@ class Health:
 def level_of(problems) -> int:
     """The worst level of ``problems`` ([(level, text)]), OK for none."""
     return max((problem_level for problem_level, _ in problems), default=OK)
-
-
-def stamp(time_s: float) -> tuple[int, int]:
-    """(sec, nanosec) of a header stamp for ``time_s`` s (builtin_interfaces/Time)."""
-    return divmod(int(round(time_s * 1e9)), 1_000_000_000)
 
 
 def health(name: str, hardware_id: str, fields, values, problems) -> Health:

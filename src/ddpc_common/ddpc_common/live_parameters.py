@@ -1,7 +1,6 @@
 """A node's parameters while it runs (issue 17): what ``ros2 param set``, ``ddpc param set`` and a scenario's
-``operations`` change. No middleware: the runtimes serve a :class:`ParameterStore` (the Cyclone runtime through
-the ROS 2 parameter services on the wire, rclpy through its set-parameters callback), the FakeContext of the
-tests calls it directly.
+``operations`` change. No middleware: a node serves its :class:`LiveParameters` through rclpy's parameter
+services (node_base.DdpcNode: the set-parameters callback); the tests call it directly.
 
 A change is validated as a whole: every name declared and ``live`` (ParameterSpec.live, declared where the
 setting is), every value through its spec, then the node's own check of the result (an inconsistent change is
@@ -12,24 +11,12 @@ the node to apply at its next sample, and logs who changed what, old -> new.
 from __future__ import annotations
 
 import logging
-from typing import Callable, Protocol
+from typing import Callable
 
 from .errors import ParameterError
 from .parameters import ParameterSpec, declared
 
 LOG = logging.getLogger("ddpc.parameters")
-
-
-class ParameterStore(Protocol):
-    """What :class:`ParameterServer` serves: the node's declared parameters and their values."""
-
-    specs: dict[str, ParameterSpec]  # by name, in declaration order
-    values: dict[str, object]  # the values in force
-
-    def set_parameters(self, changes: dict[str, object], caller: str) -> tuple[bool, str]:
-        """Validate the whole change (each value through ``spec.coerce``; a spec that is not ``live`` refused)
-        and apply it, or nothing of it: (accepted, the reason if refused)."""
-        ...
 
 
 def validate_change(specs: dict[str, ParameterSpec], changes: dict[str, object]) -> dict[str, object]:
@@ -48,35 +35,8 @@ def validate_change(specs: dict[str, ParameterSpec], changes: dict[str, object])
     return coerced
 
 
-class DictParameterStore:
-    """A :class:`ParameterStore` on a dict: a change is validated as a whole (:func:`validate_change`), then
-    ``check(values after)`` (the node's consistency checks across parameters: raise ParameterError) and
-    applied, or nothing of it; ``on_change(changed, caller)`` is told of each applied change."""
-
-    def __init__(self, specs, values: dict, check: Callable[[dict], None] | None = None,
-                 on_change: Callable[[dict, str], None] | None = None):
-        self.specs = {spec.name: spec for spec in specs}
-        self.values = values
-        self._check = check
-        self._on_change = on_change
-
-    def set_parameters(self, changes: dict[str, object], caller: str) -> tuple[bool, str]:
-        try:
-            coerced = validate_change(self.specs, changes)
-            if self._check is not None:
-                self._check({**self.values, **coerced})
-        except ParameterError as error:
-            return False, str(error)
-        self.values.update(coerced)
-        if self._on_change is not None:
-            self._on_change(coerced, caller)
-        return True, ""
-
-
-
-
 class LiveParameters:
-    """The :class:`ParameterStore` of a ddpc node: ``values`` is the node's parameter dict (updated when a change
+    """A ddpc node's live parameters: ``values`` is the node's parameter dict (updated when a change
     is accepted), ``check(pending)`` the node's consistency check of every change not yet applied, merged
     (raise ParameterError, or the node's own error types listed in ``errors``, with the reason), and
     :meth:`take` hands the node what to apply at its next sample, with who asked."""

@@ -1,32 +1,39 @@
-"""What every ddpc node shares: receiving with validation and counting, and an executor base.
+"""What every ddpc node shares, as an ``rclpy.node.Node``: its parameters declared from their specs, the ddpc
+topics (``std_msgs/Float64MultiArray`` in the contract's layout) with each message's writer, validation and
+counting of what it receives, who may write what, its status on ``/diagnostics`` at a fixed period, and its
+live parameters.
 
-A node is a small class over a pure block. It talks only to a *context*
-(:class:`~ddpc_common.context.NodeContext`: publisher, subscription, timer,
-logger, parameters, shutdown) that one of the runtimes provides: rclpy where
-it imports, Cyclone DDS otherwise. ``node_main.run_node`` is the executables' main.
+A node class (plant, estimator, controller, a user's plant) subclasses :class:`DdpcNode` and works over a
+pure block that imports no middleware (ThreeTankPlant, NetworkEstimator, AdaptiveController).
 """
 
 from __future__ import annotations
 
+import array
 import collections
 import contextlib
 import json
-import math
-import signal
-import threading
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from . import contract, health
+from .attributed import AttributedSubscription
 from .errors import ParameterError
 from .live_parameters import LiveParameters, describe_change, validate_change
-from .writers import UNKNOWN, WriterPolicy
+from .ros import READER_QOS, RECORDER_QOS, WRITER_QOS, init
+from .ros_parameters import declare_all, overrides, parameter
+from .writers import GRAPH_GRACE, UNKNOWN, UNKNOWN_NODE_NAMES, MessageSource, Writer, WriterPolicy
 
 OPERATIONS_CALLER = "scenario operations"
+ROS_CLIENT = "a ROS 2 parameter client"  # rclpy does not say who called the parameter services
 
 LOG_INTERVAL = 1.0  # s: at most one log line per kind of rejected message per second
-WRITER_CHECK_PERIOD = 0.25  # s: how often a node looks at the writers discovered on its topics
+WRITER_CHECK_PERIOD = 1.0  # s: how often a node looks at the writers discovered on its topics
 
 
 @contextlib.contextmanager
@@ -60,107 +67,334 @@ class RecentValues:
         return None if kept is None else not np.array_equal(kept, values)
 
 
-class DdpcNode:
-    """Base class: ``receive`` validates a message against the contract and its writer against the
-    node's :class:`~ddpc_common.writers.WriterPolicy`, and counts rejects.
+class DdpcNode(Node):
+    """An rclpy node on the ddpc topics, named ``default_name`` unless given another name. ``specs``: the
+    parameters it declares (ParameterSpecs, groups, deprecated names); ``parameters`` are the values rclpy
+    resolved from the command line, params files and ``values`` (plain Python, by name: tests, tools,
+    in-process stacks), checked against their specs.
 
-    ``safe_mode`` (a reason, or "") latches when the node can no longer trust an
-    input: a conflict (two different messages for one sample), or an unexpected
-    writer on a topic whose messages the runtime cannot attribute (rclpy). Each
+    ``attributed`` (the default): every message comes with its writer and source time, and a writer the
+    node does not expect has its messages refused one by one; such a node spins on rclpy's
+    SingleThreadedExecutor (ros.NodeExecutor). A container of hundreds of nodes spins on the EventsExecutor
+    with ``attributed=False``: its messages come without writer or time, so an unexpected writer found in
+    the graph on a guarded topic puts the node into its safe action (it cannot tell whose messages it holds).
+
+    ``receive`` validates a message against the contract and its writer against the node's
+    :class:`~ddpc_common.writers.WriterPolicy`, and counts rejects. ``safe_mode`` (a reason, or "") latches
+    when the node can no longer trust an input: a conflict (two different messages for one sample). Each
     node then takes its safe action for the rest of the run.
     """
 
-    def __init__(self, context):
-        self.context = context
-        self.parameters = context.parameters
+    default_name = "ddpc_node"
+    specs: tuple | list = ()
+
+    def __init__(self, node_name: str | None = None, *, namespace: str | None = None, values: dict | None = None,
+                 attributed: bool = True, **node_options):
+        init()
+        super().__init__(node_name or self.default_name, namespace=namespace or None,
+                         parameter_overrides=overrides(self.specs, values or {}), **node_options)
+        self.parameters = declare_all(self, self.specs)
+        self.attributed = attributed  # each message's writer and source time known (attributed.py)
+        self.done = False  # finished (samples reached): the executor retires the node
+        self.keeps_all = False  # a subscription keeps every sample (the executor destroys the node at once)
+        self.source: MessageSource = UNKNOWN  # of the message being delivered
+        self.delivery = None  # the attributed.Received being delivered (a recorder writes its payload)
         self.rejected = collections.Counter()
         self._last_log: dict[str, float] = {}
         self.safe_mode = ""
-        self.policy = WriterPolicy(context.namespace, {})
+        self.policy = WriterPolicy(self.get_namespace(), {})
         self._guarded: list[contract.TopicSpec] = []
+        self._subscriptions_by_topic: dict[str, AttributedSubscription] = {}
+        self._callbacks: dict[str, object] = {}
+        self._publishers_by_topic: dict[str, object] = {}
+        self._writer_names: dict[str, Writer] = {}  # gid -> the writer, its ROS node named by the graph
+        self._unnamed_since: dict[str, float] = {}  # gid -> when the graph first showed it without a node
         self._writer_counts: dict[str, int] = {}  # topic -> matched writers at the last check
-        self._unsettled: set[str] = set()  # topics with writers whose ROS node was not known at the last check
-        self._publish_health = None  # /diagnostics (health.py), made at the first status: tools publish none
-        self._health_sent = (-math.inf, None)  # (monotonic time, level) of the last status published
+        self._health = None  # (kind, fields, values, problems) of the newest sample, published by the timer
+        self._health_publisher = None
+        self._published_level = None
+        self._progress_at = time.monotonic()  # when the node last completed a sample (or started)
+        self.live = None
 
-    def publish_health(self, time_s: float, kind: str, fields, values, problems=()) -> None:
-        """The node's status on /diagnostics (health.py): its diagnostics ``fields`` and ``values``, the
-        node's own ``problems`` ([(level, text)]) and the guards' (a conflict: ERROR; unexpected writers: WARN)."""
-        guards = [(health.ERROR, f"safe mode: {self.safe_mode}")] if self.safe_mode else []
+    @property
+    def full_name(self) -> str:
+        return f"{self.get_namespace().rstrip('/')}/{self.get_name()}"
+
+    def finish(self) -> None:
+        """The run is over (``samples`` reached): no more callbacks; the executor retires the node."""
+        self.done = True
+
+    # ---- the ddpc topics -------------------------------------------------------------------------------
+
+    def array_publisher(self, spec: contract.TopicSpec):
+        """publish(sample, time s, values) on ``spec``'s topic, in the contract's layout."""
+        publisher = self.create_publisher(Float64MultiArray, spec.name, WRITER_QOS)
+        self._publishers_by_topic[spec.name] = publisher
+        layouts: dict[tuple, list] = {}
+
+        def publish(sample: int, time_s: float, values) -> None:
+            dims, offset, data = contract.encode(spec, sample, time_s, values)
+            key = tuple(dims)
+            if key not in layouts:
+                layouts[key] = [MultiArrayDimension(label=label, size=size, stride=stride)
+                                for label, size, stride in dims]
+            message = Float64MultiArray()
+            message.layout.dim = layouts[key]
+            message.layout.data_offset = offset
+            message.data = array.array("d", data)
+            self._write(spec, publisher, message)
+
+        return publish
+
+    def _write(self, spec: contract.TopicSpec, publisher, message) -> None:
+        publisher.publish(message)
+
+    def array_subscription(self, spec: contract.TopicSpec, callback, keep_all: bool = False) -> None:
+        """``callback(dims, data_offset, data)`` for every message on ``spec``'s topic; while it runs,
+        ``self.source`` says who wrote the message and when (an ``attributed`` node; otherwise unknown)."""
+        qos_profile = RECORDER_QOS if keep_all else READER_QOS
+        if self.attributed:
+            subscription = AttributedSubscription(self, Float64MultiArray, spec.name, qos_profile,
+                                                  lambda received: self._on_received(spec, received))
+            self.add_waitable(subscription)
+        else:
+            subscription = self.create_subscription(Float64MultiArray, spec.name,
+                                                    lambda message: self._on_message(spec, message), qos_profile)
+        self._subscriptions_by_topic[spec.name] = subscription
+        self._callbacks[spec.name] = callback
+        self.keeps_all = self.keeps_all or keep_all
+
+    def _on_received(self, spec: contract.TopicSpec, received) -> None:
+        message = received.message
+        self.delivery = received
+        try:
+            self.deliver(spec.name, [(d.label, d.size, d.stride) for d in message.layout.dim],
+                         message.layout.data_offset, message.data,
+                         MessageSource(self._writer(spec.name, received.gid), received.stamp))
+        finally:
+            self.delivery = None
+
+    def _on_message(self, spec: contract.TopicSpec, message) -> None:
+        self.deliver(spec.name, [(d.label, d.size, d.stride) for d in message.layout.dim], message.layout.data_offset,
+                     message.data)
+
+    def deliver(self, topic: str, dims, data_offset: int, data, source: MessageSource = UNKNOWN) -> None:
+        """Run the callback of ``topic`` on one message from ``source`` (what the middleware does; tests call it)."""
+        self.source = source
+        try:
+            self._callbacks[topic](dims, data_offset, data)
+        finally:
+            self.source = UNKNOWN
+
+    def _writer(self, topic: str, gid: str) -> Writer | None:
+        """The writer of gid on ``topic``, its ROS node from the graph (looked up once per writer); None while
+        the graph does not name it yet, for GRAPH_GRACE s after its first message (rmw's graph information
+        can come after a writer's first data), then a writer of no ROS node."""
+        writer = self._writer_names.get(gid)
+        if writer is not None:
+            return writer
+        for found in self.writers_of(topic):
+            if found.node is not None:
+                self._writer_names.setdefault(found.gid, found)
+        if gid in self._writer_names:
+            return self._writer_names[gid]
+        first = self._unnamed_since.setdefault(gid, time.monotonic())
+        return Writer(gid, None) if time.monotonic() - first >= GRAPH_GRACE else None
+
+    def writers_of(self, topic: str) -> list[Writer]:
+        """The publishers the ROS graph shows on the (remapped) topic, with their nodes. One the graph does not
+        name yet (rmw's _NODE_NAME_UNKNOWN_) is left out for GRAPH_GRACE s, then counts as of no node."""
+        found = []
+        for info in self.get_publishers_info_by_topic(self._subscriptions_by_topic[topic].topic_name):
+            gid = bytes(info.endpoint_gid).hex()
+            if info.node_name in UNKNOWN_NODE_NAMES or info.node_namespace in UNKNOWN_NODE_NAMES:
+                first = self._unnamed_since.setdefault(gid, time.monotonic())
+                if time.monotonic() - first >= GRAPH_GRACE:
+                    found.append(Writer(gid, None))
+            else:
+                found.append(Writer(gid, f"{info.node_namespace.rstrip('/')}/{info.node_name}"))
+        return found
+
+    def subscriber_count(self, spec: contract.TopicSpec) -> int:
+        """Readers matched by this node's writer of ``spec``."""
+        return self._publishers_by_topic[spec.name].get_subscription_count()
+
+    def publisher_count(self, spec: contract.TopicSpec) -> int:
+        """Writers matched by this node's reader of ``spec``."""
+        subscription = self._subscriptions_by_topic[spec.name]
+        return subscription.get_publisher_count() if isinstance(subscription, AttributedSubscription) else \
+            subscription.handle.get_publisher_count()
+
+    def sample_timer(self, period: float, callback, phase: float = 0.0) -> None:
+        """``callback`` every ``period`` s, the first ``phase`` s (0 <= phase < period) into the period."""
+        if self.get_parameter("use_sim_time").value:
+            self.get_logger().warning("use_sim_time is true: this node's timer runs on /clock, and samples only "
+                                      "while something publishes /clock (a realtime run needs use_sim_time false)")
+        if phase <= 0.0:
+            self.create_timer(period, callback)
+            return
+        first = []
+
+        def start() -> None:  # one shot after ``phase`` s, then every ``period`` s
+            self.destroy_timer(first[0])
+            callback()
+            self.create_timer(period, callback)
+
+        first.append(self.create_timer(phase, start))
+
+    def destroy_node(self) -> None:
+        for subscription in self._subscriptions_by_topic.values():
+            if isinstance(subscription, AttributedSubscription):
+                self.remove_waitable(subscription)
+                subscription.destroy()
+        self._subscriptions_by_topic = {}
+        super().destroy_node()
+
+    # ---- health on /diagnostics ------------------------------------------------------------------------
+
+    health_kind = "node"  # the status's hardware_id before the first sample: plant, estimator, controller
+
+    def report_health(self, kind: str, fields, values, problems=()) -> None:
+        """The status of the sample just completed: the health timer publishes the newest every
+        ``health_period`` s; a change of its level is published at once."""
+        self._health = (kind, tuple(fields), list(values), list(problems))
+        self._progress_at = time.monotonic()
+        if self._health_publisher is not None and health.level_of(self._problems()) != self._published_level:
+            self.publish_health()
+
+    def start_health_timer(self) -> None:
+        """Publish the status every ``health_period`` s (as diagnostic_updater does), also while waiting."""
+        period = self.parameters.get("health_period", 0.0)
+        if period > 0.0:
+            self._health_publisher = self.create_publisher(DiagnosticArray, health.TOPIC, WRITER_QOS)
+            self.create_timer(period, self.publish_health)
+
+    def awaited(self) -> str:
+        """What the node waits for while no sample completes, for the stale status ("no levels for 30 s")."""
+        return "input"
+
+    def stale_after(self) -> float:
+        """s without a completed sample after which the status says what the node waits for: two health
+        periods, or two sample periods of a realtime node if longer."""
+        period = self.parameters.get("health_period", 1.0)
+        if self.parameters.get("mode") == "realtime" and "rate" in self.parameters:
+            period = max(period, self.parameters["sample_time"] / self.parameters["rate"])
+        return 2.0 * period
+
+    def _problems(self) -> list[tuple[int, str]]:
+        """The newest sample's problems, the staleness and the guards'."""
+        problems = list(self._health[3]) if self._health else []
+        idle = time.monotonic() - self._progress_at
+        if idle > self.stale_after():
+            since = "since it started" if self._health is None else "since its last sample"
+            problems.append((health.WARN, f"no {self.awaited()} for {idle:.0f} s ({since})"))
+        if self.safe_mode:
+            problems.append((health.ERROR, f"safe mode: {self.safe_mode}"))
         if self.policy.reported:
-            guards.append((health.WARN, f"{len(self.policy.reported)} unexpected writer(s)"))
-        problems = [*problems, *guards]
-        level, period, now = health.level_of(problems), self.parameters.get("health_period", 1.0), time.monotonic()
-        if not period or (level == self._health_sent[1] and now - self._health_sent[0] < period):
-            return  # health_period: at most one status a period, unless the level changed; nothing built
-        status = health.health(f"{self.context.namespace.rstrip('/')}/{self.context.name}", kind, fields, values,
-                               problems)
-        if self._publish_health is None:
-            self._publish_health = self.context.health_publisher()
-        self._publish_health(status, time_s)
-        self._health_sent = (now, status.level)
+            problems.append((health.WARN, f"{len(self.policy.reported)} unexpected writer(s)"))
+        return problems
+
+    def publish_health(self) -> None:
+        """One ``diagnostic_msgs/DiagnosticArray`` with this node's status on /diagnostics."""
+        if self.done or self._health_publisher is None:
+            return
+        kind, fields, values, _ = self._health or (self.health_kind, (), [], [])
+        status = health.health(self.full_name, kind, fields, values, self._problems())
+        message = DiagnosticArray()
+        message.header.stamp = self.get_clock().now().to_msg()
+        message.status = [DiagnosticStatus(level=bytes([status.level]), name=status.name, message=status.message,
+                                           hardware_id=status.hardware_id,
+                                           values=[KeyValue(key=k, value=v) for k, v in status.values])]
+        self._health_publisher.publish(message)
+        self._published_level = status.level
+
+    # ---- live parameters -------------------------------------------------------------------------------
 
     def serve_live_parameters(self, items, check, errors: tuple[type[Exception], ...] = ()) -> None:
-        """Make the node's ``live`` parameters writable while it runs (issue 17): ``ros2 param set``, ``ddpc
-        param set`` and the scenario's ``operations`` (the node parameter) all go through one
-        :class:`~ddpc_common.live_parameters.LiveParameters` with the node's ``check`` of the whole change; the
-        node applies what :meth:`due_changes` returns at its next sample."""
-        self.live = LiveParameters(items, self.parameters, check, self.context.logger, errors)
+        """Make the node's ``live`` parameters writable while it runs: ``ros2 param set`` (rclpy's parameter
+        services, checked against the descriptors by rclpy), ``ddpc param set`` and the scenario's
+        ``operations`` all go through one :class:`~ddpc_common.live_parameters.LiveParameters` with the
+        node's ``check`` of the whole change; the node applies what :meth:`due_changes` returns at its next
+        sample."""
+        self.live = LiveParameters(items, self.parameters, check, self.get_logger(), errors)
         self.operations = operations_from_json(self.parameters.get("operations", ""), self.live.specs)
         self.changes_applied = 0
         self.applied_changes = collections.deque(maxlen=1000)  # (sample, caller, changes): the newest thousand
-        self.context.serve_parameters(self.live, offer=self.parameters.get("parameter_services", True))
+        self._caller = ROS_CLIENT
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def _on_set_parameters(self, changed) -> SetParametersResult:
+        ours = {p.name: p.value for p in changed if p.name in self.live.specs}
+        if not ours:  # use_sim_time and the like: rclpy's own
+            return SetParametersResult(successful=True)
+        ours = {name: list(value) if isinstance(value, (list, tuple, array.array)) else value
+                for name, value in ours.items()}
+        accepted, reason = self.live.set_parameters(ours, self._caller)
+        return SetParametersResult(successful=accepted, reason=reason)
+
+    def set_live_parameters(self, changes: dict, caller: str) -> tuple[bool, str]:
+        """Change live parameters from inside the node (a scenario's operations) as a client would: through
+        rclpy's set_parameters, so /parameter_events announces it, as ``caller``. (accepted, reason)."""
+        self._caller = caller
+        try:
+            result = self.set_parameters_atomically([parameter(self.live.specs[name], value)
+                                                     for name, value in changes.items()])
+        finally:
+            self._caller = ROS_CLIENT
+        return result.successful, result.reason
 
     def due_changes(self, sample: int, time_s: float) -> list[tuple[dict, str, dict]]:
         """What to apply before sample ``sample`` at ``time_s``: the scenario's operations due by then (set
-        through the runtime, so they are announced on /parameter_events like any other change), then every
+        through rclpy, so they are announced on /parameter_events like any other change), then every
         accepted change, oldest first, each logged as the audit trail: who, what, old -> new, from which
         sample. [(changes, caller, old values)]."""
         while self.operations and self.operations[0][0] <= time_s + 1e-9:
             at, changes = self.operations.pop(0)
-            accepted, reason = self.context.set_parameters(changes, OPERATIONS_CALLER)
+            accepted, reason = self.set_live_parameters(changes, OPERATIONS_CALLER)
             if not accepted:
-                self.context.logger.error(f"sample {sample}: the operation at {at:g} s was refused: {reason}")
+                self.get_logger().error(f"sample {sample}: the operation at {at:g} s was refused: {reason}")
         taken = self.live.take()
         for changes, caller, old in taken:
             self.changes_applied += 1
             self.applied_changes.append((sample, caller, dict(changes)))
-            self.context.logger.info(f"sample {sample}: {caller} set {describe_change(changes, old)}")
+            self.get_logger().info(f"sample {sample}: {caller} set {describe_change(changes, old)}")
         return taken
+
+    # ---- guards ----------------------------------------------------------------------------------------
 
     def guard_writers(self, topics: dict[contract.TopicSpec, str]) -> None:
         """Accept each topic only from the writers its ``*_writers`` parameter names, and watch discovery."""
-        self.policy = WriterPolicy(self.context.namespace, {spec.name: text for spec, text in topics.items()})
+        self.policy = WriterPolicy(self.get_namespace(), {spec.name: text for spec, text in topics.items()})
         self._guarded = list(topics)
-        self.context.timer(WRITER_CHECK_PERIOD, self.check_writers)
+        self.create_timer(WRITER_CHECK_PERIOD, self.check_writers)
 
     def check_writers(self) -> None:
         """Report every unexpected writer discovered on a guarded topic, once, before it sends anything.
 
-        The writers are listed only when the topic's count of matched writers changed, or some of them
-        were still waiting for their ROS node last time: listing them costs a DDS call per writer."""
+        The writers are listed only when the topic's count of matched writers changed: listing them is a
+        graph query."""
         for spec in self._guarded:
-            count = self.context.publisher_count(spec)
-            if count == self._writer_counts.get(spec.name) and spec.name not in self._unsettled:
+            count = self.publisher_count(spec)
+            if count == self._writer_counts.get(spec.name):
                 continue
-            self._writer_counts[spec.name] = count
-            writers = self.context.writers(spec)
-            if len(writers) < count:
-                self._unsettled.add(spec.name)  # some still resolving: look again next time
-            else:
-                self._unsettled.discard(spec.name)
+            writers = self.writers_of(spec.name)
+            if len(writers) >= count:
+                self._writer_counts[spec.name] = count  # else some are still resolving: look again next time
+            for writer in writers:
+                self._writer_names.setdefault(writer.gid, writer)
             for writer in self.policy.new_unexpected(spec.name, writers):
-                refused = "its messages are refused" if self.context.attributes_writers else \
-                    "this runtime cannot tell its messages apart: safe action from now on"
-                self.context.logger.error(f"unexpected writer on {spec.name}: {writer}; expected "
-                                          f"{self.policy.expected(spec.name)}; {refused}")
-                if not self.context.attributes_writers:
+                refused = "its messages are refused" if self.attributed else \
+                    "messages here come without their writer: safe action from now on"
+                self.get_logger().error(f"unexpected writer on {spec.name}: {writer}; expected "
+                                        f"{self.policy.expected(spec.name)}; {refused}")
+                if not self.attributed:
                     self.enter_safe_mode(f"unexpected writer {writer} on {spec.name}")
 
     def enter_safe_mode(self, reason: str) -> None:
         if not self.safe_mode:
             self.safe_mode = reason
-            self.context.logger.error(f"safe action for the rest of the run: {reason}")
+            self.get_logger().error(f"safe action for the rest of the run: {reason}")
+            self.publish_health()
 
     def written_before_levels(self, what: str, sample: int, written: float | None,
                               levels_written: float | None) -> bool:
@@ -179,11 +413,6 @@ class DdpcNode:
         self.reject("conflict", text)
         self.enter_safe_mode(text)
 
-    @property
-    def source(self):
-        """The :class:`~ddpc_common.writers.MessageSource` of the message being delivered."""
-        return getattr(self.context, "source", None) or UNKNOWN
-
     def describe(self) -> str:
         """One line for the start-up log: what this node runs (subclasses say more)."""
         return ""
@@ -200,7 +429,9 @@ class DdpcNode:
         writer = self.source.writer
         if not self.policy.permits(spec.name, writer):
             self.reject("intruder", f"{spec.name} from {writer}: expected {self.policy.expected(spec.name)}")
-            self.policy.new_unexpected(spec.name, [writer])
+            for fresh in self.policy.new_unexpected(spec.name, [writer]):
+                self.get_logger().error(f"unexpected writer on {spec.name}: {fresh}; expected "
+                                        f"{self.policy.expected(spec.name)}; its messages are refused")
             return None
         try:
             return contract.decode(spec, dims, data_offset, data, shape)
@@ -220,7 +451,7 @@ class DdpcNode:
         now = time.monotonic()
         if now - self._last_log.get(key, -LOG_INTERVAL) >= LOG_INTERVAL:
             self._last_log[key] = now
-            self.context.logger.warning(text)
+            self.get_logger().warning(text)
 
     @property
     def rejected_total(self) -> int:
@@ -240,110 +471,12 @@ class DdpcNode:
         return "; ".join(parts)
 
 
-class ContextNode:
-    """The smallest node: a context and nothing else (tools that only publish or subscribe)."""
+def parameter_events_subscription(node, callback) -> None:
+    """``callback(payload)`` for every /parameter_events message, serialized (CDR), as a bag stores it."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.qos import qos_profile_parameter_events
 
-    def __init__(self, context):
-        self.context = context
-
-
-class NodeExecutor:
-    """Spins nodes (objects with a ``context``) until all of them asked to shut down.
-
-    A runtime implements ``_attach(node)``, ``_detach(node)`` and ``_dispatch(timeout)``
-    (wait up to ``timeout`` s and run what is due).
-
-    A node that shut down gets no more callbacks at once, and leaves the executor once every
-    reader acknowledged what it wrote, or after LINGER s: its last messages are delivered, and
-    the other nodes of the process keep running meanwhile (a container of 1000 plants whose
-    plants finished one after the other used to stall for 1 s at each, issue 12). Its DDS
-    entities are deleted when no other node of the executor runs any more: deleting a node's
-    endpoints in a participant with thousands of them costs 5-30 ms, which at the end of a
-    fleet run delayed the loops still running by up to 1.5 s. A node with a keep-all reader
-    (a recorder) is closed at once, as its reader would otherwise keep filling.
-    """
-
-    LINGER = 1.0  # s a finished node waits for its readers' acknowledgements
-
-    def __init__(self, *nodes):
-        self.nodes = []
-        self._finishing: dict[int, float] = {}  # id(node) -> monotonic time it closes at the latest
-        self._retired: list = []  # nodes off the executor whose entities are deleted once no node runs
-        for node in nodes:
-            self.add_node(node)
-
-    def add_node(self, node) -> None:
-        self.nodes.append(node)
-        self._attach(node)
-
-    def spin_once(self, timeout: float = 0.1) -> None:
-        self._dispatch(timeout)
-        now = time.monotonic()
-        for node in [n for n in self.nodes if n.context.done]:
-            if id(node) not in self._finishing:
-                self._detach(node)
-                self._finishing[id(node)] = now + self.LINGER
-            if node.context.acknowledged():
-                self._retire(node)
-            elif now >= self._finishing[id(node)]:
-                node.context.logger.info(f"not every reader acknowledged within {self.LINGER:g} s (reader gone?)")
-                self._retire(node)
-
-    def _retire(self, node) -> None:
-        """Take a node off the executor; delete its entities now if it has a keep-all reader or it was
-        the last node, else once the last one leaves."""
-        if self._finishing.pop(id(node), None) is None:
-            self._detach(node)
-        self.nodes.remove(node)
-        if self.nodes and not getattr(node.context, "keeps_all", False):
-            self._retired.append(node)
-            return
-        node.context.close()
-        if not self.nodes:
-            for retired in self._retired:
-                retired.context.close()
-            self._retired = []
-
-    def shutdown(self) -> None:
-        """Retire every node (for ``finally`` blocks of tools and tests); a node that shut down
-        first gets the rest of its LINGER for its readers' acknowledgements."""
-        now = time.monotonic()
-        for node in list(self.nodes):
-            if node.context.done:
-                node.context.acknowledged(self._finishing.get(id(node), now + self.LINGER) - now)
-            self._retire(node)
-
-    def spin(self) -> None:
-        while self.nodes:
-            self.spin_once()
-
-    def spin_until_interrupted(self) -> int:
-        """``spin()`` for a command's main, until every node is done or a SIGINT (Ctrl-C) or SIGTERM asks the
-        process to stop: 0, or the number of that signal. The nodes stay up until the caller has logged
-        their last line (on rclpy it reaches ``/rosout``: the context is still valid)."""
-        asked: list[int] = []
-        previous = {}
-        if threading.current_thread() is threading.main_thread():
-            for number in (signal.SIGINT, signal.SIGTERM):
-                previous[number] = signal.signal(number, lambda received, _frame: asked.append(received))
-        try:
-            while self.nodes and not asked:
-                self.spin_once()
-        except KeyboardInterrupt:  # a SIGINT handler of someone else's raised it
-            asked.append(signal.SIGINT)
-        finally:
-            for number, handler in previous.items():
-                signal.signal(number, handler)
-        return asked[0] if asked else 0
-
-    def _attach(self, node) -> None:
-        raise NotImplementedError
-
-    def _detach(self, node) -> None:
-        raise NotImplementedError
-
-    def _dispatch(self, timeout: float) -> None:
-        raise NotImplementedError
+    node.create_subscription(ParameterEvent, "/parameter_events", callback, qos_profile_parameter_events, raw=True)
 
 
 def operations_from_json(text: str, specs: dict) -> list[tuple[float, dict]]:
@@ -358,3 +491,4 @@ def operations_from_json(text: str, specs: dict) -> list[tuple[float, dict]]:
         raise ParameterError(f"parameter 'operations' is invalid: {error}: valid is JSON, a list of "
                              "{\"at\": s, \"set\": {name: value}} with live parameters of this node") from None
     return operations
+

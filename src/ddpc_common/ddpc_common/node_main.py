@@ -1,8 +1,8 @@
-"""``main()`` of the three node executables, the same on both runtimes.
+"""``main()`` of the node executables.
 
 Exit status: 0 when the node finished (``samples`` reached) or was stopped by
-its operator (Ctrl-C, SIGTERM: it logs "stopped" and its last line, which on
-rclpy reaches ``/rosout``), 2 for a bad parameter (value, type, or an
+its operator (Ctrl-C, SIGTERM: it logs "stopped" and its last line, which
+reaches ``/rosout``), 2 for a bad parameter (value, type, or an
 inconsistency the node finds while building its blocks). Any other error while running is a crash:
 it propagates with its traceback (exit status 1), it is not "invalid parameter".
 """
@@ -16,9 +16,15 @@ import sys
 import threading
 import time
 
-from .errors import ParameterError, RuntimeChoiceError
+from rclpy.exceptions import ParameterException
+from rclpy.impl.implementation_singleton import rclpy_implementation
+from rclpy.utilities import get_rmw_implementation_identifier
+
+from .errors import ParameterError
 from .parameters import EXIT_BAD_PARAMETER, deprecated, documented
-from .runtime import module
+from .ros import NodeExecutor, init
+
+RCLError = rclpy_implementation.RCLError  # rcl refused something: the command line, the SROS2 keystore
 
 
 def print_help(default_name: str, specs) -> None:
@@ -62,42 +68,29 @@ def exit_with_parent(environ=None) -> bool:
     return True
 
 
-def _parameter_errors(runtime_name: str) -> tuple[type[Exception], ...]:
-    if runtime_name == "rclpy":
-        from rclpy.exceptions import ParameterException
-
-        return ParameterError, ParameterException
-    return (ParameterError,)
-
-
-def run_node(node_class, default_name: str, specs, argv=None) -> int:
-    """Build ``node_class`` on the runtime (rclpy if present, else Cyclone DDS) and spin it."""
+def run_node(node_class, argv=None) -> int:
+    """Build ``node_class`` (a DdpcNode with its ``default_name`` and ``specs``) on the ROS command line
+    ``argv`` (rclpy reads ``-p``, ``-r``, ``--params-file``, ``--enclave``) and spin it."""
     argv = sys.argv[1:] if argv is None else argv
     if "-h" in argv or "--help" in argv:
-        print_help(default_name, specs)
+        print_help(node_class.default_name, node_class.specs)
         return 0
     exit_with_parent()
+    name = node_class.default_name
     try:
-        runtime = module()
-    except RuntimeChoiceError as error:
-        print(f"[{default_name}] {error}", file=sys.stderr)
+        init(["ddpc", *argv], own_signals=True)
+        node = node_class()
+    except (ParameterError, ParameterException) as error:
+        print(f"[{name}] invalid parameter: {error}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
-    runtime.configure_logging()
-    try:
-        node = runtime.build_node(node_class, default_name, specs, argv)
-    except RuntimeChoiceError as error:  # the runtime cannot give what the environment asks (security)
-        print(f"[{default_name}] {error}", file=sys.stderr)
+    except RCLError as error:  # rcl refused the command line, or SROS2 found no keystore or enclave
+        print(f"[{name}] {error}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
-    except _parameter_errors(runtime.NAME) as error:
-        print(f"[{default_name}] invalid parameter: {error}", file=sys.stderr)
-        return EXIT_BAD_PARAMETER
-    context = node.context
-    where = context.namespace if context.namespace not in ("", None) else "/"
-    details = node.describe()
-    context.logger.info(f"started on {runtime.NAME} in namespace {where}" + (f": {details}" if details else ""))
-    executor = runtime.executor(node)
+    node.get_logger().info(f"started on rclpy ({get_rmw_implementation_identifier()}) in namespace "
+                           f"{node.get_namespace()}" + (f": {node.describe()}" if node.describe() else ""))
+    executor = NodeExecutor(node)
     stopped_by = executor.spin_until_interrupted()
-    context.logger.info((f"stopped ({signal.Signals(stopped_by).name})" if stopped_by else "finished")
-                        + f": {node.summary()}")
+    node.get_logger().info((f"stopped ({signal.Signals(stopped_by).name})" if stopped_by else "finished")
+                           + f": {node.summary()}")
     executor.shutdown()
     return 0

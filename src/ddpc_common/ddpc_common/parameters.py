@@ -1,18 +1,17 @@
-"""Node parameters: declared with type, description and valid range, set from the
-ROS 2 command line (``--ros-args -p name:=value``, ``--params-file``) and
-validated the same way on both runtimes.
+"""Node parameters, declared once with type, description, unit and valid range (no middleware): rclpy reads
+them from the ROS 2 command line and params files (ros_parameters.py declares them with descriptors made
+from these), the same specs give ``--help``, docs/parameters.md and the scenario files' checks, and
+:func:`ros_arguments` writes a node's values as the ``-p`` arguments rcl reads back with their types.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import logging
 import math
-import os
 import re
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import yaml
 
@@ -196,8 +195,8 @@ def documented(items) -> list[ParameterSpec]:
 
 
 def nested(values: dict) -> dict:
-    """Dotted parameter names as the nested mappings of a ``ros__parameters`` section (what :func:`_flatten`
-    reads back): ``{"training.duration": 100.0}`` -> ``{"training": {"duration": 100.0}}``."""
+    """Dotted parameter names as the nested mappings of a ``ros__parameters`` section (rcl reads them back
+    dotted): ``{"training.duration": 100.0}`` -> ``{"training": {"duration": 100.0}}``."""
     result: dict = {}
     for name, value in values.items():
         *parents, leaf = name.split(".")
@@ -216,49 +215,6 @@ def deprecated(items) -> list[Renamed]:
 
 def deprecated_names(items) -> set[str]:
     return {item.spec.name for item in items if isinstance(item, Renamed)}
-
-
-@dataclass
-class RosArguments:
-    """What the ROS 2 command line says: parameter overrides, namespace, node name."""
-
-    parameters: dict = field(default_factory=dict)
-    namespace: str = ""
-    node_name: str | None = None
-    params_files: list[str] = field(default_factory=list)
-    # -p rules and params files in command-line order, as rcl applies them: ("param", node, name) or ("file", path)
-    sources: list[tuple] = field(default_factory=list)
-    node_parameters: dict = field(default_factory=dict)  # -p node:name:=value, by node name
-    remaps: dict = field(default_factory=dict)  # topic name -> new name (-r levels:=/my_plant/measurements)
-    enclave: str | None = None  # --enclave (SROS2): honoured by rclpy; the Cyclone runtime has no DDS Security
-
-
-def _plain_number(node) -> bool:
-    """A plain (unquoted) YAML scalar that rcl reads as a double although YAML 1.1 says string (``1e-4``)."""
-    if node.style is not None or node.tag != "tag:yaml.org,2002:str":
-        return False
-    try:
-        float(node.value)
-    except ValueError:
-        return False
-    return True
-
-
-def _yaml_value(text: str):
-    """A -p value as rcl reads it: YAML where a plain scalar is typed by its content (``1e-4`` is a
-    double, as rcl's strtod reads it) and a quoted one is a string (``'1.5'``, ``''``)."""
-    if not text:
-        return ""
-    try:
-        node = yaml.compose(text)
-        value = yaml.safe_load(text)
-    except yaml.YAMLError:
-        return text
-    if node is None:
-        return ""
-    if isinstance(node, yaml.SequenceNode) and isinstance(value, list):
-        return [float(item.value) if _plain_number(item) else v for item, v in zip(node.value, value)]
-    return float(node.value) if _plain_number(node) else value
 
 
 def rcl_text(value) -> str:
@@ -291,182 +247,3 @@ def ros_arguments(parameters: dict) -> list[str]:
     for name, value in parameters.items():
         args += ["-p", f"{name}:={rcl_text(value)}"]
     return args
-
-
-def parse_ros_arguments(argv: list[str]) -> RosArguments:
-    """Parse ``--ros-args [-p n:=v] [-r __ns:=/x] [-r __node:=n] [--params-file f] [--]``."""
-    args = RosArguments()
-    i, in_ros = 0, False
-    while i < len(argv):
-        token = argv[i]
-        if token == "--ros-args":
-            in_ros = True
-        elif token == "--" and in_ros:
-            in_ros = False
-        elif in_ros and token in ("-p", "--param", "-r", "--remap", "--params-file", "-e", "--enclave"):
-            if i + 1 >= len(argv):
-                raise ParameterError(f"{token} needs a value")
-            value = argv[i + 1]
-            i += 1
-            if token in ("-e", "--enclave"):
-                args.enclave = value
-            elif token == "--params-file":
-                args.params_files.append(value)
-                args.sources.append(("file", value))
-            elif ":=" not in value:
-                raise ParameterError(f"{token} {value!r}: expected name:=value")
-            else:
-                name, _, text = value.partition(":=")
-                if token in ("-p", "--param"):
-                    node, _, name = name.rpartition(":")  # rcl's optional node prefix: -p node:name:=value
-                    if node:
-                        args.node_parameters.setdefault(node, {})[name] = _yaml_value(text)
-                    else:
-                        args.parameters[name] = _yaml_value(text)
-                    args.sources.append(("param", node or "/**", name))
-                elif name == "__ns":
-                    args.namespace = text
-                elif name == "__node" or name == "__name":
-                    args.node_name = text
-                elif name.startswith("__") or not name.strip("/") or not text.strip("/"):
-                    raise ParameterError(f"remapping {value!r} is not supported: use __ns:=, __node:= or "
-                                         "topic:=new_topic")
-                else:
-                    args.remaps[name] = text
-        elif in_ros and token.startswith("-"):
-            raise ParameterError(f"unsupported ROS argument {token!r}")
-        i += 1  # arguments outside --ros-args are the executable's own (ros2 run passes none)
-    if args.namespace and not args.namespace.startswith("/"):
-        args.namespace = "/" + args.namespace
-    return args
-
-
-@functools.lru_cache(maxsize=16)
-def _params_yaml(path: str, modified: float):
-    """A params file parsed once per version (a container builds hundreds of nodes from one file)."""
-    with open(path, encoding="utf-8") as handle:
-        return yaml.safe_load(handle) or {}
-
-
-def _sections(content, path: str, prefix: str = ""):
-    """(node name, parameters) of a params file's mapping: nested keys are namespaces, as rcl reads them."""
-    if not isinstance(content, dict):
-        raise ParameterError(f"params file {path}: {prefix or 'the top level'} must be a mapping of node names")
-    for key, value in content.items():
-        if key == "ros__parameters":
-            if not prefix:
-                raise ParameterError(f"params file {path}: 'ros__parameters' needs a node name above it")
-            if value is not None and not isinstance(value, dict):
-                raise ParameterError(f"params file {path}: {prefix}: 'ros__parameters' must be a mapping")
-            yield prefix, _flatten(value or {})
-        else:
-            yield from _sections(value, path, f"{prefix}/{str(key).strip('/')}")
-
-
-def _flatten(parameters: dict, prefix: str = "") -> dict:
-    """Nested parameter mappings as rcl names them: ``a: {b: 1}`` is ``a.b``."""
-    flat = {}
-    for name, value in parameters.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f"{prefix}{name}."))
-        else:
-            flat[f"{prefix}{name}"] = value
-    return flat
-
-
-def node_name_matches(pattern: str, full_name: str) -> bool:
-    """rclpy's rule for a params-file node name: a leading ``/`` is implied, ``/*`` is one namespace part
-    or the name, ``/**`` any number of them (``/**``, ``/**/controller_node``, ``/tank1/*``)."""
-    return _matcher(pattern if pattern.startswith("/") else "/" + pattern).fullmatch(full_name) is not None
-
-
-@functools.lru_cache(maxsize=4096)
-def _matcher(pattern: str) -> re.Pattern:
-    return re.compile(pattern.replace("/*", r"(/\w+)"))
-
-
-@dataclass(frozen=True)
-class _FileIndex:
-    """A params file's sections, by node name (leading ``/``), each at its first appearance in the file."""
-
-    exact: dict  # node name -> (position, {parameter: value}) for names without a wildcard
-    wildcards: tuple  # (position, node name, {parameter: value}) for names with one
-
-
-@functools.lru_cache(maxsize=16)
-def _file_index(path: str, modified: float) -> _FileIndex:
-    """Parsed and indexed once per version of the file: a container of a thousand nodes reads a params file
-    of three thousand sections, and each node then looks up its own in O(1) plus the wildcard sections."""
-    positions: dict[str, int] = {}
-    merged: dict[str, dict] = {}
-    for node, parameters in _sections(_params_yaml(path, modified), path):
-        node = node if node.startswith("/") else "/" + node
-        positions.setdefault(node, len(positions))
-        merged.setdefault(node, {}).update(parameters)
-    exact = {node: (positions[node], values) for node, values in merged.items() if "*" not in node}
-    wildcards = tuple((positions[node], node, values) for node, values in merged.items() if "*" in node)
-    return _FileIndex(exact, wildcards)
-
-
-def _rcl_overrides(args: RosArguments, full_name: str) -> list[tuple[str, object, str]]:
-    """(name, value, where) for ``full_name`` in the order rcl applies them.
-
-    rcl keeps one list of node names across every ``-p`` (node ``/**``, or the ``node:`` prefix) and params
-    file, in the order each name first appears on the command line; a node's parameters are then taken
-    from every matching name in that order, a later one overriding. So ``-p`` overrides a params file's
-    ``/**`` section but not its ``/controller_node`` one (upstream's known order, docs/parameters.md)."""
-    sources = args.sources or ([("file", path) for path in args.params_files]
-                               + [("param", "/**", name) for name in args.parameters]
-                               + [("param", node, name) for node, values in args.node_parameters.items()
-                                  for name in values])
-    first: dict[str, tuple[int, int]] = {}  # matching node name -> (source, position) of its first appearance
-    merged: dict[str, dict] = {}  # matching node name -> {parameter: (value, where)}, in source order
-    for number, source in enumerate(sources):
-        if source[0] == "file":
-            path = source[1]
-            index = _file_index(path, os.path.getmtime(path))
-            found = [(index.exact[full_name][0], full_name, index.exact[full_name][1])] if full_name in index.exact \
-                else []
-            found += [entry for entry in index.wildcards if node_name_matches(entry[1], full_name)]
-            for position, node, values in found:
-                first.setdefault(node, (number, position))
-                merged.setdefault(node, {}).update({name: (value, f"params file {path}") for name, value in values.items()})
-        else:
-            _, node, name = source
-            node = node if node.startswith("/") else "/" + node
-            if node_name_matches(node, full_name):
-                value = args.parameters[name] if node == "/**" else args.node_parameters[source[1]][name]
-                first.setdefault(node, (number, 0))
-                merged.setdefault(node, {})[name] = (value, "-p")
-    result = {}
-    for node in sorted(merged, key=first.__getitem__):
-        result.update(merged[node])
-    return [(name, value, where) for name, (value, where) in result.items()]
-
-
-def resolve_parameters(items, args: RosArguments, full_name: str, logger=LOG) -> dict:
-    """Defaults, then the params files and ``-p`` overrides in rcl's order, each checked against its spec.
-
-    ``items`` are ParameterSpecs, ParameterGroups (declared from the values before them) and Renamed
-    (deprecated names, mapped onto the new ones with a warning). As rcl, a params file may hold parameters
-    the node does not declare (a ``/**`` section shared by several nodes): they are ignored, logged at
-    DEBUG. An unknown ``-p`` is refused (rclpy ignores it silently; a misspelt name would otherwise pass
-    unnoticed)."""
-    items = list(items)
-    overrides = {name: (value, where) for name, value, where in _rcl_overrides(args, full_name)}
-    for name, value in renamed_overrides(items, {k: v for k, (v, _) in overrides.items()}, logger).items():
-        overrides[name] = (value, "a deprecated parameter")
-    values: dict = {}
-    for spec in declared(items, values):
-        if spec.name in overrides:
-            values[spec.name] = spec.coerce(overrides[spec.name][0])
-        else:
-            values[spec.name] = list(spec.default) if spec.kind is list else spec.default
-    old = deprecated_names(items)
-    for name, (_, where) in overrides.items():
-        if name in values or name in old:
-            continue
-        if where == "-p":
-            raise ParameterError(f"unknown parameter '{name}': valid names are {sorted(values)}")
-        LOG.debug("%s: %s sets '%s', which %s does not declare: ignored", full_name, where, name, full_name)
-    return values

@@ -20,22 +20,12 @@ MODE = ParameterSpec("mode", "lockstep", "Timing: lockstep (each sample complete
                      choices=("lockstep", "realtime"))
 SAMPLES = ParameterSpec("samples", 0, "Stop after this many samples (0: run until stopped)", 0, 2**31)
 HEALTH_PERIOD = ParameterSpec(
-    "health_period", 1.0, "The node's status goes to /diagnostics at most this often, and at once when its level "
-    "changes (0: never); a fleet of a thousand nodes per process pays about 0.15 ms of CPU per status", 0.0, 3600.0,
-    unit="s")
-PARAMETER_CLIENTS = ParameterSpec(
-    "parameter_clients", "*",
-    "ROS nodes that may call this node's parameter services (ros2 param, ddpc param) on the Cyclone runtime: "
-    "names relative to this node's namespace or absolute (ros2 param runs as /_ros2cli_<pid>), fnmatch "
-    "patterns, comma-separated; '*' for anyone on the domain, as ROS 2 without SROS2")
-PARAMETER_SERVICES = ParameterSpec(
-    "parameter_services", True, "Offer the ROS 2 parameter services (ros2 param list/get/set/describe) and "
-    "announce changes on /parameter_events; a fleet of a thousand loops per process turns them off (12 DDS "
-    "endpoints per node on the Cyclone runtime)")
+    "health_period", 1.0, "The node's status goes to /diagnostics every this many seconds, also while it waits "
+    "(then saying for what, and since when), and at once when its level changes (0: never)", 0.0, 3600.0, unit="s")
 OPERATIONS = ParameterSpec(
     "operations", "", "A scenario's timed operator actions for this node, JSON: [{\"at\": s, \"set\": {name: "
     "value}}] ('' : none), applied at the first sample at or after each time (README, \"Operating the loop\")")
-LIVE = [PARAMETER_CLIENTS, PARAMETER_SERVICES, OPERATIONS]  # every node that has live settings declares these
+LIVE = [OPERATIONS]  # every node that has live settings declares these
 MAX_AHEAD = ParameterSpec("max_ahead", 1000, "Reject samples more than this ahead of the one expected", 1, 10**9)
 
 OUTPUTS = ParameterSpec("outputs", 3, "r, measured outputs on the levels topic (the paper: 3 tanks)", 1, 1000)

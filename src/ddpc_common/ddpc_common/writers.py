@@ -5,16 +5,13 @@ A well-formed message from the wrong writer (a second controller, an operator's
 node names, per subscribed topic, the ROS nodes it expects to write it
 (parameters ``levels_writers``, ``flows_writers``, ``weights_writers``: node
 names relative to the node's namespace or absolute, fnmatch patterns, comma
-separated, ``*`` for anyone), and the runtime says who wrote each message:
-
-* Cyclone runtime: the DDS writer's GUID from the sample's publication handle,
-  and the ROS node that owns it from ``ros_discovery_info`` (what rmw
-  publishes and what our own runtime publishes). A writer that belongs to no
-  ROS node (a bare DDS program) is unexpected.
-* rclpy: ``MessageInfo`` carries the source timestamp but not the writer, so
-  messages cannot be attributed one by one; the node still sees, from the ROS
-  graph, every writer on its topics and reports the unexpected ones, and
-  SROS2 access control (docs/security.md) is what refuses them.
+separated, ``*`` for anyone), and the node learns who wrote each message: the
+writer's gid comes with every message (attributed.py), and the ROS graph
+(``get_publishers_info_by_topic``) names the ROS node that owns it. A writer
+that belongs to no ROS node (a bare DDS program) is unexpected. A container's
+nodes, whose messages come without their writer, still see every writer on
+their topics in the graph: an unexpected one there puts them into their safe
+action. SROS2 access control (docs/security.md) refuses such writers first.
 
 Nothing here imports middleware.
 """
@@ -43,7 +40,7 @@ class Writer:
 class MessageSource:
     """What the runtime knows of the message being delivered: its writer and its source timestamp."""
 
-    writer: Writer | None = None  # None: the runtime cannot tell (rclpy)
+    writer: Writer | None = None  # None: not known (a container's node, or a writer the graph names only later)
     stamp: float | None = None  # s since the epoch, when the writer wrote it; None: unknown
 
 

@@ -34,8 +34,12 @@ class ControllerNode(DdpcNode):
     controller holds the flows the plant last applied, then resumes the law.
     """
 
-    def __init__(self, context):
-        super().__init__(context)
+    default_name = "controller_node"
+    specs = PARAMETERS
+    health_kind = "controller"
+
+    def __init__(self, node_name: str | None = None, **options):
+        super().__init__(node_name, **options)
         p = self.parameters
         with configuration(ControllerParameterError, NetworkShapeError):
             self.dims = NetworkDimensions(p["outputs"], p["inputs"], p["output_lags"], p["input_lags"])
@@ -49,18 +53,23 @@ class ControllerNode(DdpcNode):
         self.weights: dict[int, contract.ArrayMessage] = {}
         self.last_output = None  # (sample, time, ControlResult) last published
         self.levels_topic, self.flows_topic = signal_topics(p)
-        self.publish_flows = context.publisher(self.flows_topic)
-        self.publish_reference = context.publisher(contract.REFERENCE)
-        self.publish_diagnostics = context.publisher(contract.CONTROLLER_DIAGNOSTICS)
-        context.subscription(self.levels_topic, self.on_levels)
-        context.subscription(contract.WEIGHTS, self.on_weights)
-        context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
-        context.subscription(contract.SETPOINT, self.on_setpoint)
+        self.publish_flows = self.array_publisher(self.flows_topic)
+        self.publish_reference = self.array_publisher(contract.REFERENCE)
+        self.publish_diagnostics = self.array_publisher(contract.CONTROLLER_DIAGNOSTICS)
+        self.array_subscription(self.levels_topic, self.on_levels)
+        self.array_subscription(contract.WEIGHTS, self.on_weights)
+        self.array_subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
+        self.array_subscription(contract.SETPOINT, self.on_setpoint)
         self.guard_writers({self.levels_topic: p["levels_writers"], contract.PLANT_DIAGNOSTICS: p["levels_writers"],
                             contract.WEIGHTS: p["weights_writers"], contract.SETPOINT: p["setpoint_writers"]})
         self.stamps: dict[tuple[str, int], float | None] = {}  # (topic, sample) -> when it was written, s
         self.processed = {"levels": RecentValues(), "weights": RecentValues()}  # what was acted on, by sample
         self.serve_live_parameters(PARAMETERS, self._check_change, (ControllerParameterError,))
+        self.start_health_timer()
+
+    def awaited(self) -> str:
+        """The levels of the next sample, or, once they are in, its weights."""
+        return "weights" if self.next_sample in self.levels else "levels"
 
     def _check_change(self, changes: dict) -> None:
         """A live change as a whole: the settings it gives and the law built from them must be valid, and the
@@ -128,7 +137,7 @@ class ControllerNode(DdpcNode):
         if self._accept(self.weights, self.receive(contract.WEIGHTS, dims, data_offset, data, shape), "weights"):
             if self.stale:
                 self.stale = False
-                self.context.logger.info("weights are back: watchdog released")
+                self.get_logger().info("weights are back: watchdog released")
             self._process()
 
     def setpoint_limits(self) -> tuple[np.ndarray, np.ndarray]:
@@ -159,7 +168,7 @@ class ControllerNode(DdpcNode):
         effective = max(message.sample, self.next_sample)
         self.controller.set_reference(effective * self.parameters["sample_time"], message.values)
         late = f" (asked from sample {message.sample}, already past: at once)" if effective > message.sample else ""
-        self.context.logger.info(f"setpoint {values} in force from sample {effective}{late}")
+        self.get_logger().info(f"setpoint {values} in force from sample {effective}{late}")
 
     def on_plant_diagnostics(self, dims, data_offset, data) -> None:
         fields = len(contract.plant_fields(self.dims.outputs, self.dims.inputs))
@@ -208,7 +217,7 @@ class ControllerNode(DdpcNode):
         """Safe action for sample k (weights too old)."""
         if not self.stale:
             self.stale = True
-            self.context.logger.warning(f"sample {k}: no weights for {self.parameters['watchdog_samples']} samples: "
+            self.get_logger().warning(f"sample {k}: no weights for {self.parameters['watchdog_samples']} samples: "
                                         "watchdog engaged (hold, or pumps off near H_max)")
         self._safe_action(k, "watchdog", "weights stale")
 
@@ -237,7 +246,7 @@ class ControllerNode(DdpcNode):
     def _finished(self) -> bool:
         samples = self.parameters["samples"]
         if samples and self.next_sample >= samples:
-            self.context.shutdown()
+            self.finish()
             return True
         return False
 
@@ -258,12 +267,12 @@ class ControllerNode(DdpcNode):
         if mode != "auto":  # a loop out of auto is what an operator's overview shows first
             problems.append((health.WARN, f"control_mode {mode}: " + ("the operator's flows" if mode == "manual"
                                                                       else "the last flows frozen")))
-        self.publish_health(time_s, "controller", (*contract.CONTROLLER_FIELDS, "control_mode"), (*values, mode),
+        self.report_health("controller", (*contract.CONTROLLER_FIELDS, "control_mode"), (*values, mode),
                             problems)
 
 
 def main(args=None):
-    return run_node(ControllerNode, "controller_node", PARAMETERS, args)
+    return run_node(ControllerNode, args)
 
 
 if __name__ == "__main__":

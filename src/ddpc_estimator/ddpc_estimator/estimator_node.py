@@ -32,8 +32,12 @@ from .network import NetworkDimensions
 
 
 class EstimatorNode(DdpcNode):
-    def __init__(self, context):
-        super().__init__(context)
+    default_name = "estimator_node"
+    specs = PARAMETERS
+    health_kind = "estimator"
+
+    def __init__(self, node_name: str | None = None, **options):
+        super().__init__(node_name, **options)
         p = self.parameters
         with configuration(EstimatorParameterError, NetworkShapeError):
             self.dims = NetworkDimensions(p["outputs"], p["inputs"], p["output_lags"], p["input_lags"])
@@ -48,16 +52,21 @@ class EstimatorNode(DdpcNode):
         self.used_flows = RecentValues()  # the flows put into the regressor, by sample
         self.used_levels = RecentValues()  # the levels processed, by sample
         self.last_output = None  # (sample, time, EstimatorStep) last published
-        self.publish_weights = context.publisher(contract.WEIGHTS)
-        self.publish_diagnostics = context.publisher(contract.ESTIMATOR_DIAGNOSTICS)
+        self.publish_weights = self.array_publisher(contract.WEIGHTS)
+        self.publish_diagnostics = self.array_publisher(contract.ESTIMATOR_DIAGNOSTICS)
         if p["checkpoint"] and os.path.exists(p["checkpoint"]):
             with configuration(EstimatorParameterError, NetworkShapeError):
                 self._restore(p["checkpoint"])
         self.levels_topic, self.flows_topic = signal_topics(p)
-        context.subscription(self.levels_topic, self.on_levels)
-        context.subscription(self.flows_topic, self.on_flows)
+        self.array_subscription(self.levels_topic, self.on_levels)
+        self.array_subscription(self.flows_topic, self.on_flows)
         self.guard_writers({self.levels_topic: p["levels_writers"], self.flows_topic: p["flows_writers"]})
         self.serve_live_parameters(PARAMETERS, self._check_change, (EstimatorParameterError,))
+        self.start_health_timer()
+
+    def awaited(self) -> str:
+        """The levels of the next sample, or, once they are in, the flows of the one before."""
+        return "flows" if self.next_sample in self.levels else "levels"
 
     def _check_change(self, changes: dict) -> None:
         """A live change as a whole (alpha, beta, adapt): the filter settings it gives must be valid."""
@@ -66,8 +75,8 @@ class EstimatorNode(DdpcNode):
     def _apply_changes(self, k: int, time_s: float) -> None:
         for changes, _, _ in self.due_changes(k, time_s):
             if self.estimator.apply_changes(changes):
-                self.context.logger.info(f"sample {k}: the model restarts from x_0 and P_0 (reset_model)")
-                self.context.set_parameters({"reset_model": False}, "the estimator, after the reset")
+                self.get_logger().info(f"sample {k}: the model restarts from x_0 and P_0 (reset_model)")
+                self.set_live_parameters({"reset_model": False}, "the estimator, after the reset")
 
     def describe(self) -> str:
         p = self.parameters
@@ -95,7 +104,7 @@ class EstimatorNode(DdpcNode):
         self.next_sample = int(state["next_sample"][0])
         self.last_flows = state["last_flows"] if state["last_flows"].size else None
         self.resync_needed = True  # samples were probably missed while we were down
-        self.context.logger.info(f"resumed from checkpoint {path} at sample {self.next_sample}")
+        self.get_logger().info(f"resumed from checkpoint {path} at sample {self.next_sample}")
 
     def _save(self, path: str) -> None:
         state = self.estimator.state()
@@ -215,7 +224,7 @@ class EstimatorNode(DdpcNode):
             del self.levels[old]
         previous = self._flows_for(sample - 1) if sample - 1 in self.flows else self.last_flows
         if self.next_sample > 0 or self.resync_needed:
-            self.context.logger.warning(f"samples {self.next_sample}..{sample - 1} missed: re-synchronizing, "
+            self.get_logger().warning(f"samples {self.next_sample}..{sample - 1} missed: re-synchronizing, "
                                         f"updates resume after {max(self.dims.output_lags, self.dims.input_lags)} samples")
         self.resync_needed = False
         self.estimator.resync(message.values, previous)
@@ -236,7 +245,7 @@ class EstimatorNode(DdpcNode):
         if path and self.next_sample % self.parameters["checkpoint_every"] == 0:
             self._save(path)
         if self._done(self.next_sample):
-            self.context.shutdown()
+            self.finish()
             return True
         return False
 
@@ -246,11 +255,11 @@ class EstimatorNode(DdpcNode):
                   float(self.estimator.warmup), float(self.changes_applied), *self.rejected_counts()]
         self.publish_diagnostics(sample, time_s, values)
         problems = [(health.WARN, "warming up: the regressor refills after a gap")] if self.estimator.warmup else []
-        self.publish_health(time_s, "estimator", contract.estimator_fields(self.dims.outputs), values, problems)
+        self.report_health("estimator", contract.estimator_fields(self.dims.outputs), values, problems)
 
 
 def main(args=None):
-    return run_node(EstimatorNode, "estimator_node", PARAMETERS, args)
+    return run_node(EstimatorNode, args)
 
 
 if __name__ == "__main__":

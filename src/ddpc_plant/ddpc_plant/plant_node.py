@@ -25,7 +25,8 @@ from .plant_parameters import PARAMETERS, plant_from_parameters
 
 
 class SimulatedPlantNode(DdpcNode):
-    """A simulated plant on the ddpc topics. A subclass names ``make_plant(parameters)``, which builds
+    """A simulated plant on the ddpc topics. A subclass names its ``default_name`` and parameter ``specs``, and
+    ``make_plant(parameters)``, which builds
     the pure model (``levels``, and ``make_step(flows)`` returning a
     :class:`~ddpc_plant.three_tank.PlantStep`), the model's own validation ``errors`` (exit status 2),
     ``inputs`` (m) and a ``label`` for the log."""
@@ -37,8 +38,10 @@ class SimulatedPlantNode(DdpcNode):
     def label(self) -> str:
         return "plant"
 
-    def __init__(self, context):
-        super().__init__(context)
+    health_kind = "plant"
+
+    def __init__(self, node_name: str | None = None, **options):
+        super().__init__(node_name, **options)
         p = self.parameters
         with configuration(*self.errors, PlantParameterError):
             self.plant = self.make_plant(p)
@@ -56,15 +59,20 @@ class SimulatedPlantNode(DdpcNode):
         self.measured = self.events.measure(0.0)  # what the sensors report for the current sample (once each)
         self._matched_at: float | None = None
         self.levels_topic, self.flows_topic = signal_topics(p)
-        self.publish_levels = context.publisher(self.levels_topic)
-        self.publish_diagnostics = context.publisher(contract.PLANT_DIAGNOSTICS)
-        context.subscription(self.flows_topic, self.on_flows)
+        self.publish_levels = self.array_publisher(self.levels_topic)
+        self.publish_diagnostics = self.array_publisher(contract.PLANT_DIAGNOSTICS)
+        self.array_subscription(self.flows_topic, self.on_flows)
         if p["mode"] == "lockstep":
-            context.timer(0.02, self.on_lockstep_timer)
+            self.sample_timer(0.02, self.on_lockstep_timer)
         else:
             period = p["sample_time"] / p["rate"]
-            context.timer(period, self.on_realtime_timer, phase=p["phase"] * period)
+            self.sample_timer(period, self.on_realtime_timer, phase=p["phase"] * period)
         self.guard_writers({self.flows_topic: p["flows_writers"]})
+        self.start_health_timer()
+
+    def awaited(self) -> str:
+        """Its readers before the start; then, in lockstep, the flows of the sample."""
+        return "flows" if self.started else "readers of levels"
 
     def describe(self) -> str:
         p = self.parameters
@@ -80,7 +88,7 @@ class SimulatedPlantNode(DdpcNode):
 
     def _ready(self) -> bool:
         """True once enough readers matched and start_delay has passed since (checked on the timer)."""
-        if self.context.subscriber_count(self.levels_topic) < self.parameters["wait_for_subscribers"]:
+        if self.subscriber_count(self.levels_topic) < self.parameters["wait_for_subscribers"]:
             self._matched_at = None
             return False
         if self._matched_at is None:
@@ -128,13 +136,13 @@ class SimulatedPlantNode(DdpcNode):
             problems.append((health.WARN, f"tank(s) {[i + 1 for i in step.empty]} empty"))
         if timing[0] > 0:
             problems.append((health.WARN, f"flows {timing[0]:g} sample(s) late: the last ones held"))
-        self.publish_health(self.time, "plant", contract.plant_fields(self.outputs, self.inputs), values, problems)
+        self.report_health("plant", contract.plant_fields(self.outputs, self.inputs), values, problems)
         self.sample += 1
         self.measured = self.events.measure(self.time)
         samples = self.parameters["samples"]
         self._send()  # the measurement of the new sample (the last one closes the run)
         if samples and self.sample >= samples:
-            self.context.shutdown()
+            self.finish()
 
     def on_flows(self, dims, data_offset, data) -> None:
         message = self.receive(self.flows_topic, dims, data_offset, data, (self.inputs,))
@@ -206,6 +214,8 @@ class SimulatedPlantNode(DdpcNode):
 class PlantNode(SimulatedPlantNode):
     """The three tanks of section 4 (eqs. 33-39)."""
 
+    default_name = "plant_node"
+    specs = PARAMETERS
     errors = (PlantParameterError,)
     make_plant = staticmethod(plant_from_parameters)
 
@@ -214,7 +224,7 @@ class PlantNode(SimulatedPlantNode):
 
 
 def main(args=None):
-    return run_node(PlantNode, "plant_node", PARAMETERS, args)
+    return run_node(PlantNode, args)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ from .quadruple_tank_parameters import PARAMETERS, plant_from_parameters
 
 
 class QuadrupleTankNode(SimulatedPlantNode):
+    default_name = "quadruple_tank_node"
+    specs = PARAMETERS
     errors = (QuadrupleTankError,)
     make_plant = staticmethod(plant_from_parameters)
 
@@ -23,7 +25,7 @@ class QuadrupleTankNode(SimulatedPlantNode):
 
 
 def main(args=None):
-    return run_node(QuadrupleTankNode, "quadruple_tank_node", PARAMETERS, args)
+    return run_node(QuadrupleTankNode, args)
 
 
 if __name__ == "__main__":

@@ -22,33 +22,38 @@ class CollectorNode(DdpcNode):
     the others are counted in ``foreign`` (per topic).
     """
 
-    def __init__(self, context, samples: int, hold_plant: bool = False, shapes: dict | None = None,
-                 writers: dict | None = None):
+    default_name = "collector"
+
+    def __init__(self, node_name: str | None, namespace: str, samples: int, hold_plant: bool = False,
+                 shapes: dict | None = None, writers: dict | None = None, attributed: bool = True):
         """``writers``: topic -> the nodes trusted for it, over ``ROLE_WRITERS`` (a user's plant: its name)."""
-        super().__init__(context)
+        super().__init__(node_name, namespace=namespace, attributed=attributed)
         self.store = SampleStore(samples)
         self.shapes = dict(shapes or {})  # topic -> payload shape of the run (others are rejected); {}: any
         self.received = 0  # every message taken from the readers, valid or not
-        self.roles = WriterPolicy(context.namespace, {**ROLE_WRITERS, **(writers or {})})
+        self.roles = WriterPolicy(self.get_namespace(), {**ROLE_WRITERS, **(writers or {})})
         self.foreign: dict[str, int] = {}  # topic -> valid messages from writers other than the topic's node
         self.levels_subscribed = False
         for spec in contract.ALL_TOPICS:
             if spec is not contract.LEVELS:
                 self._subscribe(spec)
         if hold_plant:
-            context.timer(0.05, self._release_plant)
+            self.create_timer(0.05, self._release_plant)
         else:
             self._subscribe(contract.LEVELS)
 
     def _subscribe(self, spec) -> None:
-        self.context.subscription(spec, lambda dims, off, data: self.on_message(spec, dims, off, data),
-                                  keep_all=True)
+        self.array_subscription(spec, lambda dims, off, data: self.on_message(spec, dims, off, data), keep_all=True)
         self.levels_subscribed = self.levels_subscribed or spec is contract.LEVELS
 
     def without_publisher(self) -> list[str]:
         """The topics (other than levels) on which no publisher has been found yet."""
         return [spec.name for spec in contract.ALL_TOPICS if spec is not contract.LEVELS
-                and spec not in contract.OPTIONAL_TOPICS and self.context.publisher_count(spec) == 0]
+                and spec not in contract.OPTIONAL_TOPICS and self._writers_found(spec) == 0]
+
+    def _writers_found(self, spec) -> int:
+        return self.publisher_count(spec) if spec.name in self._subscriptions_by_topic else \
+            self.count_publishers(spec.name)
 
     def _release_plant(self) -> None:
         if not self.levels_subscribed and not self.without_publisher():

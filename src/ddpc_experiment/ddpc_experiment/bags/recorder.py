@@ -3,17 +3,20 @@ the audit trail of every parameter change (issue 17)."""
 
 from __future__ import annotations
 
+from ddpc_common.node_base import parameter_events_subscription
 from ddpc_experiment.bags.bag import PARAMETER_EVENTS, BagWriter
 from ddpc_experiment.bags.collector import CollectorNode
 
 
 class RecorderNode(CollectorNode):
-    def __init__(self, context, samples: int, bag: BagWriter, hold_plant: bool = False, shapes: dict | None = None,
-                 writers: dict | None = None):
+    default_name = "ddpc_recorder"
+
+    def __init__(self, node_name: str | None, namespace: str, samples: int, bag: BagWriter, hold_plant: bool = False,
+                 shapes: dict | None = None, writers: dict | None = None, attributed: bool = True):
         self.bag = bag
         self.last_time = 0.0  # s, the newest levels sample seen: where a parameter event goes on the bag's clock
-        super().__init__(context, samples, hold_plant, shapes, writers)
-        context.parameter_events(self.on_parameter_event)
+        super().__init__(node_name, namespace, samples, hold_plant, shapes, writers, attributed)
+        parameter_events_subscription(self, self.on_parameter_event)
 
     def on_raw(self, topic, dims, data_offset, data, message) -> None:
         if topic == "levels":

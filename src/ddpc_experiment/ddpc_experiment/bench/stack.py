@@ -16,9 +16,9 @@ import numpy as np
 import psutil
 
 from ddpc_common import contract
-from ddpc_common.node_base import ContextNode
-from ddpc_common.runtime.cyclone_participant import to_dds
-from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.node_base import DdpcNode
+from ddpc_common.ros import NodeExecutor
+from ddpc_experiment.bags.bag import serialize
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.stack.in_process import run_stack_in_process
@@ -127,16 +127,15 @@ def memory_soak(samples: int, rate: float) -> dict:
 ECHO = r"""
 import sys
 from ddpc_common import contract
-from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
-from ddpc_common.node_base import ContextNode
-ns = sys.argv[1]
+from ddpc_common.node_base import DdpcNode
+from ddpc_common.ros import NodeExecutor
 ping = contract.TopicSpec("bench_ping", ("x",), "1")
 pong = contract.TopicSpec("bench_pong", ("x",), "1")
-ctx = CycloneNodeContext("echo", ns, {})
-send = ctx.publisher(pong)
-ctx.subscription(ping, lambda dims, off, data: send(int(data[0]), data[1], data[off:]))
+node = DdpcNode("echo", namespace=sys.argv[1])
+send = node.array_publisher(pong)
+node.array_subscription(ping, lambda dims, off, data: send(int(data[0]), data[1], data[off:]))
 print("ready", flush=True)
-CycloneExecutor(ContextNode(ctx)).spin()
+NodeExecutor(node).spin()
 """
 
 UDP_ECHO = r"""
@@ -153,21 +152,23 @@ while True:
 
 
 def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
-    """Round trip of one weights-sized sample through DDS on loopback against raw UDP, both in Python."""
+    """Round trip of one weights-sized sample between two rclpy nodes in two processes (EventsExecutor, the
+    nodes' own publish and attributed take) on loopback, against raw UDP, both in Python; and the CPU time
+    of the pinging process per round trip."""
     namespace = f"/lat{os.getpid()}"
     ping = contract.TopicSpec("bench_ping", ("x",), "1")
     pong = contract.TopicSpec("bench_pong", ("x",), "1")
     echo = subprocess.Popen([sys.executable, "-c", ECHO, namespace], stdout=subprocess.PIPE, text=True)
     try:
         assert echo.stdout.readline().strip() == "ready"
-        context = CycloneNodeContext("pinger", namespace, {})
-        send = context.publisher(ping)
+        node = DdpcNode("pinger", namespace=namespace)
+        send = node.array_publisher(ping)
         got = []
-        context.subscription(pong, lambda dims, off, data: got.append(int(data[0])))
-        executor = CycloneExecutor(ContextNode(context))
+        node.array_subscription(pong, lambda dims, off, data: got.append(int(data[0])))
+        executor = NodeExecutor(node)
         values = np.zeros(payload)
         deadline = time.monotonic() + 30
-        while context.subscriber_count(ping) < 1 and time.monotonic() < deadline:
+        while node.subscriber_count(ping) < 1 and time.monotonic() < deadline:
             executor.spin_once(0.05)
         warm = 0
         while not got and time.monotonic() < deadline:  # the echo's writer must match us too
@@ -175,6 +176,7 @@ def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
             warm += 1
             executor.spin_once(0.05)
         dds = []
+        cpu = time.process_time()
         for k in range(round_trips):
             index = 10**6 + k
             start = time.perf_counter()
@@ -182,11 +184,12 @@ def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
             while not got or got[-1] != index:
                 executor.spin_once(0.01)
             dds.append(time.perf_counter() - start)
+        cpu = (time.process_time() - cpu) / round_trips
     finally:
         echo.kill()
         echo.wait()
     executor.shutdown()
-    size = len(to_dds(*contract.encode(ping, 0, 0.0, values)).serialize())
+    size = len(serialize(*contract.encode(ping, 0, 0.0, values)))
     udp_echo = subprocess.Popen([sys.executable, "-c", UDP_ECHO], stdout=subprocess.PIPE, text=True)
     try:
         port = int(udp_echo.stdout.readline())
@@ -205,7 +208,7 @@ def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
     from ddpc_experiment.bench.core import stats
 
     dds_stats, udp_stats = stats(dds), stats(udp)
-    return {"payload_bytes": size, "dds": dds_stats, "udp": udp_stats,
+    return {"payload_bytes": size, "dds": dds_stats, "udp": udp_stats, "pinger_cpu_us": 1e6 * cpu,
             "ratio_median": dds_stats["median_us"] / udp_stats["median_us"]}
 
 

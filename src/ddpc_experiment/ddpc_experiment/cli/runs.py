@@ -147,7 +147,7 @@ def cmd_record(args) -> int:
     """A standalone recorder: SIGTERM and Ctrl-C close the bag cleanly."""
     import signal
 
-    from ddpc_common import runtime
+    from ddpc_common.ros import NodeExecutor, init
     from ddpc_experiment.bags.bag import BagWriter
     from ddpc_experiment.bags.recorder import RecorderNode
     from ddpc_experiment.loop.scenario_file import load_scenario, scenario_to_yaml
@@ -162,9 +162,10 @@ def cmd_record(args) -> int:
     except FileExistsError as error:
         print(f"{prog()} record: {error}", file=sys.stderr)
         return 1
-    executor = runtime.executor()
+    init(own_signals=True)  # SIGINT and SIGTERM stop the loop below, with the context still valid for the drain
+    executor = NodeExecutor()
     plant = {"levels": args.levels_writers, "plant/diagnostics": args.levels_writers} if args.levels_writers else None
-    recorder = RecorderNode(runtime.node_context("ddpc_recorder", args.namespace), args.samples, bag, writers=plant)
+    recorder = RecorderNode(None, args.namespace, args.samples, bag, writers=plant)
     executor.add_node(recorder)
     print(f"recording into {args.bag}", flush=True)
     try:

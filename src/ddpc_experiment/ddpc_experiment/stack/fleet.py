@@ -29,9 +29,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ddpc_common import contract, runtime
+from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode
 from ddpc_common.parameters import nested
+from ddpc_common.ros import NodeExecutor
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.loop.metrics import compute_metrics
@@ -68,8 +69,10 @@ class LoopStats:
 class LoopMonitor(DdpcNode):
     """The diagnostics of one loop (plant, estimator, controller), counted into :class:`LoopStats`."""
 
-    def __init__(self, context, stats: LoopStats, outputs: int, inputs: int):
-        super().__init__(context)
+    default_name = "ddpc_fleet_monitor"
+
+    def __init__(self, namespace: str, stats: LoopStats, outputs: int, inputs: int):
+        super().__init__(namespace=namespace, attributed=False)
         self.stats = stats
         fields = contract.plant_fields(outputs, inputs)
         self._age, self._latency = fields.index("flows_age"), fields.index("latency")
@@ -78,9 +81,9 @@ class LoopMonitor(DdpcNode):
         self._resets = self._estimator.index("resets")
         self._fallback = contract.CONTROLLER_FIELDS.index("fallback")
         self._watchdog = contract.CONTROLLER_FIELDS.index("watchdog")
-        context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant)
-        context.subscription(contract.ESTIMATOR_DIAGNOSTICS, self.on_estimator)
-        context.subscription(contract.CONTROLLER_DIAGNOSTICS, self.on_controller)
+        self.array_subscription(contract.PLANT_DIAGNOSTICS, self.on_plant)
+        self.array_subscription(contract.ESTIMATOR_DIAGNOSTICS, self.on_estimator)
+        self.array_subscription(contract.CONTROLLER_DIAGNOSTICS, self.on_controller)
 
     def on_plant(self, dims, offset, data) -> None:
         message = self.receive(contract.PLANT_DIAGNOSTICS, dims, offset, data, (self._plant_size,))
@@ -231,16 +234,16 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             command = [*(prefixes or {}).get(kind, ()), sys.executable, "-m",
                        "ddpc_experiment.stack.container", *names, "--ros-args", "--params-file", str(params_file)]
             pool.append(Worker(kind, names, [int(i) for i in chunk], command, out / f"{kind}{number}.log"))
-    env = node_environment(runtime.runtime_name())
+    env = node_environment()
     stats = [LoopStats(namespace) for namespace in spaces]
-    monitors = [LoopMonitor(runtime.node_context("ddpc_fleet_monitor", namespace), stat, base.dims.outputs,
-                            base.dims.inputs) for namespace, stat in zip(spaces, stats)]
+    monitors = [LoopMonitor(namespace, stat, base.dims.outputs, base.dims.inputs)
+                for namespace, stat in zip(spaces, stats)]
     recorders = {}
     for index in sorted(recorded):
         bag = BagWriter(out / f"bag_loop{index:04d}", spaces[index], scenario_to_yaml(scenarios[index]))
-        recorders[index] = RecorderNode(runtime.node_context("ddpc_recorder", spaces[index]), samples, bag,
-                                        hold_plant=True, shapes=topic_shapes(scenarios[index]))
-    executor = runtime.executor(*monitors, *recorders.values())
+        recorders[index] = RecorderNode(None, spaces[index], samples, bag, hold_plant=True,
+                                        shapes=topic_shapes(scenarios[index]), attributed=False)
+    executor = NodeExecutor(*monitors, *recorders.values(), events=True)
     start = time.monotonic()
     cpu_done, peak = 0.0, 0.0
     steady = None  # (cpu s, loop-samples) when the last loop took its first sample

@@ -1,7 +1,7 @@
 """Plant, estimator and controller nodes and a collector, spun by one executor in this process.
 
-The node stack over DDS without extra processes, on the current runtime
-(rclpy or Cyclone DDS): what the tests and the "one process" benchmark run.
+The node stack over DDS without extra processes, on one executor: what the tests and the "one process"
+benchmark run.
 """
 
 from __future__ import annotations
@@ -9,21 +9,17 @@ from __future__ import annotations
 import time
 
 from ddpc_quadruple_tank.quadruple_tank_node import QuadrupleTankNode
-from ddpc_quadruple_tank.quadruple_tank_parameters import PARAMETERS as QUADRUPLE_PARAMETERS
 
-from ddpc_common import runtime
+from ddpc_common.ros import NodeExecutor
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_experiment.bags.collector import CollectorNode
 from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
 from ddpc_experiment.loop.scenario import plant_model
 from ddpc_plant.plant_node import PlantNode
-from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
 
-NODES = ((EstimatorNode, ESTIMATOR_PARAMETERS, "estimator"), (ControllerNode, CONTROLLER_PARAMETERS, "controller"))
-PLANTS = {"three_tank": (PlantNode, PLANT_PARAMETERS), "quadruple_tank": (QuadrupleTankNode, QUADRUPLE_PARAMETERS)}
+NODES = ((EstimatorNode, "estimator"), (ControllerNode, "controller"))
+PLANTS = {"three_tank": PlantNode, "quadruple_tank": QuadrupleTankNode}
 
 
 def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode: str = "lockstep", rate: float = 1.0,
@@ -36,13 +32,11 @@ def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode:
     """
     params = node_parameters(scenario, mode, rate)
     params["plant"]["wait_for_subscribers"] = 3 + extra_readers  # estimator, controller, collector, others
-    executor = runtime.executor()
-    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples,
-                              shapes=topic_shapes(scenario))
+    executor = NodeExecutor()
+    collector = CollectorNode("collector", namespace, scenario.samples, shapes=topic_shapes(scenario))
     executor.add_node(collector)
-    plant_class, plant_specs = PLANTS[plant_model(scenario.plant)]
-    nodes = [node_class(runtime.node_context(f"{key}_node", namespace, specs, params[key]))
-             for node_class, specs, key in ((plant_class, plant_specs, "plant"), *NODES)]
+    nodes = [node_class(f"{key}_node", namespace=namespace, values=params[key])
+             for node_class, key in ((PLANTS[plant_model(scenario.plant)], "plant"), *NODES)]
     for node in nodes:
         executor.add_node(node)
     deadline = time.monotonic() + timeout
@@ -52,7 +46,7 @@ def run_stack_in_process(scenario, namespace: str, timeout: float = 120.0, mode:
         if between is not None:
             between(executor, by_role)
     for node in nodes:
-        if not node.context.done:
-            node.context.shutdown()  # every reader, here or elsewhere (a recorder), has acknowledged
+        if not node.done:
+            node.finish()  # every reader, here or elsewhere (a recorder), has acknowledged
     executor.shutdown()  # the collector keeps what it stored
     return collector

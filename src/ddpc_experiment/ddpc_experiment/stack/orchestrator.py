@@ -1,13 +1,13 @@
 """``ddpc.py run``: the paper experiment through the node stack.
 
-Starts plant, estimator and controller as separate processes on the current
-runtime (``ros2 run`` when it is rclpy and ROS 2 is sourced, otherwise the same
-executables as modules of this interpreter), records every topic into a bag
-from this process on the same runtime, waits for the scenario to finish,
-stops every process, and returns the live metrics.
+Starts plant, estimator and controller as separate processes (``ros2 run`` when
+ROS 2 is sourced, otherwise the same executables as modules of this
+interpreter), records every topic into a bag from this process, waits for the
+scenario to finish, stops every process, and returns the live metrics.
 
 The nodes inherit ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user
-set it (Jazzy's own default, SUBNET, multicasts on every interface).
+set a range (ddpc_common.dds: Jazzy's own default, SUBNET, multicasts on every
+interface).
 """
 
 from __future__ import annotations
@@ -19,8 +19,9 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from ddpc_common import runtime
+from ddpc_common.dds import apply_loopback_defaults
 from ddpc_common.parameters import ros_arguments
+from ddpc_common.ros import NodeExecutor
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.incidents import guard_report
 from ddpc_experiment.bags.recorder import RecorderNode
@@ -45,9 +46,9 @@ class RunResult:
     failed: bool = False  # an intruder or a conflict was seen: the run's command exits non-zero
 
 
-def node_command(package: str, executable: str, arguments: list[str], runtime_name: str) -> list[str]:
-    """``ros2 run`` on rclpy with ROS 2 sourced, else the module on this interpreter."""
-    if runtime_name == "rclpy" and shutil.which("ros2") and os.environ.get("ROS_DISTRO"):
+def node_command(package: str, executable: str, arguments: list[str]) -> list[str]:
+    """``ros2 run`` with ROS 2 sourced, else the module on this interpreter."""
+    if shutil.which("ros2") and os.environ.get("ROS_DISTRO"):
         return ["ros2", "run", package, executable, *arguments]
     return [sys.executable, "-m", f"{package}.{executable}", *arguments]
 
@@ -62,12 +63,9 @@ def enclave(executable: str, environ=None) -> str:
     return f"{root}/{executable}"
 
 
-def node_environment(runtime_name: str, environ=None) -> dict[str, str]:
-    """The nodes' environment: this runtime, and discovery on this host unless the user chose otherwise."""
-    env = dict(os.environ if environ is None else environ)
-    env["DDPC_RUNTIME"] = runtime_name
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    return env
+def node_environment(environ=None) -> dict[str, str]:
+    """The nodes' environment: discovery on this host unless the user chose otherwise."""
+    return apply_loopback_defaults(dict(os.environ if environ is None else environ))
 
 
 def _wait(procs: dict[str, subprocess.Popen], timeout: float, waiting_for: str) -> dict[str, int]:
@@ -117,13 +115,11 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
         timeout = 300.0 if mode == "lockstep" else scenario.samples * scenario.sample_time / rate + 120.0
     bag = BagWriter(bag_dir, namespace, scenario_to_yaml(scenario))
     params["estimator"]["checkpoint"] = os.path.join(bag_dir, "estimator_checkpoint.npz")  # a restart resumes
-    runtime_name = runtime.runtime_name()
     if security_enabled():
-        os.environ.setdefault("DDPC_ENCLAVE", enclave("recorder"))  # this process's enclave (rclpy)
-    executor = runtime.executor()
+        os.environ.setdefault("DDPC_ENCLAVE", enclave("recorder"))  # this process's enclave
+    executor = NodeExecutor()
     # the plant waits for the recorder's levels reader, which waits until every node's writers were found
-    recorder = RecorderNode(runtime.node_context("ddpc_recorder", namespace), scenario.samples, bag, hold_plant=True,
-                            shapes=topic_shapes(scenario))
+    recorder = RecorderNode(None, namespace, scenario.samples, bag, hold_plant=True, shapes=topic_shapes(scenario))
     executor.add_node(recorder)
     log_dir = log_dir or bag_dir
     procs: dict[str, subprocess.Popen] = {}
@@ -131,7 +127,7 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     start = time.monotonic()
     progress = Progress(scenario.samples, label)
     try:
-        _start_nodes(scenario, params, namespace, runtime_name, log_dir, procs, logs)
+        _start_nodes(scenario, params, namespace, log_dir, procs, logs)
 
         def finished() -> bool:
             if mode == "lockstep":
@@ -185,10 +181,9 @@ def _recorder_fell_behind(recorder, scenario) -> None:
                    f"and the writers' history dropped them){reported}")
 
 
-def _start_nodes(scenario, params: dict, namespace: str, runtime_name: str, log_dir: str, procs: dict,
-                 logs: dict) -> None:
+def _start_nodes(scenario, params: dict, namespace: str, log_dir: str, procs: dict, logs: dict) -> None:
     """Start the three node processes (into ``procs``, their logs into ``logs``)."""
-    env = node_environment(runtime_name)
+    env = node_environment()
     for package, executable, key in (*NODES, (*PLANT_NODES[plant_model(scenario.plant)], "plant")):
         args = ros_arguments(params[key])
         if namespace:
@@ -196,5 +191,5 @@ def _start_nodes(scenario, params: dict, namespace: str, runtime_name: str, log_
         if security_enabled(env):
             args += ["--enclave", enclave(executable, env)]
         logs[executable] = open(os.path.join(log_dir, f"{executable}.log"), "w", encoding="utf-8")
-        procs[executable] = processes.start(node_command(package, executable, args, runtime_name),
+        procs[executable] = processes.start(node_command(package, executable, args),
                                             logs[executable], env)
