@@ -1,12 +1,11 @@
-"""Test-wide set-up: DDS stays on loopback on a domain of this run's own."""
+"""Test-wide set-up: DDS stays on loopback (make test also runs the suite in a private network namespace,
+tests/isolated.sh), on a domain of this run's own."""
 
 import os
 
-# Before any participant exists: a private domain, and Cyclone's loopback-only default from ddpc_common.
+# Before any participant exists: a private domain, and the project's loopback-only default (ddpc_common.dds).
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
-os.environ.pop("CYCLONEDDS_URI", None)
-os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-os.environ.setdefault("DDPC_RUNTIME", "cyclonedds")  # `make test-ros2` sets rclpy
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 
 import subprocess  # noqa: E402
@@ -31,3 +30,13 @@ def paper_run(tmp_path_factory):
 @pytest.fixture(scope="session")
 def paper_bag(paper_run):
     return paper_run[0]
+
+
+@pytest.fixture(autouse=True)
+def destroy_probed_nodes():
+    """The nodes tests/nodes/fake_context.py built for a test, destroyed after it."""
+    from tests.nodes import fake_context
+
+    yield
+    while fake_context.NODES:
+        fake_context.NODES.pop().destroy_node()

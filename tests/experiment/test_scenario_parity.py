@@ -1,7 +1,7 @@
 """Every scenario field reaches the node stack (issue 16, item 3).
 
 For each field of the scenario file, a scenario with a value of its own goes through ``node_parameters``
-and the nodes' own parsing (``-p`` values, FakeContext) and must build the same blocks as the in-process
+and the nodes' own parsing (``-p`` values, rclpy) and must build the same blocks as the in-process
 loop (``closed_loop.build_blocks``): the plant (its parameters, initial levels and events), the
 estimator (dimensions, filter settings and implementation) and the controller (every setting, the
 references sampled over the run). It would have caught ``plant.gravity`` (issue 16).
@@ -14,16 +14,14 @@ import numpy as np
 import pytest
 
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_experiment.loop.closed_loop import build_blocks
 from ddpc_experiment.loop.node_parameters import node_parameters
 from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.loop.scenario import plant_model
 from ddpc_experiment.loop.scenario_file import scenario_from_dict, scenario_to_dict
 from ddpc_experiment.stack.in_process import PLANTS
-from tests.nodes.fake_context import FakeContext
+from tests.nodes.fake_context import probe
 
 BOUND = "controller.soft_bounds.h3"
 # scenario-file path -> a valid value other than the paper's (a path per field of the file)
@@ -90,10 +88,10 @@ def test_a_changed_field_builds_the_same_blocks_in_the_nodes(path):
     _set(data, path, CHANGES[path])
     scenario = scenario_from_dict(data)
     params = node_parameters(scenario)
-    plant_class, plant_specs = PLANTS[plant_model(scenario.plant)]
-    plant = plant_class(FakeContext(plant_specs, **params["plant"]))
-    estimator = EstimatorNode(FakeContext(ESTIMATOR_PARAMETERS, **params["estimator"]))
-    controller = ControllerNode(FakeContext(CONTROLLER_PARAMETERS, **params["controller"]))
+    plant_class = PLANTS[plant_model(scenario.plant)]
+    plant, _ = probe(plant_class, **params["plant"])
+    estimator, _ = probe(EstimatorNode, **params["estimator"])
+    controller, _ = probe(ControllerNode, **params["controller"])
     blocks = build_blocks(scenario)
     assert plant.plant.parameters == blocks[0].plant.parameters
     np.testing.assert_array_equal(plant.plant.levels, blocks[0].plant.levels)
@@ -130,8 +128,8 @@ def test_a_changed_quadruple_tank_field_builds_the_same_plant_in_the_node(path):
     data = copy.deepcopy(scenario_to_dict(base))
     _set(data, path, QUADRUPLE_CHANGES[path])
     scenario = scenario_from_dict(data)
-    plant_class, plant_specs = PLANTS[plant_model(scenario.plant)]
-    plant = plant_class(FakeContext(plant_specs, **node_parameters(scenario)["plant"]))
+    plant_class = PLANTS[plant_model(scenario.plant)]
+    plant, _ = probe(plant_class, **node_parameters(scenario)["plant"])
     blocks = build_blocks(scenario)
     assert plant.plant.parameters == blocks[0].plant.parameters
     np.testing.assert_array_equal(plant.plant.levels, blocks[0].plant.levels)
@@ -144,7 +142,7 @@ def test_two_named_soft_bounds_reach_the_node_as_parameter_groups():
     scenario = scenario_from_dict(data)
     params = node_parameters(scenario)["controller"]
     assert params["soft_bound_names"] == ["h3", "h1_low"] and params["soft_bounds.h1_low.lower"] == 0.05
-    controller = ControllerNode(FakeContext(CONTROLLER_PARAMETERS, **params))
+    controller, _ = probe(ControllerNode, **params)
     assert controller.controller.settings.soft_bounds == scenario.controller.soft_bounds
     assert [b.name for b in controller.controller.settings.soft_bounds] == ["h3", "h1_low"]
     assert controller.controller.settings.soft_bounds[1].has_lower and \

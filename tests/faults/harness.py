@@ -12,7 +12,8 @@ import numpy as np
 
 from ddpc_common import contract
 from ddpc_common.parameters import ros_arguments
-from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.node_base import DdpcNode
+from ddpc_common.ros import WRITER_QOS, NodeExecutor
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.loop.closed_loop import controller_settings_for
@@ -41,9 +42,9 @@ class Stack:
         if checkpoint:
             self.params["estimator"]["checkpoint"] = str(tmp_path / "estimator.npz")
         self.bag = BagWriter(tmp_path / "bag", self.namespace)
-        self.executor = CycloneExecutor()
-        self.recorder = RecorderNode(CycloneNodeContext("recorder", self.namespace, {}), SCENARIO.samples, self.bag,
-                                     hold_plant=True, shapes=topic_shapes(SCENARIO))
+        self.executor = NodeExecutor()
+        self.recorder = RecorderNode("recorder", self.namespace, SCENARIO.samples, self.bag, hold_plant=True,
+                                     shapes=topic_shapes(SCENARIO))
         self.executor.add_node(self.recorder)
         self.logs = tmp_path
         self.procs: dict[str, subprocess.Popen] = {}
@@ -105,17 +106,22 @@ class Stack:
         return dict(zip(fields, self.recorder.store.last[topic].values))
 
 
-def publish_garbage(context: CycloneNodeContext):
-    """Raw writers for the three input topics, bypassing the contract's encoder."""
-    from cyclonedds.pub import DataWriter
+def publish_garbage(executor: NodeExecutor, namespace: str):
+    """Raw writers for the three input topics, bypassing the contract's encoder: send(topic, dims, offset, data)
+    and the publishers by topic (their ``get_subscription_count``), on a node of their own."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-    from ddpc_common.runtime.cyclone_participant import endpoint_qos, to_dds
-
-    writers = {spec.name: DataWriter(context._participant, context._topic(spec.name), qos=endpoint_qos())
+    node = DdpcNode("garbage", namespace=namespace)
+    executor.add_node(node)
+    writers = {spec.name: node.create_publisher(Float64MultiArray, spec.name, WRITER_QOS)
                for spec in (contract.LEVELS, contract.FLOWS, contract.WEIGHTS)}
 
     def send(topic, dims, offset, data):
-        writers[topic].write(to_dds(dims, offset, data))
+        message = Float64MultiArray()
+        message.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride) for label, size, stride in dims]
+        message.layout.data_offset = offset
+        message.data = [float(value) for value in data]
+        writers[topic].publish(message)
 
     return send, writers
 

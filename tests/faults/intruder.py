@@ -6,8 +6,7 @@ It watches ``levels`` and, for every levels sample k it sees from ``--start`` un
 
 * ``ahead``: flows for k+1, k+2, k+3 at Q_max (right layout, sizes, range and sample index);
 * ``race``: flows for k at Q_max, racing the controller;
-* ``weights``: weights for k (every weight 0.5), as a second estimator;
-* ``bare``: like ``race``, from a DDS writer that belongs to no ROS node.
+* ``weights``: weights for k (every weight 0.5), as a second estimator.
 
 Its writers are created at sample ``--start`` (a writer that appears mid-run); with
 ``--after-reported`` it writes nothing until the plant's diagnostics count it as an
@@ -24,21 +23,21 @@ import time
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.node_base import ContextNode
-from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.node_base import DdpcNode
+from ddpc_common.ros import NodeExecutor
 
 Q_MAX = 1e-4  # m^3/s
 
 
 class Intruder:
-    def __init__(self, context: CycloneNodeContext, mode: str, start: int, until: int, after_reported: bool):
-        self.context, self.mode, self.start, self.until = context, mode, start, until
+    def __init__(self, node: DdpcNode, mode: str, start: int, until: int, after_reported: bool):
+        self.node, self.mode, self.start, self.until = node, mode, start, until
         self.send = None
         self.reported = not after_reported
         self.written = 0
         self.armed_at = None
-        context.subscription(contract.LEVELS, self.on_levels)
-        context.subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
+        node.array_subscription(contract.LEVELS, self.on_levels)
+        node.array_subscription(contract.PLANT_DIAGNOSTICS, self.on_plant_diagnostics)
 
     def on_plant_diagnostics(self, dims, offset, data) -> None:
         fields = contract.plant_fields(3, 2)
@@ -47,16 +46,8 @@ class Intruder:
 
     def _writer(self):
         """(send, matched readers) of the intruder's writer."""
-        if self.mode == "bare":
-            from cyclonedds.pub import DataWriter
-
-            from ddpc_common.runtime.cyclone_participant import endpoint_qos, to_dds
-
-            writer = DataWriter(self.context._participant, self.context._topic("flows"), qos=endpoint_qos())
-            return (lambda k, t, values: writer.write(to_dds(*contract.encode(contract.FLOWS, k, t, values))),
-                    lambda: writer.get_publication_matched_status().current_count)
         spec = contract.WEIGHTS if self.mode == "weights" else contract.FLOWS
-        return self.context.publisher(spec), lambda: self.context.subscriber_count(spec)
+        return self.node.array_publisher(spec), lambda: self.node.subscriber_count(spec)
 
     def on_levels(self, dims, offset, data) -> None:
         k, t = int(data[0]), float(data[1])
@@ -86,7 +77,7 @@ class Intruder:
 
 def main() -> int:
     parser = argparse.ArgumentParser()
-    parser.add_argument("mode", choices=("ahead", "race", "weights", "bare"))
+    parser.add_argument("mode", choices=("ahead", "race", "weights"))
     parser.add_argument("namespace")
     parser.add_argument("--name", default="intruder")
     parser.add_argument("--start", type=int, default=0)
@@ -94,9 +85,9 @@ def main() -> int:
     parser.add_argument("--until", type=int, default=2**31, help="ignore levels from this sample on (the run's end)")
     parser.add_argument("--seconds", type=float, default=120.0)
     args = parser.parse_args()
-    context = CycloneNodeContext(args.name, args.namespace, {})
-    intruder = Intruder(context, args.mode, args.start, args.until, args.after_reported)
-    executor = CycloneExecutor(ContextNode(context))
+    node = DdpcNode(args.name, namespace=args.namespace)
+    intruder = Intruder(node, args.mode, args.start, args.until, args.after_reported)
+    executor = NodeExecutor(node)
     print("intruder ready", flush=True)
     deadline = time.monotonic() + args.seconds
     try:

@@ -6,12 +6,9 @@ from hypothesis import strategies as st
 
 from ddpc_common import contract
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
-from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
-from tests.nodes.fake_context import FakeContext
+from tests.nodes.fake_context import NODES, probe
 
 LABELS = st.sampled_from(["tank", "pump", "output", "regressor", "field", "controlled_output", "", "x" * 50])
 FLOATS = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1, 1), st.floats(0, 0.6))
@@ -20,12 +17,14 @@ MESSAGE = st.tuples(DIMS, st.integers(0, 5), st.lists(FLOATS, max_size=90))
 
 
 def _nodes():
-    plant_ctx = FakeContext(PLANT_PARAMETERS, wait_for_subscribers=0, start_delay=0.0)
-    plant = PlantNode(plant_ctx)
+    """Fresh nodes for one example (those of the example before are destroyed first: hypothesis runs hundreds)."""
+    while NODES:
+        NODES.pop().destroy_node()
+    plant, plant_ctx = probe(PlantNode, wait_for_subscribers=0, start_delay=0.0)
     plant_ctx.timers[0][1]()  # start: levels_0 out, waiting for flows_0
-    est_ctx = FakeContext(ESTIMATOR_PARAMETERS)
-    ctl_ctx = FakeContext(CONTROLLER_PARAMETERS)
-    return [(plant_ctx, plant), (est_ctx, EstimatorNode(est_ctx)), (ctl_ctx, ControllerNode(ctl_ctx))]
+    estimator, est_ctx = probe(EstimatorNode)
+    controller, ctl_ctx = probe(ControllerNode)
+    return [(plant_ctx, plant), (est_ctx, estimator), (ctl_ctx, controller)]
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])

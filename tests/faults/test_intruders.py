@@ -1,7 +1,7 @@
 """Well-formed messages from the wrong writer, early, or in conflict: refused, or the safe action (issue 14).
 
-Node logic with the test context: each message carries its writer and source time,
-as the Cyclone runtime gives them.
+Node logic, the callbacks driven by hand: each message carries its writer and source time, as an attributed
+subscription gives them (ddpc_common/attributed.py).
 """
 
 import numpy as np
@@ -9,12 +9,9 @@ import numpy as np
 from ddpc_common import contract, health
 from ddpc_common.writers import MessageSource, Writer, WriterPolicy
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
-from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
-from tests.nodes.fake_context import FakeContext
+from tests.nodes.fake_context import probe
 
 CONTROLLER = Writer("c0", "/controller_node")
 ESTIMATOR = Writer("e0", "/estimator_node")
@@ -25,8 +22,7 @@ LEVELS = np.array([0.1, 0.2, 0.15])
 
 
 def _lockstep_plant():
-    ctx = FakeContext(PLANT_PARAMETERS, wait_for_subscribers=0, start_delay=0.0)
-    node = PlantNode(ctx)
+    node, ctx = probe(PlantNode, wait_for_subscribers=0, start_delay=0.0)
     tick = ctx.timers[0][1]
     tick()  # levels_0
     return ctx, node
@@ -47,7 +43,7 @@ def test_the_policy_names_nodes_relative_to_the_namespace_and_reads_patterns():
     assert not policy.permits("flows", Writer("8", "/tank1/controller"))
     assert not policy.permits("levels", Writer("9", "/lab"))  # /lab/* needs a node under /lab
     assert policy.permits("levels", Writer("4", "/lab/driver")) and policy.permits("setpoint", Writer("5"))
-    assert policy.permits("flows", None)  # the runtime cannot tell: SROS2's job
+    assert policy.permits("flows", None)  # not known (yet): the graph check's job, and SROS2's
     assert policy.new_unexpected("flows", [Writer("1", "/tank1/controller_node"), Writer("3")]) == [Writer("3")]
     assert policy.new_unexpected("flows", [Writer("3")]) == []  # reported once
 
@@ -90,8 +86,7 @@ def test_two_different_flows_for_one_sample_are_a_conflict_and_the_plant_holds()
 
 
 def test_the_estimator_uses_only_causal_flows_and_stops_adapting_on_a_conflict():
-    ctx = FakeContext(ESTIMATOR_PARAMETERS)
-    node = EstimatorNode(ctx)
+    node, ctx = probe(EstimatorNode)
     ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(PLANT, 100.0))
     ctx.deliver(contract.FLOWS, 0, 0.0, [1e-4, 1e-4], MessageSource(CONTROLLER, 99.0))  # before levels 0
     ctx.deliver(contract.LEVELS, 1, 5.0, LEVELS, MessageSource(PLANT, 101.0))
@@ -108,8 +103,7 @@ def test_the_estimator_uses_only_causal_flows_and_stops_adapting_on_a_conflict()
 
 
 def test_the_estimator_refuses_levels_of_a_second_plant():
-    ctx = FakeContext(ESTIMATOR_PARAMETERS)
-    node = EstimatorNode(ctx)
+    node, ctx = probe(EstimatorNode)
     ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(Writer("p1", "/other_plant"), 1.0))
     assert node.rejected["intruder"] == 1 and "weights" not in [t for t, v in ctx.sent.items() if v]
     ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(PLANT, 1.0))
@@ -118,8 +112,7 @@ def test_the_estimator_refuses_levels_of_a_second_plant():
 
 
 def test_the_controller_refuses_a_second_estimator_and_holds_on_a_conflict():
-    ctx = FakeContext(CONTROLLER_PARAMETERS)
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode)
     weights = np.zeros((3, 26))
     ctx.deliver(contract.WEIGHTS, 0, 0.0, weights + 1.0, MessageSource(Writer("e9", "/estimator_2"), 1.0))
     assert node.rejected["intruder"] == 1
@@ -134,15 +127,13 @@ def test_the_controller_refuses_a_second_estimator_and_holds_on_a_conflict():
     diagnostics = dict(zip(contract.CONTROLLER_FIELDS, ctx.last("controller/diagnostics").values))
     assert diagnostics["status"] == contract.STATUS_CODES["conflict"] and diagnostics["rejected_conflict"] == 1
     np.testing.assert_allclose(ctx.last("flows").values, [1e-4, 1e-4])  # held, without waiting for weights
-    status, _ = ctx.health[-1]  # /diagnostics: the safe action on a conflict is an ERROR
+    status = node.status()  # /diagnostics: the safe action on a conflict is an ERROR
     assert status.level == health.ERROR and "safe mode" in status.message and status.hardware_id == "controller"
     assert {key for key, _ in status.values} == {*contract.CONTROLLER_FIELDS, "control_mode"}
 
 
-def test_on_a_runtime_that_cannot_attribute_messages_an_unexpected_writer_means_the_safe_action():
-    ctx = FakeContext(CONTROLLER_PARAMETERS)
-    ctx.attributes_writers = False  # as on rclpy
-    node = ControllerNode(ctx)
+def test_a_node_whose_messages_come_without_their_writer_takes_the_safe_action_on_an_unexpected_one():
+    node, ctx = probe(ControllerNode, attributed=False)  # as in a container, on the EventsExecutor
     ctx.discovered["weights"] = [ESTIMATOR]
     ctx.run_timers()
     assert not node.safe_mode

@@ -1,4 +1,4 @@
-"""Faults met by the node logic alone (no DDS): health resets, fallbacks, watchdog, gaps, checkpoints."""
+"""Faults met by the node logic, its callbacks driven by hand: health resets, fallbacks, watchdog, gaps, checkpoints."""
 
 import numpy as np
 import pytest
@@ -7,13 +7,11 @@ from ddpc_common import contract, health
 from ddpc_common.errors import ParameterError
 from ddpc_controller.controller import AdaptiveController, ControllerSettings
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator import NetworkEstimator
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_estimator.kalman import FilterSettings
 from ddpc_estimator.network import NetworkDimensions
-from tests.nodes.fake_context import FakeContext
+from tests.nodes.fake_context import probe
 
 DIMS = NetworkDimensions(3, 2, 5, 5)
 LEVELS = np.array([0.1, 0.2, 0.15])
@@ -78,26 +76,26 @@ def test_pc_falls_back_to_min_ls_then_hold():
 
 
 def _controller(**parameters):
-    ctx = FakeContext(CONTROLLER_PARAMETERS, **parameters)
-    return ctx, ControllerNode(ctx)
+    node, ctx = probe(ControllerNode, **parameters)
+    return ctx, node
 
 
 def test_watchdog_holds_then_resumes_when_weights_return():
-    ctx, node = _controller(watchdog_samples=2, health_period=1e-9)  # a /diagnostics status every sample
+    ctx, node = _controller(watchdog_samples=2)
     weights = np.zeros((3, 26))
     for k in range(3):  # normal samples
         ctx.deliver(contract.WEIGHTS, k, 5.0 * k, weights)
         ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
     assert ctx.last("flows").sample == 2
+    assert node.status().level == health.OK and node.status().message == "ok"
     ctx.deliver(contract.LEVELS, 3, 15.0, LEVELS)  # estimator silent from here
     ctx.deliver(contract.LEVELS, 4, 20.0, LEVELS)
     assert ctx.last("flows").sample == 2  # still waiting
     ctx.deliver(contract.LEVELS, 5, 25.0, LEVELS)  # 2 samples behind: watchdog
     diag = _diag(ctx, "controller/diagnostics", contract.CONTROLLER_FIELDS)
     assert ctx.last("flows").sample == 5 and LAW[diag["law"]] == "hold" and diag["watchdog"] == 1.0
-    status, _ = ctx.health[-1]  # /diagnostics: the loop runs, degraded
+    status = node.status()  # /diagnostics: the loop runs, degraded
     assert status.level == health.WARN and "watchdog" in status.message and ("watchdog", "1") in status.values
-    assert ctx.health[2][0].level == health.OK and ctx.health[2][0].message == "ok"
     ctx.deliver(contract.LEVELS, 6, 30.0, LEVELS)  # engaged: acts at once
     assert ctx.last("flows").sample == 6
     ctx.deliver(contract.WEIGHTS, 6, 30.0, weights)  # the estimator is back
@@ -106,7 +104,7 @@ def test_watchdog_holds_then_resumes_when_weights_return():
     ctx.deliver(contract.WEIGHTS, 7, 35.0, weights)
     diag = _diag(ctx, "controller/diagnostics", contract.CONTROLLER_FIELDS)
     assert ctx.last("flows").sample == 7 and diag["watchdog"] == 0.0 and LAW[diag["law"]] == "training"
-    assert ctx.health[-1][0].level == health.OK and ctx.health[-1][0].name == "/fake"
+    assert node.status().level == health.OK and node.status().name == "/fake"
 
 
 def test_watchdog_shuts_the_pumps_near_h_max():
@@ -134,8 +132,7 @@ def test_controller_warms_up_after_starting_in_the_middle_of_a_run():
 
 
 def test_estimator_resyncs_after_a_gap_in_realtime():
-    ctx = FakeContext(ESTIMATOR_PARAMETERS, mode="realtime")
-    node = EstimatorNode(ctx)
+    node, ctx = probe(EstimatorNode, mode="realtime")
     ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
     ctx.deliver(contract.FLOWS, 0, 0.0, [1e-4, 1e-4])
     ctx.deliver(contract.LEVELS, 1, 5.0, LEVELS)
@@ -153,8 +150,7 @@ def test_estimator_resyncs_after_a_gap_in_realtime():
 @pytest.mark.parametrize("implementation", ["fast", "full"])
 def test_estimator_checkpoint_resumes_the_learned_weights(tmp_path, implementation):
     path = str(tmp_path / "estimator.npz")
-    ctx = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, mode="realtime", filter=implementation)
-    node = EstimatorNode(ctx)
+    node, ctx = probe(EstimatorNode, checkpoint=path, mode="realtime", filter=implementation)
     rng = np.random.default_rng(0)
     for k in range(20):
         if k:
@@ -162,8 +158,7 @@ def test_estimator_checkpoint_resumes_the_learned_weights(tmp_path, implementati
         ctx.deliver(contract.LEVELS, k, 5.0 * k, rng.uniform(0, 0.3, 3))
     learned = node.estimator.filter.weights
     covariance = node.estimator.filter.covariance
-    again = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, mode="realtime", filter=implementation)
-    resumed = EstimatorNode(again)  # a restart after SIGKILL
+    resumed, again = probe(EstimatorNode, checkpoint=path, mode="realtime", filter=implementation)  # a restart after SIGKILL
     np.testing.assert_array_equal(resumed.estimator.filter.weights, learned)
     np.testing.assert_array_equal(resumed.estimator.filter.covariance, covariance)
     assert resumed.next_sample == 20
@@ -173,16 +168,15 @@ def test_estimator_checkpoint_resumes_the_learned_weights(tmp_path, implementati
 
 def test_a_checkpoint_of_the_other_filter_or_a_broken_file_is_a_parameter_error(tmp_path):
     path = str(tmp_path / "estimator.npz")
-    ctx = FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path)
-    EstimatorNode(ctx)
+    _, ctx = probe(EstimatorNode, checkpoint=path)
     ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)  # checkpoint_every = 1: written
     with pytest.raises(ParameterError, match="checkpoint holds 'pi' covariance.*needs 'covariance'"):
-        EstimatorNode(FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, filter="full"))
+        probe(EstimatorNode, checkpoint=path, filter="full")
     with pytest.raises(ParameterError, match=r"weights have shape \(3, 26\), expected X of shape \(3, 23\)"):
-        EstimatorNode(FakeContext(ESTIMATOR_PARAMETERS, checkpoint=path, output_lags=4))
+        probe(EstimatorNode, checkpoint=path, output_lags=4)
     (tmp_path / "broken.npz").write_bytes(b"not a checkpoint")
     with pytest.raises(ParameterError, match="cannot be read"):
-        EstimatorNode(FakeContext(ESTIMATOR_PARAMETERS, checkpoint=str(tmp_path / "broken.npz")))
+        probe(EstimatorNode, checkpoint=str(tmp_path / "broken.npz"))
 
 
 def test_the_health_limit_is_on_trace_p_for_both_filters():
@@ -200,10 +194,8 @@ def test_the_health_limit_is_on_trace_p_for_both_filters():
 
 def test_realtime_plant_refuses_stale_and_future_flows():
     from ddpc_plant.plant_node import PlantNode
-    from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
 
-    ctx = FakeContext(PLANT_PARAMETERS, mode="realtime", wait_for_subscribers=0, start_delay=0.0)
-    node = PlantNode(ctx)
+    node, ctx = probe(PlantNode, mode="realtime", wait_for_subscribers=0, start_delay=0.0)
     tick = ctx.timers[0][1]
     tick()  # start: levels_0
     for _ in range(3):
@@ -216,20 +208,32 @@ def test_realtime_plant_refuses_stale_and_future_flows():
     np.testing.assert_allclose(ctx.last("plant/diagnostics").values[:2], [5e-5, 5e-5])
 
 
-def test_health_goes_out_once_a_period_and_at_once_on_a_change_and_never_with_period_zero():
-    ctx, node = _controller(watchdog_samples=2, health_period=3600.0)
+def test_health_goes_out_every_period_at_once_on_a_change_and_says_what_a_waiting_node_waits_for(monkeypatch):
+    from ddpc_common import node_base
+
+    clock = [1000.0]
+    monkeypatch.setattr(node_base.time, "monotonic", lambda: clock[0])
+    ctx, node = _controller(watchdog_samples=2, health_period=1.0)
+    period, publish = next((p, c) for p, c in ctx.timers if c == node.publish_health)
+    assert period == pytest.approx(1.0)  # as diagnostic_updater: a status every period, whatever happens
+    publish()
+    assert [(s.level, s.message) for s, _ in ctx.health] == [(health.OK, "ok")]
+    clock[0] += 30.0  # no plant: the status says so, also before the first sample
+    publish()
+    assert ctx.health[-1][0].level == health.WARN
+    assert ctx.health[-1][0].message == "no levels for 30 s (since it started)"
     weights = np.zeros((3, 26))
-    for k in range(5):  # nominal: one status for the five samples
+    for k in range(5):  # the first sample brings the level back to OK: published at once, the others not
         ctx.deliver(contract.WEIGHTS, k, 5.0 * k, weights)
         ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
-    assert [s.level for s, _ in ctx.health] == [health.OK]
+    assert [s.level for s, _ in ctx.health] == [health.OK, health.WARN, health.OK]
     for k in (5, 6, 7):  # the estimator goes silent: the watchdog's WARN goes out at once
         ctx.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
-    held = [contract.decode(contract.CONTROLLER_DIAGNOSTICS, *m) for m in ctx.sent["controller/diagnostics"]]
-    first_hold = next(d.time for d in held if LAW[d.values[0]] == "hold")
-    assert [s.level for s, _ in ctx.health] == [health.OK, health.WARN] and ctx.health[-1][1] == first_hold
-    quiet, _ = _controller(health_period=0.0)
-    for k in range(3):
-        quiet.deliver(contract.WEIGHTS, k, 5.0 * k, weights)
-        quiet.deliver(contract.LEVELS, k, 5.0 * k, LEVELS)
-    assert not hasattr(quiet, "health")  # no /diagnostics publisher was even made
+    assert [s.level for s, _ in ctx.health] == [health.OK, health.WARN, health.OK, health.WARN]
+    assert "watchdog" in ctx.health[-1][0].message
+    ctx.deliver(contract.LEVELS, 8, 40.0, LEVELS)
+    clock[0] += 12.0  # then the levels stop too
+    publish()
+    assert ctx.health[-1][0].message.endswith("no levels for 12 s (since its last sample)")
+    quiet, node = _controller(health_period=0.0)
+    assert node.publish_health not in [c for _, c in quiet.timers]  # no /diagnostics timer at all

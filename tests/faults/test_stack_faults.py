@@ -57,14 +57,14 @@ def test_sigkill_and_restart_mid_run(tmp_path, baseline, victim):
 
 def test_bad_input_into_a_running_stack_is_rejected_and_counted(tmp_path, baseline):
     RESULTS["faults"] += 1
-    stack = Stack(tmp_path, any_writer=True)  # the rogue writers are no ROS nodes: let the contract judge them
-    send, writers = publish_garbage(stack.recorder.context)
+    stack = Stack(tmp_path, any_writer=True)  # the rogue writers are not the run's nodes: let the contract judge them
+    send, writers = publish_garbage(stack.executor, stack.namespace)
     for name in ("estimator", "controller", "plant"):
         stack.start(name)
     assert stack.spin_until(lambda: stack.sample >= 30, 60)
     readers = {"levels": 3, "flows": 3, "weights": 2}  # the node readers and the recorder
-    assert stack.spin_until(lambda: all(writers[t].get_publication_matched_status().current_count >= n
-                                        for t, n in readers.items()), 30), "the rogue writers did not match"
+    assert stack.spin_until(lambda: all(writers[t].get_subscription_count() >= n for t, n in readers.items()), 30), \
+        "the rogue writers did not match"
     expected = 0
     tried = 0
     for round_ in range(5):

@@ -64,7 +64,6 @@ def _bag_count(result, topic: str) -> int:
     ("ahead", (), "flows"),  # flows for k+1..k+3 at Q_max on every levels k (the first run)
     ("race", (), "flows"),  # flows for k at Q_max, racing the controller
     ("weights", (), "weights"),  # a second estimator
-    ("bare", (), "flows"),  # a DDS writer of no ROS node
     ("race", ("--start", "5", "--after-reported"), "flows"),  # appears mid-run, writes once the plant reported it
 ])
 def test_an_unexpected_writer_is_refused_and_the_run_fails_loudly(tmp_path, nominal, mode, options, topic):

@@ -7,7 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from ddpc_common import runtime
+from ddpc_common.node_base import DdpcNode
+from ddpc_common.ros import NodeExecutor
 from ddpc_common.parameters import ros_arguments
 from ddpc_experiment.bags.collector import CollectorNode
 from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
@@ -21,14 +22,11 @@ def fresh_namespace() -> str:
 
 
 def listener(spec):
-    """(context, received data lists, executor) of a node on a fresh namespace that keeps every ``spec`` message."""
-    from ddpc_common.node_base import ContextNode
-    from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
-
-    context = CycloneNodeContext("listener", fresh_namespace(), {})
+    """(node, received data lists, executor) of a node on a fresh namespace that keeps every ``spec`` message."""
+    node = DdpcNode("listener", namespace=fresh_namespace())
     received = []
-    context.subscription(spec, lambda dims, offset, data: received.append(list(data)))
-    return context, received, CycloneExecutor(ContextNode(context))
+    node.array_subscription(spec, lambda dims, offset, data: received.append(list(data)))
+    return node, received, NodeExecutor(node)
 
 
 def venv_command(executable: str, arguments: list[str]) -> list[str]:
@@ -40,9 +38,8 @@ def run_processes(scenario, timeout=120.0, command=venv_command):
     namespace = fresh_namespace()
     params = node_parameters(scenario)
     params["plant"]["wait_for_subscribers"] = 3
-    executor = runtime.executor()
-    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples,
-                              shapes=topic_shapes(scenario))
+    executor = NodeExecutor()
+    collector = CollectorNode("collector", namespace, scenario.samples, shapes=topic_shapes(scenario))
     executor.add_node(collector)
     procs = [
         subprocess.Popen(command(exe, [*ros_arguments(params[key]), "-r", f"__ns:={namespace}"]),

@@ -2,20 +2,20 @@
 sample with an audit line; the worked example through the node stack equals the in-process run."""
 
 import logging
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+import rclpy
 
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.metrics import compute_metrics
 from ddpc_experiment.loop.scenario_file import load_scenario
 from ddpc_experiment.stack.in_process import run_stack_in_process
-from tests.nodes.fake_context import FakeContext
+from tests.nodes.fake_context import probe
 
 from .stack import fresh_namespace
 
@@ -31,8 +31,7 @@ ROOT = Path(__file__).resolve().parents[2]
     ({"soft_bounds.h9.upper": 0.2}, "not declared"),
 ])
 def test_a_refused_change_says_why_and_changes_nothing(changes, words, caplog):
-    ctx = FakeContext(CONTROLLER_PARAMETERS)
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode)
     before = (dict(node.parameters), node.controller.settings)
     with caplog.at_level(logging.WARNING, logger="fake"):
         accepted, reason = ctx.set_parameters(changes)
@@ -42,8 +41,7 @@ def test_a_refused_change_says_why_and_changes_nothing(changes, words, caplog):
 
 
 def test_an_accepted_change_is_applied_at_the_next_sample_and_logged(caplog):
-    ctx = FakeContext(CONTROLLER_PARAMETERS, **{"training.duration": 0.0})
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode, **{"training.duration": 0.0})
     accepted, _ = ctx.set_parameters({"horizon": 40, "control_mode": "manual"}, "/operator")
     assert accepted and node.parameters["horizon"] == 40 and node.controller.settings.horizon == 20  # not yet
     with caplog.at_level(logging.INFO, logger="fake"):
@@ -53,8 +51,7 @@ def test_an_accepted_change_is_applied_at_the_next_sample_and_logged(caplog):
 
 
 def test_the_estimator_freezes_and_retunes_live():
-    ctx = FakeContext(ESTIMATOR_PARAMETERS)
-    node = EstimatorNode(ctx)
+    node, ctx = probe(EstimatorNode)
     assert ctx.set_parameters({"adapt": False, "alpha": 0.02}) == (True, "")
     node._apply_changes(1, 5.0)
     assert node.parameters["adapt"] is False and node.estimator.filter.settings.alpha == 0.02
@@ -75,8 +72,8 @@ def test_the_worked_example_through_the_node_stack_equals_the_in_process_run():
 
 
 def test_ddpc_param_sets_and_gets_a_running_controllers_live_settings():
-    """`ddpc param` (the ROS 2 parameter services on the wire) against a controller_node process on the Cyclone
-    runtime: a live setting set and read back, a read-only one refused with the reason."""
+    """`ddpc param` (rclpy's parameter client) against a controller_node process: a live setting set and read
+    back, a read-only one refused with rclpy's reason, a live one out of its range with the node's."""
     import subprocess
     import sys
 
@@ -94,7 +91,11 @@ def test_ddpc_param_sets_and_gets_a_running_controllers_live_settings():
         assert got.returncode == 0 and "horizon: 40" in got.stdout and "control_mode: 'auto'" in got.stdout, \
             got.stdout + got.stderr
         refused = subprocess.run([*cli, "set", target, "outputs", "4"], capture_output=True, text=True, timeout=60)
-        assert refused.returncode == 1 and "read-only while the node runs" in refused.stderr, refused.stderr
+        assert refused.returncode == 1 and "read-only parameter: outputs" in refused.stderr, refused.stderr
+        invalid = subprocess.run([*cli, "set", target, "control_mode", "banana"], capture_output=True, text=True,
+                                 timeout=60)
+        assert invalid.returncode == 1 and "valid is one of ['auto', 'manual', 'hold']" in invalid.stderr, \
+            invalid.stderr
     finally:
         node.terminate()
         output, _ = node.communicate(timeout=30)
@@ -132,19 +133,18 @@ def test_the_runs_recorder_keeps_every_change_and_report_lists_them(tmp_path):
 def test_diagnostics_say_the_control_mode_and_warn_out_of_auto():
     from ddpc_common import contract, health
 
-    ctx = FakeContext(CONTROLLER_PARAMETERS, health_period=0.001)
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode)
     weights = np.zeros((3, node.dims.regressor_size))
     ctx.callbacks["levels"]([("tank", 3, 1)], 2, [0.0, 0.0, 0.1, 0.1, 0.1])
     ctx.callbacks["weights"]([("output", 3, 3 * weights.shape[1]), ("regressor", weights.shape[1], 1)], 2,
                              [0.0, 0.0, *weights.ravel()])
-    status, _ = ctx.health[-1]
+    status = node.status()
     assert dict(status.values)["control_mode"] == "auto" and status.level == health.OK
     assert ctx.set_parameters({"control_mode": "manual"})[0]
     ctx.callbacks["levels"]([("tank", 3, 1)], 2, [1.0, 5.0, 0.1, 0.1, 0.1])
     ctx.callbacks["weights"]([("output", 3, 3 * weights.shape[1]), ("regressor", weights.shape[1], 1)], 2,
                              [1.0, 5.0, *weights.ravel()])
-    status, _ = ctx.health[-1]
+    status = node.status()
     assert dict(status.values)["control_mode"] == "manual" and status.level == health.WARN
     assert "control_mode manual" in status.message
     _, _, data = ctx.sent["controller/diagnostics"][-1]
@@ -152,40 +152,44 @@ def test_diagnostics_say_the_control_mode_and_warn_out_of_auto():
     assert ctx.sent["flows"][-1][2][2:] == ctx.sent["flows"][-2][2][2:]  # manual from the flows in force
 
 
-def test_ddpc_param_set_on_a_running_loop_equals_the_scenario_with_that_operation(caplog):
-    """Issue 17: n_p 20 -> 40 by the parameter services (ddpc param's client) while the loop runs over DDS; the
-    node logs the sample it took effect at, and the run equals, to 1e-12, the in-process run of the scenario
-    with that operation at that sample."""
+def test_ros2_param_set_on_a_running_loop_equals_the_scenario_with_that_operation(capfd):
+    """Issue 17: n_p 20 -> 40 through the controller's parameter services (rclpy's parameter client, what
+    ros2 param set and ddpc param use) while the loop runs over DDS; the node logs the sample it took effect
+    at, and the run equals, to 1e-12, the in-process run of the scenario with that operation at that sample."""
     import dataclasses
     import re
 
-    from ddpc_common import runtime
-    from ddpc_common.runtime.cyclone_runtime import CycloneNodeContext
-    from ddpc_common.runtime.parameter_services import ParameterClient
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    from ddpc_common.node_base import ROS_CLIENT
     from ddpc_experiment.loop.operations import Operation
     from ddpc_experiment.loop.paper import scenario_for
 
-    if runtime.runtime_name() != "cyclonedds":
-        pytest.skip("the Cyclone runtime's client; tests/ros2 has the rclpy one")
     scenario = scenario_for("mpc", 20)
     namespace = fresh_namespace()
     asked = []
 
     def operator(executor, nodes):
         if not asked and nodes["controller"].next_sample >= 190:
-            client = ParameterClient(CycloneNodeContext("ddpc_param", namespace, {}), f"{namespace}/controller_node",
-                                     timeout=10.0, spin=executor.spin_once)
-            asked.append(client.set({"horizon": 40})["horizon"])
-            client.close()
+            client_node = Node("ddpc_param", namespace=namespace)
+            client = AsyncParameterClient(client_node, f"{namespace}/controller_node")
+            future = client.set_parameters([Parameter("horizon", value=40)])
+            deadline = time.monotonic() + 10.0
+            while not future.done() and time.monotonic() < deadline:
+                executor.spin_once(0.01)  # the loop's nodes, ...
+                rclpy.spin_once(client_node, timeout_sec=0.01)  # ... and the client's reply
+            asked.append([(r.successful, r.reason) for r in future.result().results])
+            client_node.destroy_node()
 
     applied = []
-    with caplog.at_level(logging.INFO):
-        collector = run_stack_in_process(scenario, namespace, between=lambda executor, nodes: (
-            operator(executor, nodes), applied.__setitem__(slice(None), nodes["controller"].applied_changes)))
-    assert collector.complete() and asked == [(True, "")]
+    collector = run_stack_in_process(scenario, namespace, between=lambda executor, nodes: (
+        operator(executor, nodes), applied.__setitem__(slice(None), nodes["controller"].applied_changes)))
+    assert collector.complete() and asked == [[(True, "")]]
     ((effective, caller, changes),) = applied
-    assert changes == {"horizon": 40} and caller.endswith("/ddpc_param")
-    assert re.search(rf"sample {effective}: {re.escape(caller)} set horizon 20 -> 40", caplog.text)
+    assert changes == {"horizon": 40} and caller == ROS_CLIENT
+    assert re.search(rf"sample {effective}: {re.escape(caller)} set horizon 20 -> 40", capfd.readouterr().err)
     assert 190 <= effective < scenario.samples
     operated = dataclasses.replace(scenario, operations=(
         Operation(effective * scenario.sample_time, "controller", {"horizon": 40}),))
@@ -195,8 +199,7 @@ def test_ddpc_param_set_on_a_running_loop_equals_the_scenario_with_that_operatio
 
 
 def test_the_estimator_resets_its_model_on_request_and_clears_the_request():
-    ctx = FakeContext(ESTIMATOR_PARAMETERS)
-    node = EstimatorNode(ctx)
+    node, ctx = probe(EstimatorNode)
     node.estimator.filter.reset(np.full((3, node.dims.regressor_size), 0.5))  # a model that has learnt
     assert ctx.set_parameters({"reset_model": True}) == (True, "")
     node._apply_changes(7, 35.0)

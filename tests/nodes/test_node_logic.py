@@ -1,4 +1,4 @@
-"""Node logic without DDS: ordering, duplicates, lockstep re-sends, shutdown."""
+"""Node logic, the callbacks driven by hand (fake_context.py): ordering, duplicates, lockstep re-sends, shutdown."""
 
 import dataclasses
 
@@ -8,20 +8,16 @@ import pytest
 from ddpc_common import contract
 from ddpc_common.errors import ParameterError
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ddpc_estimator.estimator_node import EstimatorNode
-from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR_PARAMETERS
 from ddpc_plant.plant_node import PlantNode
-from ddpc_plant.plant_parameters import PARAMETERS as PLANT_PARAMETERS
 
-from .fake_context import FakeContext
+from .fake_context import probe
 
 LEVELS = np.array([0.1, 0.2, 0.15])
 
 
 def test_estimator_waits_for_previous_flows_in_lockstep():
-    ctx = FakeContext(ESTIMATOR_PARAMETERS)
-    EstimatorNode(ctx)
+    _, ctx = probe(EstimatorNode)
     ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
     assert len(ctx.sent["weights"]) == 1
     ctx.deliver(contract.LEVELS, 1, 5.0, LEVELS)  # flows_0 not there yet
@@ -31,8 +27,7 @@ def test_estimator_waits_for_previous_flows_in_lockstep():
 
 
 def test_estimator_answers_a_lockstep_resend_and_counts_it():
-    ctx = FakeContext(ESTIMATOR_PARAMETERS)
-    node = EstimatorNode(ctx)
+    node, ctx = probe(EstimatorNode)
     ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
     ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS)
     assert [m[2][0] for m in ctx.sent["weights"]] == [0.0, 0.0]  # weights_0 published again
@@ -40,8 +35,7 @@ def test_estimator_answers_a_lockstep_resend_and_counts_it():
 
 
 def test_controller_computes_once_both_inputs_are_in_and_resends_on_duplicates():
-    ctx = FakeContext(CONTROLLER_PARAMETERS)
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode)
     weights = np.zeros((3, 26))
     ctx.deliver(contract.WEIGHTS, 0, 0.0, weights)
     assert ctx.sent["flows"] == []
@@ -55,15 +49,13 @@ def test_controller_computes_once_both_inputs_are_in_and_resends_on_duplicates()
 
 
 def test_controller_rejects_weights_of_the_wrong_size():
-    ctx = FakeContext(CONTROLLER_PARAMETERS)
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode)
     ctx.deliver(contract.WEIGHTS, 0, 0.0, np.zeros((3, 25)))
     assert node.rejected["shape"] == 1
 
 
 def test_plant_lockstep_steps_on_flows_and_stops_after_the_last_sample():
-    ctx = FakeContext(PLANT_PARAMETERS, samples=2, wait_for_subscribers=1, start_delay=0.0)
-    node = PlantNode(ctx)
+    node, ctx = probe(PlantNode, samples=2, wait_for_subscribers=1, start_delay=0.0)
     _, tick = ctx.timers[0]
     tick()
     assert ctx.sent["levels"] == []  # nobody listening yet
@@ -85,8 +77,7 @@ def test_plant_waits_start_delay_after_its_readers_matched(monkeypatch):
 
     clock = [100.0]
     monkeypatch.setattr(plant_node.time, "monotonic", lambda: clock[0])
-    ctx = FakeContext(PLANT_PARAMETERS, wait_for_subscribers=1, start_delay=0.2)
-    PlantNode(ctx)
+    _, ctx = probe(PlantNode, wait_for_subscribers=1, start_delay=0.2)
     _, tick = ctx.timers[0]
     tick()
     assert ctx.sent["levels"] == []  # no reader yet
@@ -101,8 +92,7 @@ def test_plant_waits_start_delay_after_its_readers_matched(monkeypatch):
 
 
 def test_realtime_plant_steps_one_sample_per_tick_of_a_ts_over_rate_timer():
-    ctx = FakeContext(PLANT_PARAMETERS, mode="realtime", rate=100.0, wait_for_subscribers=0, start_delay=0.0)
-    node = PlantNode(ctx)
+    node, ctx = probe(PlantNode, mode="realtime", rate=100.0, wait_for_subscribers=0, start_delay=0.0)
     period, tick = ctx.timers[0]
     assert period == pytest.approx(5.0 / 100.0)  # the realtime pace: Ts / rate
     tick()  # starts: levels 0
@@ -114,8 +104,7 @@ def test_realtime_plant_steps_one_sample_per_tick_of_a_ts_over_rate_timer():
 def test_a_collector_holding_the_plant_reads_levels_only_once_every_node_was_found():
     from ddpc_experiment.bags.collector import CollectorNode
 
-    ctx = FakeContext([])
-    collector = CollectorNode(ctx, 10, hold_plant=True)
+    collector, ctx = probe(CollectorNode, 10, hold_plant=True)
     assert "levels" not in ctx.callbacks and "flows" in ctx.callbacks  # the plant waits for this reader
     (_, release), = ctx.timers
     release()
@@ -130,8 +119,7 @@ def test_a_collector_with_the_runs_sizes_is_not_sized_by_a_rogue_writer():
     from ddpc_experiment.loop.node_parameters import topic_shapes
     from ddpc_experiment.loop.paper import scenario_for
 
-    ctx = FakeContext([])
-    collector = CollectorNode(ctx, 10, shapes=topic_shapes(scenario_for("minls")))
+    collector, ctx = probe(CollectorNode, 10, shapes=topic_shapes(scenario_for("minls")))
     ctx.deliver(contract.LEVELS, 0, 0.0, [0.1, 0.2])  # two values first: not the run's three
     ctx.deliver(contract.LEVELS, 0, 0.0, [0.1, 0.2, 0.3])
     assert collector.rejected["shape"] == 1
@@ -140,9 +128,8 @@ def test_a_collector_with_the_runs_sizes_is_not_sized_by_a_rogue_writer():
 
 def test_a_plant_in_other_units_passes_with_its_labels_and_ranges_configured():
     """A driver node publishing temperatures (K) labelled "sensor": the range and label are parameters."""
-    ctx = FakeContext(ESTIMATOR_PARAMETERS, outputs=2, output_label="sensor", output_unit="K",
-                      output_range=[250.0, 400.0], input_label="heater", input_unit="W", input_range=[0.0, 2000.0])
-    node = EstimatorNode(ctx)
+    node, ctx = probe(EstimatorNode, outputs=2, output_label="sensor", output_unit="K", output_range=[250.0, 400.0],
+                      input_label="heater", input_unit="W", input_range=[0.0, 2000.0])
     levels = dataclasses.replace(contract.LEVELS, labels=("sensor",))
     ctx.deliver(levels, 0, 0.0, [300.0, 310.0])
     assert len(ctx.sent["weights"]) == 1
@@ -163,6 +150,6 @@ def test_a_plant_in_other_units_passes_with_its_labels_and_ranges_configured():
 ])
 def test_controller_configuration_errors_name_the_parameter_and_what_is_valid(parameters, words):
     with pytest.raises(ParameterError) as caught:
-        ControllerNode(FakeContext(CONTROLLER_PARAMETERS, **parameters))
+        probe(ControllerNode, **parameters)
     for word in words:
         assert word in str(caught.value)

@@ -6,9 +6,8 @@ import numpy as np
 
 from ddpc_common import contract
 from ddpc_controller.controller_node import ControllerNode
-from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
 
-from .fake_context import FakeContext
+from .fake_context import probe
 
 LEVELS = np.array([0.1, 0.2, 0.15])
 TS = 5.0
@@ -29,8 +28,7 @@ def _reference_at(node, sample):
 def test_the_newest_setpoint_wins_over_one_announced_for_later(caplog):
     """Issue 19, item 3: after [60, 0, 0.3, 0.6], [0, 0, 0.2, 0.2] was logged but ignored (the largest
     from-sample won). The newest wins from the sample it names, or at once if that is past."""
-    ctx = FakeContext(CONTROLLER_PARAMETERS, training_duration=0.0, reference_initial=[0.1, 0.1])
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode, training_duration=0.0, reference_initial=[0.1, 0.1])
     _run_to(ctx, node, 3)
     with caplog.at_level(logging.INFO, logger="fake"):
         ctx.deliver(contract.SETPOINT, 60, 300.0, [0.3, 0.6])
@@ -45,8 +43,7 @@ def test_the_newest_setpoint_wins_over_one_announced_for_later(caplog):
 
 
 def test_a_later_setpoint_announced_after_an_earlier_one_keeps_both():
-    ctx = FakeContext(CONTROLLER_PARAMETERS, training_duration=0.0, reference_initial=[0.1, 0.1])
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode, training_duration=0.0, reference_initial=[0.1, 0.1])
     ctx.deliver(contract.SETPOINT, 10, 50.0, [0.2, 0.2])
     ctx.deliver(contract.SETPOINT, 20, 100.0, [0.3, 0.3])
     assert [_reference_at(node, k) for k in (9, 10, 19, 20)] == [[0.1, 0.1], [0.2, 0.2], [0.2, 0.2], [0.3, 0.3]]
@@ -55,12 +52,10 @@ def test_a_later_setpoint_announced_after_an_earlier_one_keeps_both():
 def test_setpoints_outside_the_outputs_range_are_refused_by_default():
     """Issue 19, item 4: [20.0, -1.0] was accepted by default. Now output_range bounds an output that L takes
     alone; setpoint_min and setpoint_max narrow it."""
-    ctx = FakeContext(CONTROLLER_PARAMETERS)
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode)
     ctx.deliver(contract.SETPOINT, 0, 0.0, [20.0, -1.0])
     assert node.rejected["range"] == 1 and node.controller.setpoints == []
-    narrow = FakeContext(CONTROLLER_PARAMETERS, setpoint_max=0.55)
-    node = ControllerNode(narrow)
+    node, narrow = probe(ControllerNode, setpoint_max=0.55)
     ctx_low, ctx_high = node.setpoint_limits()
     assert ctx_low.tolist() == [0.0, 0.0] and ctx_high.tolist() == [0.55, 0.55]
     narrow.deliver(contract.SETPOINT, 0, 0.0, [0.9, 0.35])
@@ -70,15 +65,13 @@ def test_setpoints_outside_the_outputs_range_are_refused_by_default():
 
 
 def test_a_mixed_controlled_output_is_held_only_to_the_setpoint_limits():
-    ctx = FakeContext(CONTROLLER_PARAMETERS, selection=[1.0, 0.0, 0.0, 0.5, 0.5, 0.0])
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode, selection=[1.0, 0.0, 0.0, 0.5, 0.5, 0.0])
     low, high = node.setpoint_limits()
     assert low.tolist() == [0.0, -np.inf] and high.tolist() == [10.0, np.inf]
 
 
 def test_a_wrong_size_setpoint_is_refused_in_the_operators_terms(caplog):
-    ctx = FakeContext(CONTROLLER_PARAMETERS)
-    node = ControllerNode(ctx)
+    node, ctx = probe(ControllerNode)
     spec = contract.SETPOINT
     with caplog.at_level(logging.WARNING, logger="fake"):
         ctx.deliver_raw(spec.name, [("controlled_output", 3, 1)], contract.HEADER, [0.0, 0.0, 0.1, 0.2, 0.3])
