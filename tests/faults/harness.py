@@ -11,8 +11,8 @@ import time
 import numpy as np
 
 from ddpc_common import contract
-from ddpc_common.parameters import ros_arguments
 from ddpc_common.node_base import DdpcNode
+from ddpc_common.parameters import ros_arguments
 from ddpc_common.ros import WRITER_QOS, NodeExecutor
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode

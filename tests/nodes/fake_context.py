@@ -91,3 +91,13 @@ def probe(node_class, *args, attributed=True, **parameters):
         node = node_class("fake", attributed=attributed, cli_args=ros_arguments(parameters))
     NODES.append(node)
     return node, Probe(node)
+
+
+def resolved(node_class, argv, namespace=None) -> dict:
+    """The parameters ``node_class`` resolves from the ROS command line ``argv`` (rcl reads -p and params
+    files; the node declares and checks), the node destroyed again."""
+    node = node_class(namespace=namespace, cli_args=list(argv))
+    try:
+        return dict(node.parameters)
+    finally:
+        node.destroy_node()

@@ -8,8 +8,8 @@ import time
 from pathlib import Path
 
 from ddpc_common.node_base import DdpcNode
-from ddpc_common.ros import NodeExecutor
 from ddpc_common.parameters import ros_arguments
+from ddpc_common.ros import NodeExecutor
 from ddpc_experiment.bags.collector import CollectorNode
 from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
 

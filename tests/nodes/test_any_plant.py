@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from ddpc_common import contract
-from ddpc_common.node_base import ContextNode, DdpcNode
-from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.node_base import DdpcNode
+from ddpc_common.ros import NodeExecutor
 from ddpc_experiment.bags.collector import CollectorNode
 
 from .stack import BIN, fresh_namespace, listener
@@ -31,12 +31,12 @@ class LinearPlant(DdpcNode):
     A = np.diag([0.8, 0.7])
     B = np.array([[0.2, 0.05], [0.05, 0.3]])
 
-    def __init__(self, context, readers: int):
-        super().__init__(context)
+    def __init__(self, namespace: str, remaps: list[str], readers: int):
+        super().__init__("linear_plant", namespace=namespace, cli_args=["--ros-args", *remaps])
         self.x, self.k, self.readers, self.started, self.sent = np.zeros(2), 0, readers, False, 0.0
-        self.publish = context.publisher(contract.LEVELS)
-        context.subscription(contract.FLOWS, self.on_inputs)
-        context.timer(0.02, self.on_timer)
+        self.publish = self.array_publisher(contract.LEVELS)
+        self.array_subscription(contract.FLOWS, self.on_inputs)
+        self.create_timer(0.02, self.on_timer)
 
     def send(self):
         self.publish(self.k, self.k * SAMPLE_TIME, self.x)
@@ -45,7 +45,7 @@ class LinearPlant(DdpcNode):
     def on_timer(self):
         """Start once the readers matched; re-send y_k when no input came within 1 s (the lockstep contract:
         a node that matched late answers a re-sent sample)."""
-        if not self.started and self.context.subscriber_count(contract.LEVELS) >= self.readers:
+        if not self.started and self.subscriber_count(contract.LEVELS) >= self.readers:
             self.started = True
             self.send()
         elif self.started and time.monotonic() - self.sent > 1.0:
@@ -59,7 +59,7 @@ class LinearPlant(DdpcNode):
         self.k += 1
         self.send()
         if self.k >= SAMPLES:
-            self.context.shutdown()
+            self.finish()
 
 
 def _node(executable, namespace, remaps, *parameters):
@@ -81,12 +81,13 @@ def test_a_users_plant_closes_the_loop_and_follows_a_setpoint_topic():
                        "flow_max:=[1.0,1.0]", "training_duration:=20.0", "training_amplitude:=0.2",
                        "training_offset:=0.4", "training_period:=20.0", "training_phases:=[0.0,1.5708]", f"reference_initial:={FIRST}",
                        "setpoint_min:=0.0", "setpoint_max:=1.0")
-    plant = LinearPlant(CycloneNodeContext("linear_plant", namespace, {}, own), readers=3)
-    collector = CollectorNode(CycloneNodeContext("collector", namespace, {}, own), SAMPLES,
-                              writers={"levels": "linear_plant"})
-    operator = CycloneNodeContext("operator", namespace, {})
-    send_setpoint = operator.publisher(contract.SETPOINT)
-    executor = CycloneExecutor(plant, collector, ContextNode(operator))
+    ros_remaps = [a for r in remaps for a in ("-r", r)]
+    plant = LinearPlant(namespace, ros_remaps, readers=3)
+    collector = CollectorNode("collector", namespace, SAMPLES, writers={"levels": "linear_plant"},
+                              cli_args=["--ros-args", *ros_remaps])
+    operator = DdpcNode("operator", namespace=namespace)
+    send_setpoint = operator.array_publisher(contract.SETPOINT)
+    executor = NodeExecutor(plant, collector, operator)
     deadline = time.monotonic() + 120
     try:
         while operator.subscriber_count(contract.SETPOINT) < 2 and time.monotonic() < deadline:
@@ -105,7 +106,7 @@ def test_a_users_plant_closes_the_loop_and_follows_a_setpoint_topic():
                 process.kill()
     outputs = [process.stdout.read() for process in (estimator, controller)]
     assert codes == [0, 0], outputs
-    assert "started on cyclonedds" in outputs[1] and "r = 2, m = 2" in outputs[0]
+    assert "started on rclpy" in outputs[1] and "r = 2, m = 2" in outputs[0]
     levels, references = collector.store.levels, collector.store.references
     assert levels.shape == (SAMPLES + 1, 2) and references.shape == (SAMPLES, 2)
     np.testing.assert_array_equal(references[CHANGE - 1], FIRST)
@@ -133,8 +134,8 @@ def test_inconsistent_sizes_are_refused_at_start_up(parameters, words):
 
 
 def test_ddpc_setpoint_publishes_on_the_setpoint_topic():
-    context, received, executor = listener(contract.SETPOINT)
-    namespace = context.namespace
+    node, received, executor = listener(contract.SETPOINT)
+    namespace = node.get_namespace()
     tool = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "ddpc.py"), "setpoint", "0.3", "0.2",
                              "--from-sample", "42", "--namespace", namespace], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)

@@ -9,7 +9,7 @@ import time
 import pytest
 import yaml
 
-from ddpc_common.runtime.cyclone_runtime import CycloneExecutor, CycloneNodeContext
+from ddpc_common.ros import NodeExecutor
 from ddpc_experiment.bags.collector import CollectorNode
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.metrics import compute_metrics
@@ -35,9 +35,8 @@ def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path):
             names.append(f"{namespace}/{executable}")
     params_file = tmp_path / "fleet.yaml"
     params_file.write_text(yaml.safe_dump(sections), encoding="utf-8")
-    collectors = {ns: CollectorNode(CycloneNodeContext("collector", ns, {}), s.samples, shapes=topic_shapes(s))
-                  for ns, s in loops.items()}
-    executor = CycloneExecutor(*collectors.values())
+    collectors = {ns: CollectorNode("collector", ns, s.samples, shapes=topic_shapes(s)) for ns, s in loops.items()}
+    executor = NodeExecutor(*collectors.values())
     container = subprocess.Popen([sys.executable, "-m", "ddpc_experiment.stack.container", *names, "--ros-args",
                                   "--params-file", str(params_file)], stdout=subprocess.PIPE,
                                  stderr=subprocess.STDOUT, text=True)
@@ -52,7 +51,7 @@ def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path):
             container.kill()
     output = container.stdout.read()
     assert code == 0, output
-    assert "9 nodes on cyclonedds" in output
+    assert "9 nodes on rclpy" in output
     for namespace, scenario in loops.items():
         live = compute_metrics(collectors[namespace].trajectory(), scenario)
         reference = simulate(scenario)[1]

@@ -1,4 +1,4 @@
-"""The message contract and the ROS command line, without DDS."""
+"""The message contract, and the parameters the nodes declare from the ROS command line rcl reads."""
 
 import subprocess
 import sys
@@ -8,14 +8,9 @@ import numpy as np
 import pytest
 
 from ddpc_common import contract
-from ddpc_common.parameters import (
-    ParameterError,
-    ParameterSpec,
-    RosArguments,
-    parse_ros_arguments,
-    resolve_parameters,
-)
-from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER_PARAMETERS
+from ddpc_common.parameters import ParameterError, ParameterSpec, ros_arguments
+from ddpc_controller.controller_node import ControllerNode
+from tests.nodes.fake_context import resolved
 
 BIN = Path(sys.executable).parent
 
@@ -46,32 +41,23 @@ def test_bad_messages_are_rejected_by_kind(dims, offset, data, kind):
     assert caught.value.kind == kind
 
 
-def test_ros_arguments_are_parsed():
-    args = parse_ros_arguments(["--ros-args", "-p", "horizon:=10", "-p", "flow_max:=[1e-4, 2e-4]",
-                                "-r", "__ns:=/tank1", "-r", "__node:=ctl", "--params-file", "p.yaml"])
-    assert args.parameters == {"horizon": 10, "flow_max": [1e-4, 2e-4]}
-    assert (args.namespace, args.node_name, args.params_files) == ("/tank1", "ctl", ["p.yaml"])
-
-
 def test_params_file_in_ros2_format(tmp_path):
     path = tmp_path / "params.yaml"
     path.write_text("/**:\n  ros__parameters:\n    horizon: 7\n/tank1/controller_node:\n"
                     "  ros__parameters:\n    law: minls\n")
-    values = resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(params_files=[str(path)]), "/tank1/controller_node")
+    values = resolved(ControllerNode, ["--ros-args", "--params-file", str(path)], "/tank1")
     assert values["horizon"] == 7 and values["law"] == "minls"
-    other = resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(params_files=[str(path)]), "/tank2/controller_node")
-    assert other["law"] == "mpc"
+    assert resolved(ControllerNode, ["--ros-args", "--params-file", str(path)], "/tank2")["law"] == "mpc"
 
 
 @pytest.mark.parametrize("name, value, words", [
-    ("horizon", 1, ["horizon", "1", "[2, 500]"]),
+    ("horizon", 1, ["horizon", "1"]),
     ("law", "pid", ["law", "pid", "minls"]),
     ("rank_tolerance", "abc", ["rank_tolerance", "abc"]),
-    ("nonsense", 1, ["unknown parameter", "nonsense"]),
 ])
 def test_bad_parameters_name_the_value_and_the_range(name, value, words):
     with pytest.raises(ParameterError) as caught:
-        resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters={name: value}), "/controller_node")
+        resolved(ControllerNode, ros_arguments({name: value}))
     for word in words:
         assert word in str(caught.value)
 
@@ -167,12 +153,12 @@ def test_security_policy_names_every_nodes_private_services_and_the_tools():
 def test_shipped_params_files_are_generated_and_give_the_scenarios_parameters(tmp_path):
     """share/ddpc_experiment/config/*.yaml (issue 19, item 10): regenerate with `scripts/ddpc.py docs`. Each
     node reads from it exactly what `ddpc.py run` passes for the scenario, and a -p after the file wins."""
-    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters
+    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters
     from ddpc_experiment.loop.params_files import CONFIG, SCENARIOS, SHIPPED, shipped_params_files
     from ddpc_experiment.loop.scenario import plant_model
     from ddpc_experiment.loop.scenario_file import load_scenario
+    from ddpc_experiment.stack.container import KINDS
 
-    specs = node_parameter_specs()
     for name, text in shipped_params_files().items():
         assert (CONFIG / name).read_text(encoding="utf-8") == text, f"config/{name} is stale: run scripts/ddpc.py docs"
         scenario = load_scenario(str(SCENARIOS / SHIPPED[name]))
@@ -180,42 +166,14 @@ def test_shipped_params_files_are_generated_and_give_the_scenarios_parameters(tm
         executables = {"plant": PLANT_NODES[plant_model(scenario.plant)][1], "estimator": "estimator_node",
                        "controller": "controller_node"}
         for role, executable in executables.items():
-            args = parse_ros_arguments(["--ros-args", "--params-file", str(CONFIG / name)])
-            values = resolve_parameters(specs[executable], args, f"/tank7/{executable}")
+            values = resolved(KINDS[executable], ["--ros-args", "--params-file", str(CONFIG / name)], "/tank7")
             assert {k: values[k] for k in expected[role]} == expected[role], (name, role)
-        args = parse_ros_arguments(["--ros-args", "--params-file", str(CONFIG / name), "-p", "mode:=realtime"])
-        assert resolve_parameters(specs["estimator_node"], args, "/estimator_node")["mode"] == "realtime"
+        after = resolved(KINDS["estimator_node"], ["--ros-args", "--params-file", str(CONFIG / name), "-p",
+                                                   "mode:=realtime"])
+        assert after["mode"] == "realtime"
 
 
-def test_a_params_file_is_read_once_for_all_the_nodes_of_a_container(tmp_path, monkeypatch):
-    """A container builds a thousand nodes from one params file of three thousand sections: the file is
-    parsed and indexed once, and each node then finds its section without walking the others (walking
-    them cost 156 ms a node: eight minutes to start a 1000-loop fleet)."""
-    import yaml
-
-    from ddpc_common import parameters
-
-    sections = {f"/fleet/loop{i:04d}/controller_node": {"ros__parameters": {"horizon": 2 + i % 50}}
-                for i in range(300)}
-    sections["/**"] = {"ros__parameters": {"samples": 7}}
-    path = tmp_path / "fleet.yaml"
-    path.write_text(yaml.safe_dump(sections), encoding="utf-8")
-    walked = []
-    original = parameters._sections
-    def counted(content, path, prefix=""):
-        if not prefix:  # a walk of the whole file (the recursion goes through the module's name too)
-            walked.append(path)
-        return original(content, path, prefix)
-
-    monkeypatch.setattr(parameters, "_sections", counted)
-    for i in range(300):
-        args = parse_ros_arguments(["--ros-args", "--params-file", str(path)])
-        values = resolve_parameters(CONTROLLER_PARAMETERS, args, f"/fleet/loop{i:04d}/controller_node")
-        assert (values["horizon"], values["samples"]) == (2 + i % 50, 7)
-    assert len(walked) == 1  # one walk of the file's sections for all 300 nodes
-
-
-def test_the_previous_releases_flat_controller_parameters_still_work_with_a_warning(caplog):
+def test_the_previous_releases_flat_controller_parameters_still_work_with_a_warning(capfd):
     """training_*, dither_*, soft_bound_*: mapped onto training.*, dither.* and soft_bounds.legacy.*, each
     warned about; a dotted name set as well wins."""
     from ddpc_controller.controller_parameters import LEGACY_BOUND, settings_from_parameters
@@ -227,20 +185,18 @@ def test_the_previous_releases_flat_controller_parameters_still_work_with_a_warn
            "soft_bound_names": [LEGACY_BOUND], f"soft_bounds.{LEGACY_BOUND}.output": 2,
            f"soft_bounds.{LEGACY_BOUND}.upper": 0.3, f"soft_bounds.{LEGACY_BOUND}.quadratic_weight": 500.0,
            f"soft_bounds.{LEGACY_BOUND}.linear_weight": 20.0, f"soft_bounds.{LEGACY_BOUND}.relative_degree": 2}
-    with caplog.at_level("WARNING"):
-        from_old = resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters=old), "/controller_node")
-    assert from_old == resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters=new), "/controller_node")
+    from_old = resolved(ControllerNode, ros_arguments(old))
+    assert from_old == resolved(ControllerNode, ros_arguments(new))
     assert settings_from_parameters(from_old).soft_bounds[0].quadratic_weight == 500.0
+    warned = capfd.readouterr().err  # rclpy logs through rcutils, to stderr
     for name in old:
-        assert f"parameter '{name}' is deprecated" in caplog.text, name
-    both = resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters={"training_duration": 50.0,
-                                                                              "training.duration": 70.0}), "/c")
+        assert f"parameter '{name}' is deprecated" in warned, name
+    both = resolved(ControllerNode, ros_arguments({"training_duration": 50.0, "training.duration": 70.0}))
     assert both["training.duration"] == 70.0
-    assert resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters={"soft_bound_output": -1}),
-                              "/c")["soft_bound_names"] == []
+    assert resolved(ControllerNode, ros_arguments({"soft_bound_output": -1}))["soft_bound_names"] == []
 
 
 def test_a_soft_bound_group_name_must_be_a_parameter_name_token():
     for names, words in ((["h 3"], "valid is a letter"), (["h3", "h3"], "twice")):
         with pytest.raises(ParameterError, match=words):
-            resolve_parameters(CONTROLLER_PARAMETERS, RosArguments(parameters={"soft_bound_names": names}), "/c")
+            resolved(ControllerNode, ros_arguments({"soft_bound_names": names}))

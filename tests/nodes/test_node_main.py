@@ -71,7 +71,6 @@ def test_every_context_provides_what_a_node_needs():
     from ddpc_common.runtime.cyclone_runtime import CycloneNodeContext
     from ddpc_plant.plant_parameters import PARAMETERS
 
-    from .fake_context import probe
 
     methods = {name for name, value in vars(context.NodeContext).items()
                if callable(value) and not name.startswith("_")}

@@ -294,12 +294,18 @@ class DdpcNode(Node):
             problems.append((health.WARN, f"{len(self.policy.reported)} unexpected writer(s)"))
         return problems
 
+    def status(self) -> health.Health:
+        """The node's status now: the newest sample's fields and problems, the staleness and the guards'."""
+        kind, fields, values, _ = self._health or (self.health_kind, (), [], [])
+        return health.health(self.full_name, kind, fields, values, self._problems())
+
     def publish_health(self) -> None:
-        """One ``diagnostic_msgs/DiagnosticArray`` with this node's status on /diagnostics."""
+        """One ``diagnostic_msgs/DiagnosticArray`` with :meth:`status` on /diagnostics."""
         if self.done or self._health_publisher is None:
             return
-        kind, fields, values, _ = self._health or (self.health_kind, (), [], [])
-        status = health.health(self.full_name, kind, fields, values, self._problems())
+        self._publish_status(self.status())
+
+    def _publish_status(self, status: health.Health) -> None:
         message = DiagnosticArray()
         message.header.stamp = self.get_clock().now().to_msg()
         message.status = [DiagnosticStatus(level=bytes([status.level]), name=status.name, message=status.message,

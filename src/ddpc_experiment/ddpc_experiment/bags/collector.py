@@ -25,9 +25,10 @@ class CollectorNode(DdpcNode):
     default_name = "collector"
 
     def __init__(self, node_name: str | None, namespace: str, samples: int, hold_plant: bool = False,
-                 shapes: dict | None = None, writers: dict | None = None, attributed: bool = True):
-        """``writers``: topic -> the nodes trusted for it, over ``ROLE_WRITERS`` (a user's plant: its name)."""
-        super().__init__(node_name, namespace=namespace, attributed=attributed)
+                 shapes: dict | None = None, writers: dict | None = None, attributed: bool = True, **node_options):
+        """``writers``: topic -> the nodes trusted for it, over ``ROLE_WRITERS`` (a user's plant: its name);
+        ``node_options`` go to rclpy's Node (``cli_args``: remappings)."""
+        super().__init__(node_name, namespace=namespace, attributed=attributed, **node_options)
         self.store = SampleStore(samples)
         self.shapes = dict(shapes or {})  # topic -> payload shape of the run (others are rejected); {}: any
         self.received = 0  # every message taken from the readers, valid or not
