@@ -1,7 +1,5 @@
-"""A node stopped by its operator (Ctrl-C, SIGTERM) exits 0 and says "stopped" (issue 19, item 7).
-
-Shared by tests/nodes (Cyclone runtime) and tests/ros2 (rclpy, where the last line must reach /rosout).
-"""
+"""A node stopped by its operator (Ctrl-C, SIGTERM) exits 0 and says "stopped" (issue 19, item 7), its last line
+also on /rosout."""
 
 import os
 import signal
@@ -10,9 +8,9 @@ import sys
 import time
 
 
-def stop_a_running_plant(namespace: str, number: int, runtime: str) -> tuple[int, str]:
+def stop_a_running_plant(namespace: str, number: int) -> tuple[int, str]:
     """(exit status, stderr) of a realtime plant node stopped with signal ``number`` after it started."""
-    env = dict(os.environ, DDPC_RUNTIME=runtime, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     node = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-p", "mode:=realtime",
                              "-p", "rate:=50.0", "-p", "samples:=0", "-p", "wait_for_subscribers:=0",
                              "-p", "start_delay:=0.0", "-r", f"__ns:={namespace}"], env=env,

@@ -14,9 +14,12 @@ from ddpc_common.parameters import ParameterSpec
 class _Boom(DdpcNode):
     """A node whose first timer tick raises a ValueError: a crash, not a bad parameter."""
 
-    def __init__(self, context):
-        super().__init__(context)
-        context.timer(0.01, self.tick)
+    default_name = "boom_node"
+    specs = [ParameterSpec("gain", 1.0, "a gain", 0.0, 2.0)]
+
+    def __init__(self, node_name=None, **options):
+        super().__init__(node_name, **options)
+        self.create_timer(0.01, self.tick)
 
     def tick(self):
         raise ValueError("a bug while running")
@@ -24,23 +27,22 @@ class _Boom(DdpcNode):
 
 def test_a_value_error_while_spinning_is_a_crash_not_an_invalid_parameter(capsys):
     with pytest.raises(ValueError, match="a bug while running"):
-        run_node(_Boom, "boom_node", [ParameterSpec("gain", 1.0, "a gain", 0.0, 2.0)], ["--ros-args", "-p",
-                                                                                        "gain:=1.5"])
+        run_node(_Boom, ["--ros-args", "-p", "gain:=1.5"])
     assert "invalid parameter" not in capsys.readouterr().err
 
 
 def test_a_bad_value_exits_2_before_anything_runs(capsys):
-    code = run_node(_Boom, "boom_node", [ParameterSpec("gain", 1.0, "a gain", 0.0, 2.0)],
-                    ["--ros-args", "-p", "gain:=3.0"])
+    code = run_node(_Boom, ["--ros-args", "-p", "gain:=3.0"])
     assert code == 2
-    assert "[boom_node] invalid parameter: parameter 'gain' = 3.0 is invalid" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "[boom_node] invalid parameter" in err and "gain out of range" in err and "3.0" in err, err
 
 
 @pytest.mark.parametrize("module, args, words", [
     ("ddpc_controller.controller_node", ["-p", "flow_min:=[1e-4,1e-4]", "-p", "flow_max:=[0.0,0.0]"],
      "flow_min < flow_max"),  # the settings' own check (ControllerParameterError)
     ("ddpc_plant.plant_node", ["-p", "initial_levels:=[0.7,0.0,0.0]"], "initial levels"),  # PlantParameterError
-    ("ddpc_estimator.estimator_node", ["-p", "horizon:=3"], "unknown parameter 'horizon'"),
+    ("ddpc_estimator.estimator_node", ["-p", "alpha:=-1.0"], "alpha"),  # outside its declared range
 ])
 def test_inconsistent_settings_found_by_the_blocks_exit_2(module, args, words):
     run = subprocess.run([sys.executable, "-m", module, "--ros-args", *args], capture_output=True, text=True,
@@ -56,64 +58,27 @@ def test_a_node_logs_what_it_runs_at_start_and_a_summary_at_the_end():
                          timeout=60)
     assert run.returncode == 0, run.stderr
     lines = [line for line in run.stderr.splitlines() if "[probe_main.plant_node]" in line]
-    assert lines[0].startswith("[INFO]") and ("started on cyclonedds in namespace /probe_main: three tanks (euler), "
+    assert lines[0].startswith("[INFO]") and ("started on rclpy (rmw_fastrtps_cpp) in namespace /probe_main: three tanks (euler), "
                                               "realtime at 100x, Ts = 5 s, 3 samples") in lines[0]
     assert lines[-1].startswith("[INFO]") and "finished: 3 samples; rejected 0 message(s)" in lines[-1]
 
 
-def test_every_context_provides_what_a_node_needs():
-    """The Cyclone, rclpy and test contexts all implement ddpc_common.context.NodeContext."""
-    import ast
-    import inspect
-    from pathlib import Path
-
-    from ddpc_common import context
-    from ddpc_common.runtime.cyclone_runtime import CycloneNodeContext
-    from ddpc_plant.plant_parameters import PARAMETERS
-
-
-    methods = {name for name, value in vars(context.NodeContext).items()
-               if callable(value) and not name.startswith("_")}
-    attributes = set(context.NodeContext.__annotations__)
-    assert methods == {"publisher", "health_publisher", "subscription", "timer", "subscriber_count", "publisher_count",
-                       "writers", "serve_parameters", "set_parameters", "shutdown", "acknowledged", "close"}
-    for instance in (CycloneNodeContext("probe", "/ctx", {}), FakeContext(PARAMETERS)):
-        for name in methods:
-            assert callable(getattr(instance, name)), (type(instance).__name__, name)
-        for name in attributes:
-            assert hasattr(instance, name), (type(instance).__name__, name)
-    # rclpy does not import here: read the rclpy context's class from its source
-    source = (Path(inspect.getfile(context)).parent / "runtime" / "rclpy_runtime.py").read_text(encoding="utf-8")
-    (rclpy_context,) = [n for n in ast.parse(source).body if isinstance(n, ast.ClassDef) and n.name == "RclpyNodeContext"]
-    defined = {f.name for f in rclpy_context.body if isinstance(f, ast.FunctionDef)}
-    assigned = {t.attr for f in rclpy_context.body if isinstance(f, ast.FunctionDef) and f.name == "__init__"
-                for node in ast.walk(f) if isinstance(node, ast.Assign) for t in node.targets
-                if isinstance(t, ast.Attribute)}
-    assert methods <= defined and attributes <= assigned, (methods - defined, attributes - assigned)
-
-
-def test_the_cyclone_runtime_refuses_enforced_ros_security_it_cannot_give():
-    """PyPI cyclonedds has no DDS Security: Enforce must not silently run unsecured (docs/security.md)."""
+def test_enforced_ros_security_without_its_keystore_exits_2_with_the_reason(tmp_path):
+    """ROS_SECURITY_ENABLE=true with Enforce never runs unsecured: rcl refuses, the node says why, exit 2."""
     import os
     from pathlib import Path
 
-    from ddpc_common.parameters import parse_ros_arguments
-    from ddpc_common.runtime.cyclone_runtime import check_security
-
-    assert check_security({}) is None
-    assert "running unsecured" in check_security({"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Permissive"})
-    env = dict(os.environ, ROS_SECURITY_ENABLE="true", ROS_SECURITY_STRATEGY="Enforce", DDPC_RUNTIME="cyclonedds")
+    env = dict(os.environ, ROS_SECURITY_ENABLE="true", ROS_SECURITY_STRATEGY="Enforce",
+               ROS_SECURITY_KEYSTORE=str(tmp_path / "no_keystore"))
     run = subprocess.run([str(Path(sys.executable).parent / "plant_node"), "--ros-args", "--enclave", "/ddpc/plant_node"],
-                         env=env,
-                         capture_output=True, text=True, timeout=60)
-    assert run.returncode == 2 and "cannot authenticate, encrypt or enforce permissions" in run.stderr
-    assert "Traceback" not in run.stderr
-    assert parse_ros_arguments(["--ros-args", "--enclave", "/ddpc/plant_node"]).enclave == "/ddpc/plant_node"
+                         env=env, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2, run.stdout + run.stderr
+    assert "[plant_node]" in run.stderr and "Traceback" not in run.stderr
 
 
 @pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM])
 def test_a_node_stopped_by_its_operator_exits_0_and_says_stopped(number):
     from .stopping import assert_stopped_quietly, stop_a_running_plant
 
-    code, err = stop_a_running_plant(f"/probe_stop{number}", number, "cyclonedds")
+    code, err = stop_a_running_plant(f"/probe_stop{number}", number)
     assert_stopped_quietly(code, err, number)

@@ -78,8 +78,8 @@ def run_node(node_class, argv=None) -> int:
     exit_with_parent()
     name = node_class.default_name
     try:
-        init(["ddpc", *argv], own_signals=True)
-        node = node_class()
+        init(["ddpc", *argv], own_signals=True)  # the process's context: --enclave, log levels
+        node = node_class(cli_args=list(argv))  # the node's own: also when the context was made before (tests)
     except (ParameterError, ParameterException) as error:
         print(f"[{name}] invalid parameter: {error}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
