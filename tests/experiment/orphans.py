@@ -1,7 +1,6 @@
-"""A failed ``ddpc.py run`` leaves no node process behind, on either runtime (issue 15).
+"""A failed ``ddpc.py run`` leaves no node process behind (issue 15).
 
-Shared by tests/experiment (Cyclone runtime) and tests/ros2 (rclpy). ``ros2 run`` is a wrapper whose
-child is the node. Where no ROS 2 is sourced (PyPI's rclpy), a fake ``ros2`` on PATH starts the node the
+``ros2 run`` is a wrapper whose child is the node. Where no ROS 2 is sourced (PyPI's rclpy), a fake ``ros2`` on PATH starts the node the
 same way (a child it waits for) and, like a wrapper that dies first, exits at once on SIGINT: stopping only
 the process started left the node running. On a sourced ROS 2 the real ``ros2 run`` is used.
 """
@@ -50,10 +49,10 @@ def _wrapper(proc: psutil.Process) -> bool:
     return os.path.basename((proc.cmdline() + ["", ""])[1]) == "ros2"
 
 
-def failed_run_leaves_nothing(tmp_path: Path, runtime: str) -> None:
+def failed_run_leaves_nothing(tmp_path: Path) -> None:
     """``ddpc.py run`` (on rclpy under ``ros2 run`` wrappers); the plant node SIGKILLed once the loop runs."""
-    namespace = f"/orphans{os.getpid()}{runtime}"
-    env = dict(os.environ, DDPC_RUNTIME=runtime, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    namespace = f"/orphans{os.getpid()}"
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     if not (shutil.which("ros2") and os.environ.get("ROS_DISTRO")):  # no ROS 2 sourced: the fake ros2 run
         env.update(PATH=f"{fake_ros2(tmp_path)}{os.pathsep}{os.environ['PATH']}", ROS_DISTRO="fake")
     run = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "ddpc.py"), "run", "--controller", "minls",
@@ -71,8 +70,8 @@ def failed_run_leaves_nothing(tmp_path: Path, runtime: str) -> None:
         time.sleep(0.2)
     assert plant is not None, "the plant node did not start"
     wrappers = [p for p in nodes_of(namespace) if _wrapper(p)]
-    # rclpy with ROS 2 sourced: each node under its ros2 run wrapper; the Cyclone runtime starts the modules
-    assert len(wrappers) == (3 if runtime == "rclpy" else 0)
+    # each node under its ros2 run wrapper (the fake one where no ROS 2 is sourced)
+    assert len(wrappers) == 3
     time.sleep(2.0)  # the loop runs
     plant.kill()
     out, err = run.communicate(timeout=120)

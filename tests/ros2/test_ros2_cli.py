@@ -4,9 +4,7 @@ import subprocess
 import sys
 import time
 
-from .ros2_env import CLI, env, require_rclpy, require_ros2_cli, run
-
-rclpy = require_rclpy()
+from .ros2_env import CLI, env, require_ros2_cli, run
 
 
 def test_ros2_bag_info_opens_a_ddpc_bag(paper_bag):
@@ -26,10 +24,10 @@ def test_ros2_bag_info_opens_a_ddpc_bag(paper_bag):
 
 def test_ros2_bag_play_reaches_ddpc_echo(paper_bag):
     require_ros2_cli()
-    echo = subprocess.Popen([*CLI, "echo", "levels", "--count", "5"], env=env("rclpy"), stdout=subprocess.PIPE,
+    echo = subprocess.Popen([*CLI, "echo", "levels", "--count", "5"], env=env(), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     time.sleep(2.0)  # let the echo node join the graph before play starts (play does not wait for readers)
-    play = subprocess.Popen(["ros2", "bag", "play", str(paper_bag), "--rate", "200"], env=env("rclpy"),
+    play = subprocess.Popen(["ros2", "bag", "play", str(paper_bag), "--rate", "200"], env=env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     try:
         output, _ = echo.communicate(timeout=120)
@@ -44,7 +42,7 @@ def test_ros2_topic_echo_sees_a_plant_node(tmp_path):
     require_ros2_cli()
     plant = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-p", "mode:=realtime",
                               "-p", "rate:=50.0", "-p", "wait_for_subscribers:=1", "-p", "samples:=200"],
-                             env=env("rclpy"))
+                             env=env())
     try:
         result = run(["ros2", "topic", "echo", "/levels", "--once"], timeout=60)
     finally:
@@ -61,7 +59,7 @@ def test_ros2_bag_record_of_a_run_is_reported_with_its_own_law_and_settings(tmp_
 
     require_ros2_cli()
     bag = tmp_path / "recorded"
-    recorder = subprocess.Popen(["ros2", "bag", "record", "-s", "mcap", "-o", str(bag), "-a"], env=env("rclpy"),
+    recorder = subprocess.Popen(["ros2", "bag", "record", "-s", "mcap", "-o", str(bag), "-a"], env=env(),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     try:
         time.sleep(3.0)  # the recorder subscribes to every topic as it appears
@@ -80,31 +78,11 @@ def test_ros2_bag_record_of_a_run_is_reported_with_its_own_law_and_settings(tmp_
         in report.stdout
 
 
-def test_ros2_node_list_shows_a_cyclone_runtime_node_without_a_type_hash_warning():
-    """Issue 15, item 5: rmw_cyclonedds_cpp warned "Failed to parse type hash" for every Cyclone-runtime
-    process (its ros_discovery_info reader had no USER_DATA)."""
-    from .ros2_env import require_rmw_cyclonedds
-
-    require_ros2_cli()
-    require_rmw_cyclonedds()
-    plant = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-r",
-                              "__ns:=/hash_probe"], env=env("cyclonedds"))
-    try:
-        time.sleep(2.0)
-        result = run(["ros2", "node", "list", "--no-daemon", "--spin-time", "3"], timeout=60)
-    finally:
-        plant.terminate()
-        plant.wait(timeout=30)
-    assert result.returncode == 0, result.stderr
-    assert "/hash_probe/plant_node" in result.stdout
-    assert "Failed to parse type hash" not in result.stderr + result.stdout
-
-
 def test_ros2_param_dump_of_a_controller_loads_back(tmp_path):
     """Issue 19, item 5: `ros2 param dump` then `--params-file` stopped the controller (output_weights = None)."""
     require_ros2_cli()
     first = subprocess.Popen([sys.executable, "-m", "ddpc_controller.controller_node", "--ros-args", "-r",
-                              "__ns:=/dump_probe", "-p", "horizon:=12"], env=env("rclpy"),
+                              "__ns:=/dump_probe", "-p", "horizon:=12"], env=env(),
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         time.sleep(3.0)
@@ -119,7 +97,7 @@ def test_ros2_param_dump_of_a_controller_loads_back(tmp_path):
     path = tmp_path / "dump.yaml"
     path.write_text(dump.stdout, encoding="utf-8")
     second = subprocess.Popen([sys.executable, "-m", "ddpc_controller.controller_node", "--ros-args", "-r",
-                               "__ns:=/dump_probe", "--params-file", str(path)], env=env("rclpy"),
+                               "__ns:=/dump_probe", "--params-file", str(path)], env=env(),
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     time.sleep(3.0)
     still_running = second.poll() is None
@@ -127,23 +105,3 @@ def test_ros2_param_dump_of_a_controller_loads_back(tmp_path):
     output, _ = second.communicate(timeout=30)
     assert still_running and "invalid parameter" not in output, output
     assert "MPC (eq. 32), n_p = 12" in output  # the dumped horizon is the one in force
-
-
-def test_ros2_topic_echo_decodes_a_cyclone_runtime_nodes_diagnostics():
-    """/diagnostics from the Cyclone runtime is the real diagnostic_msgs/msg/DiagnosticArray (issue 17, item 5)."""
-    from .ros2_env import require_rmw_cyclonedds
-
-    require_ros2_cli()
-    require_rmw_cyclonedds()
-    plant = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-r", "__ns:=/health_probe",
-                              "-p", "mode:=realtime", "-p", "rate:=20.0", "-p", "wait_for_subscribers:=0",
-                              "-p", "samples:=400"], env=env("cyclonedds"))
-    try:
-        result = run(["ros2", "topic", "echo", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "--once",
-                      "--no-daemon"], timeout=60)
-    finally:
-        plant.terminate()
-        plant.wait(timeout=30)
-    assert result.returncode == 0, result.stderr
-    assert "name: /health_probe/plant_node" in result.stdout and "hardware_id: plant" in result.stdout
-    assert "key: applied_1" in result.stdout and "message: ok" in result.stdout

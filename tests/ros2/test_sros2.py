@@ -7,9 +7,8 @@ import sys
 
 import pytest
 
-from .ros2_env import CLI, ROOT, env, require_rclpy, require_ros2_cli
+from .ros2_env import CLI, ROOT, env, require_ros2_cli
 
-rclpy = require_rclpy()
 POLICY = ROOT / "security" / "ddpc.policy.xml"
 
 # An operator's own rclpy node (the profile's name, so its rosout and parameter services are allowed): it may
@@ -49,13 +48,13 @@ def keystore(tmp_path_factory):
     _require_sros2()
     path = tmp_path_factory.mktemp("keystore") / "ddpc_keystore"
     result = subprocess.run(["ros2", "security", "generate_artifacts", "-k", str(path), "-p", str(POLICY)],
-                            env=env("rclpy"), capture_output=True, text=True, timeout=300)
+                            env=env(), capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     return path
 
 
 def _secure(keystore) -> dict:
-    return env("rclpy", ROS_SECURITY_KEYSTORE=str(keystore), ROS_SECURITY_ENABLE="true",
+    return env(ROS_SECURITY_KEYSTORE=str(keystore), ROS_SECURITY_ENABLE="true",
                ROS_SECURITY_STRATEGY="Enforce")
 
 
@@ -88,41 +87,32 @@ def test_the_policy_allows_what_each_node_creates_on_rclpy(tmp_path):
     (SROS2's expansion of the profile: ddpc_common.security_policy.allowed). Needs no sros2."""
     import time
 
-    from rclpy.node import Node
-
     from ddpc_common import contract, security_policy
-    from ddpc_common.runtime.rclpy_runtime import RclpyNodeContext, ensure_init
+    from ddpc_common.node_base import DdpcNode
     from ddpc_experiment.bags.bag import BagWriter
     from ddpc_experiment.bags.recorder import RecorderNode
     from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes
     from ddpc_experiment.loop.paper import scenario_for
     from ddpc_experiment.stack.in_process import NODES, PLANTS
 
-    ensure_init()
     namespace = f"/sros{os.getpid()}"
     scenario = scenario_for("mpc", 20, True)
     params = node_parameters(scenario)
     built = []
-    for (node_class, specs), key in ((PLANTS["three_tank"], "plant"), (PLANTS["quadruple_tank"], None),
-                                     *(((c, s), k) for c, s, k in NODES)):
-        name = {None: "quadruple_tank_node"}.get(key, f"{key}_node")
-        overrides = params[key] if key else {}
-        node = Node(name, namespace=namespace, parameter_overrides=[
-            rclpy.parameter.Parameter(k, value=v) for k, v in overrides.items()])
-        built.append((name, name, node_class(RclpyNodeContext(node, specs))))
-    recorder_context = RclpyNodeContext(Node("ddpc_recorder", namespace=namespace))
+    for node_class, key in ((PLANTS["three_tank"], "plant"), (PLANTS["quadruple_tank"], None), *NODES):
+        name = node_class.default_name
+        built.append((name, name, node_class(namespace=namespace, values=params[key] if key else {})))
     bag = BagWriter(str(tmp_path / "bag"), namespace, "")
-    built.append(("recorder", "ddpc_recorder", RecorderNode(recorder_context, 1, bag, shapes=topic_shapes(scenario))))
-    setpoint = RclpyNodeContext(Node("ddpc_setpoint", namespace=namespace))
-    setpoint.publisher(contract.SETPOINT)
+    built.append(("recorder", "ddpc_recorder", RecorderNode(None, namespace, 1, bag, shapes=topic_shapes(scenario))))
+    setpoint = DdpcNode("ddpc_setpoint", namespace=namespace)
+    setpoint.array_publisher(contract.SETPOINT)
     built.append(("operator", "ddpc_setpoint", setpoint))
-    echo = RclpyNodeContext(Node("ddpc_echo", namespace=namespace))
-    echo.subscription(contract.LEVELS, lambda *_: None)
+    echo = DdpcNode("ddpc_echo", namespace=namespace)
+    echo.array_subscription(contract.LEVELS, lambda *_: None)
     built.append(("recorder", "ddpc_echo", echo))
     try:
         for enclave, name, _ in built:
-            node = next(c for e, n, c in built if n == name)
-            rcl_node = (node.context if hasattr(node, "context") else node).node
+            rcl_node = next(c for e, n, c in built if n == name)
             allowed = security_policy.allowed(f"/ddpc/{enclave}", name, namespace)
             deadline = time.monotonic() + 10
             while True:  # the node's own entities reach its graph cache through discovery
@@ -140,4 +130,4 @@ def test_the_policy_allows_what_each_node_creates_on_rclpy(tmp_path):
     finally:
         bag.close()
         for _, _, node in built:
-            (node.context if hasattr(node, "context") else node).node.destroy_node()
+            node.destroy_node()

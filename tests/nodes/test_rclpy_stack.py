@@ -1,4 +1,4 @@
-"""The node stack on a real rclpy: one executor, three processes, mixed with the Cyclone runtime."""
+"""The node stack on rclpy: one executor, three processes, the ROS interfaces a user and ros2cli see."""
 
 import dataclasses
 import re
@@ -7,20 +7,16 @@ import subprocess
 import sys
 
 import pytest
+import rclpy
 
-from .ros2_env import CLI, env, require_rclpy, require_rmw_cyclonedds, run
-
-rclpy = require_rclpy()
-
-from ddpc_common import contract  # noqa: E402
-from ddpc_common.parameters import ros_arguments  # noqa: E402
-from ddpc_experiment.loop.closed_loop import simulate  # noqa: E402
-from ddpc_experiment.loop.metrics import compute_metrics  # noqa: E402
-from ddpc_experiment.loop.node_parameters import node_parameters, topic_shapes  # noqa: E402
-from ddpc_experiment.loop.paper import scenario_for  # noqa: E402
-from ddpc_experiment.results.table2 import table2_rows  # noqa: E402
-from ddpc_experiment.stack.in_process import run_stack_in_process  # noqa: E402
-from tests.nodes.stack import fresh_namespace  # noqa: E402
+from ddpc_common.ros import init
+from ddpc_experiment.loop.closed_loop import simulate
+from ddpc_experiment.loop.metrics import compute_metrics
+from ddpc_experiment.loop.paper import scenario_for
+from ddpc_experiment.results.table2 import table2_rows
+from ddpc_experiment.stack.in_process import run_stack_in_process
+from tests.nodes.stack import fresh_namespace
+from tests.ros2.ros2_env import CLI, env, run
 
 
 def _assert_same(live, core):
@@ -46,79 +42,14 @@ def test_ddpc_run_on_rclpy_prints_the_table2_figure(tmp_path):
     assert "started on rclpy" in log and "finished: 321 samples" in log
 
 
-def test_a_mixed_graph_gives_the_same_metrics():
-    """The plant on the Cyclone runtime (its own process), estimator, controller and collector on rclpy."""
-    require_rmw_cyclonedds()
-    from ddpc_common import runtime
-    from ddpc_controller.controller_node import ControllerNode
-    from ddpc_controller.controller_parameters import PARAMETERS as CONTROLLER
-    from ddpc_estimator.estimator_node import EstimatorNode
-    from ddpc_estimator.estimator_parameters import PARAMETERS as ESTIMATOR
-    from ddpc_experiment.bags.collector import CollectorNode
-
-    scenario = scenario_for("mpc", 20)
-    namespace = fresh_namespace()
-    params = node_parameters(scenario)
-    params["plant"]["wait_for_subscribers"] = 3
-    plant = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", *ros_arguments(params["plant"]),
-                              "-r", f"__ns:={namespace}"], env=env("cyclonedds"), stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, text=True)
-    executor = runtime.executor()
-    collector = CollectorNode(runtime.node_context("collector", namespace), scenario.samples,
-                              shapes=topic_shapes(scenario))
-    executor.add_node(collector)
-    executor.add_node(EstimatorNode(runtime.node_context("estimator_node", namespace, ESTIMATOR, params["estimator"])))
-    executor.add_node(ControllerNode(runtime.node_context("controller_node", namespace, CONTROLLER,
-                                                          params["controller"])))
-    import time
-
-    deadline = time.monotonic() + 300
-    try:
-        while not collector.complete() and time.monotonic() < deadline:
-            executor.spin_once(0.05)
-        assert plant.wait(timeout=60) == 0
-    finally:
-        executor.shutdown()
-        if plant.poll() is None:
-            plant.kill()
-    assert collector.complete(), collector.store.missing()
-    _assert_same(compute_metrics(collector.trajectory(), scenario), simulate(scenario)[1])
-
-
-def _node_and_probe(module: str, runtime_name: str, probe_name: str):
-    """(namespace, a node process of ``module`` on ``runtime_name`` in a fresh namespace, an rclpy probe node)."""
+def _node_and_probe(module: str, probe_name: str):
+    """(namespace, a node process of ``module`` in a fresh namespace, an rclpy probe node)."""
     from rclpy.node import Node
 
-    from ddpc_common.runtime.rclpy_runtime import ensure_init
-
     namespace = fresh_namespace()
-    process = subprocess.Popen([sys.executable, "-m", module, "--ros-args", "-r", f"__ns:={namespace}"],
-                               env=env(runtime_name))
-    ensure_init()
+    process = subprocess.Popen([sys.executable, "-m", module, "--ros-args", "-r", f"__ns:={namespace}"], env=env())
+    init()
     return namespace, process, Node(probe_name)
-
-
-def test_cyclone_runtime_nodes_are_in_the_ros_graph():
-    """What `ros2 node list` shows: a plant started on the Cyclone runtime is a node of the graph."""
-    require_rmw_cyclonedds()
-    import time
-
-
-    namespace, plant, probe = _node_and_probe("ddpc_plant.plant_node", "cyclonedds", "graph_probe")
-    try:
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            names = probe.get_node_names_and_namespaces()
-            if ("plant_node", namespace) in names:
-                break
-            rclpy.spin_once(probe, timeout_sec=0.2)
-        assert ("plant_node", namespace) in probe.get_node_names_and_namespaces()
-        publishers = probe.get_publisher_names_and_types_by_node("plant_node", namespace)
-        assert (f"{namespace}/levels", ["std_msgs/msg/Float64MultiArray"]) in publishers
-    finally:
-        probe.destroy_node()
-        plant.terminate()
-        plant.wait(timeout=30)
 
 
 @pytest.mark.parametrize("args, words", [
@@ -151,7 +82,7 @@ def test_live_parameters_are_writable_and_the_rest_read_only_for_ros2_param_set(
     from rclpy.parameter import Parameter
 
 
-    namespace, node, client_node = _node_and_probe("ddpc_controller.controller_node", "rclpy", "param_probe")
+    namespace, node, client_node = _node_and_probe("ddpc_controller.controller_node", "param_probe")
     try:
         describe = client_node.create_client(DescribeParameters, f"{namespace}/controller_node/describe_parameters")
         setter = client_node.create_client(SetParameters, f"{namespace}/controller_node/set_parameters")
@@ -195,37 +126,6 @@ def test_live_parameters_are_writable_and_the_rest_read_only_for_ros2_param_set(
         node.wait(timeout=30)
 
 
-def test_bag_written_on_rclpy_equals_the_cyclone_one(tmp_path):
-    """One recorder class, two runtimes: the same messages and metadata (CDR padding may differ by rmw)."""
-    pytest.importorskip("cyclonedds", reason="PyPI cyclonedds is not installed (the Cyclone runtime)")
-    from ddpc_experiment.bags.bag import read_bag
-    from ddpc_experiment.bags.report import load_run
-
-    bags = {}
-    for name in ("rclpy", "cyclonedds"):
-        bags[name] = tmp_path / name
-        result = run([*CLI, "run", "--controller", "minls", "--bag", str(bags[name])], runtime=name)
-        assert result.returncode == 0, result.stdout + result.stderr
-    contents = {name: read_bag(bag) for name, bag in bags.items()}
-    assert contents["rclpy"].scenario_yaml == contents["cyclonedds"].scenario_yaml
-    # every field but those read off the wall clock (plant latency, controller solve_time)
-    fields = {"plant/diagnostics": contract.plant_fields(3, 2), "controller/diagnostics": contract.CONTROLLER_FIELDS}
-    timed = {topic: [i for i, f in enumerate(names) if f in contract.WALL_CLOCK_FIELDS] for topic, names in fields.items()}
-    assert timed == {"plant/diagnostics": [10], "controller/diagnostics": [4]}
-
-    def deterministic(bag):
-        rows = []
-        for topic, message, _ in bag.messages:
-            values = message.values.tolist()
-            for index in timed.get(topic, ()):
-                values[index] = None
-            rows.append((topic, message.sample, values))
-        return sorted(rows, key=repr)
-
-    assert deterministic(contents["rclpy"]) == deterministic(contents["cyclonedds"])
-    assert load_run(bags["rclpy"]).metrics == load_run(bags["cyclonedds"]).metrics
-
-
 def test_realtime_on_rclpy_tracks():
     scenario = dataclasses.replace(scenario_for("minls"), duration=100.0)
     collector = run_stack_in_process(scenario, fresh_namespace(), mode="realtime", rate=100.0)
@@ -237,7 +137,7 @@ def test_a_failed_run_under_ros2_run_leaves_no_node_behind(tmp_path):
     """Issue 15: after a failed run an estimator_node kept running under its stopped ros2 run wrapper."""
     from tests.experiment.orphans import failed_run_leaves_nothing
 
-    failed_run_leaves_nothing(tmp_path, "rclpy")
+    failed_run_leaves_nothing(tmp_path)
 
 
 @pytest.mark.parametrize("number", [signal.SIGINT, signal.SIGTERM])
@@ -249,10 +149,9 @@ def test_a_node_stopped_by_its_operator_exits_0_and_its_last_line_reaches_rosout
     from rcl_interfaces.msg import Log
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from ddpc_common.runtime.rclpy_runtime import ensure_init
     from tests.nodes.stopping import assert_stopped_quietly, stop_a_running_plant
 
-    ensure_init()
+    init()
     namespace = f"/probe_rosout{number}{fresh_namespace().strip('/')}"
     listener = rclpy.create_node("rosout_listener")
     lines = []
@@ -266,7 +165,7 @@ def test_a_node_stopped_by_its_operator_exits_0_and_its_last_line_reaches_rosout
     spinner = threading.Thread(target=lambda: [executor.spin_once(0.05) for _ in iter(done.is_set, True)])
     spinner.start()
     try:
-        code, err = stop_a_running_plant(namespace, number, "rclpy")
+        code, err = stop_a_running_plant(namespace, number)
         deadline = time.monotonic() + 5
         ours = f"{namespace.strip('/')}.plant_node"
         while time.monotonic() < deadline and not any(n == ours and "stopped" in m for n, m in lines):
@@ -286,21 +185,16 @@ def test_the_controller_announces_its_parameters_on_parameter_events():
 
     from rcl_interfaces.msg import ParameterEvent
 
-    from ddpc_common.runtime.rclpy_runtime import RclpyNodeContext, ensure_init
     from ddpc_controller.controller_node import ControllerNode
-    from ddpc_controller.controller_parameters import PARAMETERS
 
-    ensure_init()
+    init()
     namespace = fresh_namespace()
     listener = rclpy.create_node("events_listener")
     events = []
     listener.create_subscription(ParameterEvent, "/parameter_events", events.append, 100)
     time.sleep(0.5)  # discovery of the listener before the node declares
-    node = rclpy.create_node("controller_node", namespace=namespace, parameter_overrides=[
-        rclpy.parameter.Parameter("horizon", value=12), rclpy.parameter.Parameter("soft_bound_names", value=["h3"]),
-        rclpy.parameter.Parameter("soft_bounds.h3.output", value=2),
-        rclpy.parameter.Parameter("soft_bounds.h3.upper", value=0.3)])
-    ControllerNode(RclpyNodeContext(node, PARAMETERS))
+    node = ControllerNode(namespace=namespace, values={"horizon": 12, "soft_bound_names": ["h3"],
+                                                       "soft_bounds.h3.output": 2, "soft_bounds.h3.upper": 0.3})
     deadline = time.monotonic() + 10
     declared = {}
     while time.monotonic() < deadline and "soft_bounds.h3.upper" not in declared:
@@ -320,9 +214,7 @@ def test_every_node_reports_its_health_on_diagnostics():
     nominal run, with the node's diagnostics fields as key-value pairs (what rqt_robot_monitor shows)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from ddpc_common.runtime.rclpy_runtime import ensure_init
-
-    ensure_init()
+    init()
     listener = rclpy.create_node("diagnostics_listener")
     statuses = {}
     listener.create_subscription(DiagnosticArray, "/diagnostics",
@@ -351,43 +243,3 @@ def test_every_node_reports_its_health_on_diagnostics():
         assert status.level == b"\x00" and status.message == "ok", (status.name, status.message)
     keys = {kv.key for kv in ours[f"{namespace}/controller_node"].values}
     assert {"law", "status", "fallback", "watchdog"} <= keys and ours[f"{namespace}/plant_node"].hardware_id == "plant"
-
-
-def test_ros2_param_set_on_a_running_rclpy_loop_equals_the_scenario_with_that_operation():
-    """Issue 17: n_p 20 -> 40 through the SetParameters service (what ros2 param set calls) while the loop runs on
-    rclpy; the controller's diagnostics count the change at the sample it took effect, and the run equals the
-    in-process run of the scenario with that operation at that sample."""
-    import rclpy
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-
-    from ddpc_experiment.loop.operations import Operation
-
-    scenario = scenario_for("mpc", 20)
-    namespace = fresh_namespace()
-    operator = rclpy.create_node("operator")
-    setter = operator.create_client(SetParameters, f"{namespace}/controller_node/set_parameters")
-    asked = []
-
-    def act(executor, nodes):
-        if not asked and nodes["controller"].next_sample >= 190:
-            future = setter.call_async(SetParameters.Request(parameters=[Parameter("horizon", value=40)
-                                                                         .to_parameter_msg()]))
-            while not future.done():
-                executor.spin_once(0.01)
-                rclpy.spin_once(operator, timeout_sec=0.01)
-            asked.append(future.result().results[0].successful)
-
-    applied = []
-    collector = run_stack_in_process(scenario, namespace, timeout=300, between=lambda executor, nodes: (
-        act(executor, nodes), applied.__setitem__(slice(None), nodes["controller"].applied_changes)))
-    operator.destroy_node()
-    assert collector.complete() and asked == [True]
-    trajectory = collector.trajectory()
-    ((effective, _, changes),) = applied
-    assert changes == {"horizon": 40}
-    operated = dataclasses.replace(scenario, operations=(
-        Operation(effective * scenario.sample_time, "controller", {"horizon": 40}),))
-    expected, _ = simulate(operated)
-    assert 190 <= effective < scenario.samples
-    assert abs(trajectory.flows - expected.flows).max() <= 1e-12 * abs(expected.flows).max()
