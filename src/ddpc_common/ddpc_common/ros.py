@@ -78,6 +78,7 @@ class NodeExecutor:
     """
 
     LINGER = 1.0  # s a finished node waits for its readers' acknowledgements
+    CHECK_PERIOD = 0.05  # s between two looks at which nodes finished (on the EventsExecutor)
 
     def __init__(self, *nodes, events: bool = False):
         init()
@@ -85,6 +86,7 @@ class NodeExecutor:
         self._executor = EventsExecutor() if events else SingleThreadedExecutor()
         self.nodes = []
         self._finishing: dict[int, float] = {}  # id(node) -> monotonic time it leaves at the latest
+        self._next_check = 0.0  # monotonic time of the next look at which nodes finished
         self._retired: list = []  # nodes off the executor, destroyed at shutdown
         self._destroy_after_spin: list = []  # retired nodes to destroy at the next spin (keep-all readers)
         for node in nodes:
@@ -109,6 +111,9 @@ class NodeExecutor:
             node.destroy_node()
         self._destroy_after_spin = []
         now = time.monotonic()
+        if self.events and now < self._next_check:
+            return  # a container's thousand nodes are looked at every CHECK_PERIOD s, not at every callback
+        self._next_check = now + self.CHECK_PERIOD
         for node in [n for n in self.nodes if n.done]:
             if id(node) not in self._finishing:
                 self._executor.remove_node(node)

@@ -113,6 +113,7 @@ class LoopMonitor(DdpcNode):
 
 
 FLEET_HEALTH_PERIOD = 10.0  # s, each node's /diagnostics status in a fleet (README, "Fleet")
+FLEET_CHECKPOINT_EVERY = 12  # samples between two estimator checkpoints in a fleet (one a minute at Ts = 5 s)
 
 
 def loop_scenarios(base: Scenario, loops: int, spread: float = 0.05, seed: int = 0) -> list[Scenario]:
@@ -138,6 +139,9 @@ def params_sections(scenarios, spaces, rate: float, recorded: set[int], checkpoi
         params["plant"]["start_delay"] = 1.0
         params["plant"]["phase"] = index / len(scenarios)  # spread the loops' samples over the period
         params["estimator"]["checkpoint"] = str(checkpoints / f"loop{index:04d}.npz")
+        # a checkpoint a minute: writing one every sample was a third of the estimators' CPU; a restarted
+        # estimator resumes from it and re-synchronizes over the samples since
+        params["estimator"]["checkpoint_every"] = FLEET_CHECKPOINT_EVERY
         for kind in params:  # a status every 10 s (and at once on a change): /diagnostics costs CPU per status
             params[kind]["health_period"] = FLEET_HEALTH_PERIOD
         plant_executable = PLANT_NODES[plant_model(scenario.plant)][1]
