@@ -10,7 +10,7 @@ PACKAGES = sorted(p.parent.name for p in (ROOT / "src").glob("*/package.xml"))
 # ROS 2 packages a Jazzy install provides, and the ddpc packages themselves
 ROS_PACKAGES = {"rclpy", "std_msgs", "rcl_interfaces", "diagnostic_msgs", *PACKAGES}
 # Keys of ros/rosdistro rosdep/python.yaml (read 2026-12-14) that the packages use; python3-osqp,
-# python3-daqp, python3-mcap and python3-cyclonedds do not exist there (requirements-ros.txt has them).
+# python3-daqp and python3-mcap do not exist there (requirements-ros.txt has them).
 ROSDEP_KEYS = {"python3-numpy", "python3-scipy", "python3-yaml", "python3-matplotlib", "python3-psutil",
                "python3-tqdm", "python3-pytest", "python3-rosbags-pip", "mcap-ros2-support"}
 

@@ -161,10 +161,8 @@ def test_an_empty_directory_is_not_a_bag(tmp_path):
 
 
 def test_nodes_stay_on_this_host_unless_the_user_chose_otherwise():
-    assert node_environment("rclpy", {})["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    assert node_environment("rclpy", {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})[
-        "ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
-    assert node_environment("cyclonedds", {})["DDPC_RUNTIME"] == "cyclonedds"
+    assert node_environment({})["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert node_environment({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
 
 
 def _parameter_event(node: str, parameters: dict) -> bytes:

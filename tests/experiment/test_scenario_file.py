@@ -134,7 +134,7 @@ def test_loading_a_scenario_loads_no_node_and_no_middleware():
     code = ("import sys; from ddpc_experiment.loop.scenario_file import load_scenario; "
             f"load_scenario({str(ROOT / 'scenarios' / 'paper.yaml')!r}); "
             "print(sorted(m for m in sys.modules if m.endswith('_node') or m.split('.')[0] in "
-            "('cyclonedds', 'rclpy') or m in ('ddpc_common.node_base', 'ddpc_common.runtime')))")
+            "('rclpy',) or m in ('ddpc_common.node_base', 'ddpc_common.ros')))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"

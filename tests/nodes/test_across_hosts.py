@@ -1,6 +1,7 @@
 """Loops split across three "hosts": plants in one network namespace, estimators in a second, controllers
 (with the fleet's monitor and recorders) in a third, each joined to a bridge in a fourth (the "switch") by a
-veth pair, with addresses of the test's own; DDS with a peers list and no multicast (docs/deployment.md).
+veth pair, with addresses of the test's own; discovery over that network as docs/deployment.md says
+(ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET and ROS_STATIC_PEERS naming the three hosts).
 
 Two outages of 30 s each: first the estimators' link (the controllers get levels but no weights: their
 watchdog holds the flows, the plants apply them), then the plants' link (nothing crosses: the plants hold
@@ -26,11 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 PLANTS, ESTIMATORS, CONTROL, SWITCH = (f"ddpc{role}{os.getpid()}" for role in "pecs")
 HOSTS = (PLANTS, ESTIMATORS, CONTROL)
 ADDRESSES = {PLANTS: "10.203.0.1", ESTIMATORS: "10.203.0.2", CONTROL: "10.203.0.3"}  # the test's own /24
-CYCLONE = ("<CycloneDDS><Domain id=\"any\"><General><Interfaces><NetworkInterface name=\"ddpc0\"/></Interfaces>"
-           "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
-           "<MaxAutoParticipantIndex>20</MaxAutoParticipantIndex><Peers>"
-           + "".join(f"<Peer address=\"{address}\"/>" for address in ADDRESSES.values())
-           + "</Peers></Discovery></Domain></CycloneDDS>")
+PEERS = ";".join(ADDRESSES.values())  # ROS_STATIC_PEERS
 SAMPLES = 180  # rate 5: one sample per second of wall time
 ESTIMATOR_OUTAGE, PLANT_OUTAGE, OUTAGE = 30.0, 100.0, 30.0  # s after the start, and how long
 WATCHDOG_SAMPLES = 3  # the controller's default watchdog_samples
@@ -100,9 +97,7 @@ def _runs(samples) -> list[list[int]]:
 
 @pytest.mark.slow
 def test_loops_over_three_hosts_survive_an_estimator_and_a_plant_link_outage(three_hosts, tmp_path):
-    config = tmp_path / "cyclone.xml"
-    config.write_text(CYCLONE, encoding="utf-8")
-    env = {**os.environ, "CYCLONEDDS_URI": config.as_uri()}
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": PEERS}
     out = tmp_path / "fleet"
     before = {namespace: _counters(namespace) for namespace in HOSTS}
     began = time.monotonic()

@@ -117,3 +117,37 @@ def test_a_killed_fleet_leaves_no_container_behind(tmp_path):
     parent.wait()
     gone, alive = psutil.wait_procs(workers, timeout=30)
     assert not alive, [p.cmdline() for p in alive]
+
+
+@pytest.mark.slow
+def test_a_worker_stalled_at_the_end_of_the_run_gets_the_last_messages_and_the_fleet_finishes(tmp_path):
+    """Issue 31, item 5: a fleet that did not finish within duration + grace, now and then, on a loaded machine.
+    A worker starved of CPU at the end of the run (here: SIGSTOP for 5 s, then SIGCONT) did not acknowledge the
+    other workers' last messages; their finished nodes gave up waiting after 1 s and their processes exited
+    with those messages, and the stalled controllers waited for the last weights for ever. A finished node now
+    waits for its readers as long as DDS takes to tell a dead reader from a slow one (ros.NodeExecutor.LINGER).
+    With 1 s this ran into the fleet's time-out in 3 runs of 3 here; with the change it finished in 3 of 3."""
+    fleet = f"fleetstall{os.getpid()}"
+    duration, stall = 20.0, 5.0
+    stopped = []
+
+    def stop_then_continue():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not stopped:
+            for proc in _fleet_workers(fleet):
+                if f"/{fleet}/loop0000/controller_node" in " ".join(proc.cmdline()):
+                    time.sleep(duration + 2.5)  # start-up, then the last samples of the run
+                    proc.send_signal(signal.SIGSTOP)
+                    time.sleep(stall)
+                    proc.send_signal(signal.SIGCONT)
+                    stopped.append(proc.pid)
+                    break
+            time.sleep(0.1)
+
+    staller = threading.Thread(target=stop_then_continue, daemon=True)
+    staller.start()
+    result = run_fleet(scenario_for("minls"), 4, str(tmp_path), rate=5.0, duration=duration, fleet=fleet)
+    staller.join(timeout=1)
+    assert stopped, "the controller worker was not found"
+    assert not any(s.failed for s in result.stats) and all(w.code == 0 for w in result.workers)
+    assert result.wall < duration + 60.0  # every controller got its last weights, and every worker ended

@@ -69,15 +69,19 @@ class NodeExecutor:
     """Spins nodes until all of them finished (``node.done``), on one ``EventsExecutor``.
 
     A node that finished gets no more callbacks, and leaves once every reader acknowledged what it wrote, or
-    after LINGER s: its last messages are delivered while the other nodes of the process keep running (a
-    container of 1000 plants that finished one after the other used to stall for 1 s at each). Its entities
+    after LINGER s: its last messages are delivered, also to a reader that is slow, while the other nodes of
+    the process keep running. Its entities
     are destroyed at :meth:`shutdown`: destroying endpoints in a participant with thousands of them takes
     milliseconds each, and at the end of a fleet run delayed the loops still running. A node that keeps
     every sample (a recorder, ``keeps_all``) is destroyed at the next spin, as its readers would otherwise
     keep filling.
     """
 
-    LINGER = 1.0  # s a finished node waits for its readers' acknowledgements
+    # s a finished node waits for its readers' acknowledgements: longer than DDS takes to unmatch a reader whose
+    # process died (Fast DDS's lease, 20 s by default). With 1 s, a worker starved of CPU for a second at the end
+    # of a fleet run lost the last messages of the other workers' nodes, which had exited, and waited for them
+    # for ever (tests/nodes/test_fleet.py: a stalled worker).
+    LINGER = 30.0
     CHECK_PERIOD = 0.05  # s between two looks at which nodes finished (on the EventsExecutor)
 
     def __init__(self, *nodes, events: bool = False):

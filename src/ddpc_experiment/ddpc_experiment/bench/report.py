@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from ddpc_experiment.bench.baseline import beside_baseline, load_baseline
+
 
 def _check(ok: bool) -> str:
     return "meets" if ok else "MISSES"
@@ -15,7 +17,7 @@ def format_bench(result: dict) -> str:
     m = result["machine"]
     head = [f"ddpc benchmarks: {m['cpus']} cores, Python {m['python']} ({m['platform']})", ""]
     sections = (_estimator(result), _control_cycle(result), _stack(result), _memory(result), _messaging(result),
-                _fleet(result))
+                _fleet(result), beside_baseline(result, load_baseline()))
     return "\n".join(head + [line for section in sections for line in section])
 
 
@@ -110,7 +112,7 @@ def _messaging(result: dict) -> list[str]:
     msg = result["messaging"]
     return ["", f"5. Messaging: one {msg['payload_bytes']}-byte sample, round trip on loopback (µs)", "",
               "| path | median | p99 |", "|---|---|---|",
-              f"| DDS (ddpc runtime, two processes) | {msg['dds']['median_us']:.0f} | {msg['dds']['p99_us']:.0f} |",
+              f"| DDS (rclpy nodes, two processes) | {msg['dds']['median_us']:.0f} | {msg['dds']['p99_us']:.0f} |",
               f"| raw UDP, same payload (Python) | {msg['udp']['median_us']:.0f} | {msg['udp']['p99_us']:.0f} |",
               "", f"target ≤ 5× the raw floor → {msg['ratio_median']:.1f}× ({_check(msg['ratio_median'] <= 5)})"]
 

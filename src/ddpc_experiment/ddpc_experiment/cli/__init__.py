@@ -113,7 +113,7 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     bench.add_argument("--out", default="out/bench.json", metavar="FILE")
     bench.add_argument("--soak-samples", type=int, metavar="N", help="samples of the realtime memory soak (default 1e5)")
     bench.add_argument("--soak-rate", type=float, default=1000.0, metavar="R", help="realtime speed-up of the soak")
-    echo = command("echo", tools.cmd_echo, "prints a topic, like `ros2 topic echo`, with or without ROS 2")
+    echo = command("echo", tools.cmd_echo, "prints a topic, like `ros2 topic echo` (an rclpy node; no ros2cli needed)")
     echo.add_argument("topic", metavar="TOPIC", help="levels, flows, weights, reference, plant/diagnostics, ...")
     echo.add_argument("--namespace", default="", metavar="NS", help="node namespace, e.g. /tank1")
     echo.add_argument("--count", type=int, default=0, metavar="N", help="stop after this many messages (0: never)")
@@ -125,8 +125,9 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
                           "(default 0: now)")
     setpoint.add_argument("--namespace", default="", metavar="NS")
     setpoint.add_argument("--wait", type=float, default=10.0, metavar="S", help="wait this long for a reader, s")
-    param = command("param", tools.cmd_param, "like `ros2 param list/get/set/describe`, without ROS: a node's live "
-                    "settings while it runs (docs/operations.md); set: NAME VALUE, in force from the node's next sample")
+    param = command("param", tools.cmd_param, "like `ros2 param list/get/set/describe`, without ros2cli (rclpy's "
+                    "parameter client): a node's live settings while it runs (docs/operations.md); set: NAME VALUE, in "
+                    "force from the node's next sample")
     param.add_argument("action", choices=("list", "get", "set", "describe"))
     param.add_argument("node", metavar="NODE", help="the node, e.g. /tank1/controller_node")
     param.add_argument("names", nargs="*", metavar="NAME", help="get/describe: names; set: NAME VALUE")

@@ -302,8 +302,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
                 break
             if now - start > duration + 120.0 + 0.05 * loops:
                 raise TimeoutError(f"the fleet did not finish {duration:.0f} s + grace; see {out}/*.log")
-        for recorder in recorders.values():
-            recorder.drain(executor)
+        _drain(executor, stats, recorders.values())
     finally:
         processes.stop({str(i): w.process for i, w in enumerate(pool) if w.process is not None})
         for recorder in recorders.values():
@@ -315,6 +314,19 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
         except (ValueError, IndexError):
             stats[index].e2 = None
     return FleetResult(stats, time.monotonic() - start, pool, cpu_done, peak, samples, steady_cpu_us, trace)
+
+
+def _drain(executor, stats: list[LoopStats], recorders, quiet: float = 0.2) -> None:
+    """Take what the monitors' and recorders' readers still hold once every worker exited: a worker's last
+    messages were acknowledged (received) before it exited, not yet taken (tests/nodes/test_fleet.py)."""
+    def seen():
+        return sum(s.samples for s in stats) + sum(r.received for r in recorders)
+
+    before, still_since = seen(), time.monotonic()
+    while time.monotonic() - still_since < quiet:
+        executor.spin_once(0.02)
+        if seen() != before:
+            before, still_since = seen(), time.monotonic()
 
 
 def _stop_stranded(pool: list[Worker], stats: list[LoopStats], report) -> None:
