@@ -76,20 +76,21 @@ def test_the_node_parameters_of_a_scenario_build_the_same_controller(name):
 
     import numpy as np
 
-    from ddpc_common.parameters import RosArguments, resolve_parameters
+    from ddpc_common.parameters import ros_arguments
     from ddpc_controller.controller_parameters import settings_from_parameters
     from ddpc_experiment.loop.closed_loop import controller_settings_for
-    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters
+    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters
     from ddpc_experiment.loop.scenario import plant_model
+    from ddpc_experiment.stack.container import KINDS
+    from tests.nodes.fake_context import resolved as resolved_by
 
     scenario = load_scenario(str(ROOT / "scenarios" / name))
     scenario = dataclasses.replace(scenario, controller=dataclasses.replace(
         scenario.controller, training=dataclasses.replace(scenario.controller.training, signals=("prbs", "multisine")),
         dither=dataclasses.replace(scenario.controller.dither, amplitudes=(1e-6, 2e-6)), input_weights=(0.5, 0.25),
         reference_preview=True))
-    specs = node_parameter_specs()
     parameters = node_parameters(scenario)
-    resolved = {role: resolve_parameters(specs[executable], RosArguments(parameters=parameters[role]), f"/{role}")
+    resolved = {role: resolved_by(KINDS[executable], ros_arguments(parameters[role]))
                 for role, executable in (("plant", PLANT_NODES[plant_model(scenario.plant)][1]),
                                          ("estimator", "estimator_node"),
                                          ("controller", "controller_node"))}
@@ -107,10 +108,11 @@ def test_the_node_parameters_of_a_scenario_build_the_same_plant(name):
     field, each set to a value of its own, reaches the node's plant."""
     import dataclasses
 
-    from ddpc_common.parameters import RosArguments, resolve_parameters
-    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameter_specs, node_parameters
+    from ddpc_common.parameters import ros_arguments
+    from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters
     from ddpc_experiment.loop.scenario import plant_model
     from ddpc_experiment.stack.in_process import PLANTS
+    from tests.nodes.fake_context import resolved
 
     scenario = load_scenario(str(ROOT / "scenarios" / name))
     changed = {}
@@ -120,9 +122,9 @@ def test_the_node_parameters_of_a_scenario_build_the_same_plant(name):
             changed[item.name] = value * 0.9
     scenario = dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant, **changed))
     executable = PLANT_NODES[plant_model(scenario.plant)][1]
-    values = resolve_parameters(node_parameter_specs()[executable],
-                                RosArguments(parameters=node_parameters(scenario)["plant"]), f"/{executable}")
-    node_class, _ = PLANTS[plant_model(scenario.plant)]
+    node_class = PLANTS[plant_model(scenario.plant)]
+    assert node_class.default_name == executable
+    values = resolved(node_class, ros_arguments(node_parameters(scenario)["plant"]))
     assert changed and node_class.make_plant(values).parameters == scenario.plant
 
 def test_loading_a_scenario_loads_no_node_and_no_middleware():
