@@ -24,13 +24,13 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	tests/isolated.sh $(PY) -m pytest -m "not slow"
 
-# the tests that need a real ROS 2's tools, on the ROS 2 the user sourced (README, "Tests on ROS 2"): builds the
-# overlay, then runs the suite's ROS 2 part on it
+# on the ROS 2 the user sourced (README, "Tests on ROS 2"): builds the overlay, then runs what needs a real ROS 2's
+# tools (tests/ros2) and the nodes' tests on its rclpy
 test-ros2:
 	@test -n "$$ROS_DISTRO" || { echo "make test-ros2: source a ROS 2 first (e.g. . /opt/ros/jazzy/setup.sh)" >&2; exit 2; }
 	cd ros2_ws && colcon build
 	. ros2_ws/install/setup.sh && tests/isolated.sh python3 -m pytest -p no:cacheprovider -p no:launch_testing \
-		-p no:launch_ros -rs -m ros2 tests  # ROS's launch_testing plugins: not used here, and not for pytest >= 8
+		-p no:launch_ros -rs tests/ros2 tests/nodes  # ROS's launch_testing plugins: not used here, nor for pytest >= 8
 
 demo: $(STAMP)
 	$(VENV)/bin/ddpc demo --out out
