@@ -14,8 +14,6 @@ without the GIL; and its callbacks with MessageInfo fail with "SystemError: null
 routine". ros.NodeExecutor therefore spins these nodes on the
 SingleThreadedExecutor, and containers of many nodes, on the EventsExecutor, subscribe without
 attribution: node_base.DdpcNode, ``attributed``.)
-
-The CDR payload comes along: a recorder writes it into the bag as received.
 """
 
 from __future__ import annotations
@@ -74,12 +72,12 @@ _rcl.rcl_take_serialized_message.argtypes = [ctypes.c_void_p, ctypes.POINTER(_By
 
 
 class Received:
-    """One message as taken: the decoded message, its CDR payload, the writer's gid (hex), the source stamp (s)."""
+    """One message as taken: the decoded message, the writer's gid (hex), the source stamp (s)."""
 
-    __slots__ = ("message", "payload", "gid", "stamp")
+    __slots__ = ("message", "gid", "stamp")
 
-    def __init__(self, message, payload: bytes, gid: str, stamp: float):
-        self.message, self.payload, self.gid, self.stamp = message, payload, gid, stamp
+    def __init__(self, message, gid: str, stamp: float):
+        self.message, self.gid, self.stamp = message, gid, stamp
 
 
 class AttributedSubscription(Waitable):
@@ -124,8 +122,8 @@ class AttributedSubscription(Waitable):
         pointer, buffer, info = self.handle.pointer, ctypes.byref(self._buffer), ctypes.byref(self._info)
         while _rcl.rcl_take_serialized_message(pointer, buffer, info, None) == RCL_RET_OK:
             payload = ctypes.string_at(self._buffer.buffer, self._buffer.buffer_length)
-            taken.append(Received(deserialize_message(payload, self.msg_type), payload,
-                                  bytes(self._info.publisher_gid.data).hex(), self._info.source_timestamp * 1e-9))
+            taken.append(Received(deserialize_message(payload, self.msg_type), bytes(self._info.publisher_gid.data).hex(),
+                                  self._info.source_timestamp * 1e-9))
         return taken
 
     async def execute(self, taken: list[Received]) -> None:

@@ -96,15 +96,14 @@ class DdpcNode(Node):
         self.parameters = declare_all(self, self.specs)
         self.attributed = attributed  # each message's writer and source time known (attributed.py)
         self.done = False  # finished (samples reached): the executor retires the node
-        self.keeps_all = False  # a subscription keeps every sample (the executor destroys the node at once)
+        self.keeps_all = False  # a subscription keeps every sample (the executor destroys the node soon after it ends)
         self.source: MessageSource = UNKNOWN  # of the message being delivered
-        self.delivery = None  # the attributed.Received being delivered (a recorder writes its payload)
         self.rejected = collections.Counter()
         self._last_log: dict[str, float] = {}
         self.safe_mode = ""
         self.policy = WriterPolicy(self.get_namespace(), {})
         self._guarded: list[contract.TopicSpec] = []
-        self._subscriptions_by_topic: dict[str, AttributedSubscription] = {}
+        self._subscriptions_by_topic: dict[str, object] = {}  # an AttributedSubscription, or rclpy's Subscription
         self._callbacks: dict[str, object] = {}
         self._publishers_by_topic: dict[str, object] = {}
         self._writer_names: dict[str, Writer] = {}  # gid -> the writer, its ROS node named by the graph
@@ -166,13 +165,8 @@ class DdpcNode(Node):
 
     def _on_received(self, spec: contract.TopicSpec, received) -> None:
         message = received.message
-        self.delivery = received
-        try:
-            self.deliver(spec.name, [(d.label, d.size, d.stride) for d in message.layout.dim],
-                         message.layout.data_offset, message.data,
-                         MessageSource(self._writer(spec.name, received.gid), received.stamp))
-        finally:
-            self.delivery = None
+        self.deliver(spec.name, [(d.label, d.size, d.stride) for d in message.layout.dim], message.layout.data_offset,
+                     message.data, MessageSource(self._writer(spec.name, received.gid), received.stamp))
 
     def _on_message(self, spec: contract.TopicSpec, message) -> None:
         self.deliver(spec.name, [(d.label, d.size, d.stride) for d in message.layout.dim], message.layout.data_offset,
