@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterEvent, SetParametersResult
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -322,6 +322,22 @@ class DdpcNode(Node):
         self.applied_changes = collections.deque(maxlen=1000)  # (sample, caller, changes): the newest thousand
         self._caller = ROS_CLIENT
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._announced_to = 0  # /parameter_events readers matched at the last announcement
+        self.create_timer(WRITER_CHECK_PERIOD, self._announce_parameters)
+
+    def _announce_parameters(self) -> None:
+        """Announce every parameter on /parameter_events again, as rclpy did when it declared them, each time a
+        new reader matched, until the first change: a recorder (``ddpc run``'s, ``ros2 bag record -a``)
+        usually matches only after the node declared them, and then its bag would not have the configuration
+        the node started with (bags/bag_facts.py)."""
+        readers = self._parameter_event_publisher.get_subscription_count()
+        if readers <= self._announced_to or self.changes_applied or self.live.pending:
+            self._announced_to = max(self._announced_to, readers)
+            return
+        self._announced_to = readers
+        event = ParameterEvent(node=self.get_fully_qualified_name(), stamp=self.get_clock().now().to_msg())
+        event.new_parameters = [self.get_parameter(name).to_parameter_msg() for name in self.live.specs]
+        self._parameter_event_publisher.publish(event)
 
     def _on_set_parameters(self, changed) -> SetParametersResult:
         ours = {p.name: p.value for p in changed if p.name in self.live.specs}
