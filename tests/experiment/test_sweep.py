@@ -106,7 +106,7 @@ def test_the_command_prints_the_table_and_exits_2_on_a_bad_grid(capsys):
     # control-phase error in the fill after the training
     line = next(line for line in out.splitlines() if line.startswith("| 10 |"))
     cells = [cell.strip() for cell in line.strip("|").split("|")]
-    e2_control, before, after = float(cells[4]), float(cells[-2]), float(cells[-1])
+    e2_control, before, after = float(cells[5]), float(cells[-2]), float(cells[-1])
     assert before + after == pytest.approx(e2_control, rel=1e-3) and 0.75 < before / e2_control < 0.9
     assert main(["sweep", "--set", "banana", "1"]) == 2
     assert "ddpc sweep: 'banana' is not a controller or estimator setting" in capsys.readouterr().err

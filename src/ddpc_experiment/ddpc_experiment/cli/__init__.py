@@ -42,6 +42,24 @@ def _scenario_options(what: str = "scenario YAML (default: the paper's, scenario
     return parent
 
 
+def _members(text: str) -> int:
+    try:
+        members = int(text)
+    except ValueError:
+        members = 0
+    if members < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: valid is a whole number of runs >= 1")
+    return members
+
+
+def _ensemble_option(parser: argparse.ArgumentParser, default: int | None = 1) -> None:
+    """``--ensemble N``: N runs, member k with P_0 moved by k units in the last place, spread over the cores
+    (results/ensemble.py)."""
+    parser.add_argument("--ensemble", type=_members, default=default, metavar="N",
+                        help="N runs, the filter's P_0 moved by 0 ... N-1 units in the last place, on every "
+                        "core; figures as median [min, max]")
+
+
 TRAVEL_WINDOW_HELP = ("also the input travel Σ|Δu| (in input ranges) over the samples T0 < t_k <= T1, s of the run's "
                       "clock")
 
@@ -90,11 +108,14 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     plot.add_argument("--out", default="out", metavar="DIR")
     command("demo", runs.cmd_demo, "what `make demo` runs: min-LS, MPC n_p = 20 and MPC n_p = 20 with h3 <= 0.3 m "
             "through the node stack; bags, the paper's Figures 2 and 3, Table 2").add_argument("--out", default="out", metavar="DIR")
-    table2 = command("table2", results.cmd_table2, "Table 2 in process, beside the paper, with ratios")
+    table2 = command("table2", results.cmd_table2, "Table 2 in process, beside the paper, with ratios; with "
+                     "`--ensemble N` every figure as median [min, max] over N runs")
     table2.add_argument("--json", action="store_true", help="print the rows as a JSON list")
     table2.add_argument("--qp-backend", choices=QP_BACKENDS, default=DEFAULT_BACKEND)
-    command("conventions", results.cmd_conventions, "how each open convention of the paper moves Table 2")
-    command("sensitivity", results.cmd_sensitivity, "Σe²/N under picometre perturbations of h1(0): how much of "
+    _ensemble_option(table2)
+    _ensemble_option(command("conventions", results.cmd_conventions, "how each open convention of the paper moves "
+                             "Table 2"))
+    command("sensitivity", results.cmd_sensitivity, "Σe²/N of six ensemble members (P_0 moved by 0 ... 5 units in the last place): how much of "
             "Table 2 is round-off")
     record = command("record", runs.cmd_record, "a standalone recorder of every ddpc topic (`--config`: the "
                      "scenario stored in the bag, for `report`); SIGTERM or Ctrl-C closes the bag")
@@ -139,6 +160,7 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
                          "(the table in \"Excitation\")")
     excitation.add_argument("--horizon", "--np", dest="horizon", type=int, default=default_of(ControllerSettings, "horizon"),
                             metavar="N", help="prediction horizon n_p (horizon)")
+    _ensemble_option(excitation)
     compare = command("compare", results.cmd_compare, "min-LS, PC, PC with preview, CFDL-MFAC, DeePC and (with "
                       "`make peers`) a true-model NMPC on one scenario: a table and one overlay figure (\"Compared "
                       "with other controllers\"; `make compare` runs four)",
@@ -152,6 +174,7 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
                          "(a 336-point grid) instead of its documented defaults")
     compare.add_argument("--out", default="out/compare", metavar="DIR", help="directory for the figure")
     compare.add_argument("--travel-window", type=float, nargs=2, metavar=("T0", "T1"), help=TRAVEL_WINDOW_HELP)
+    _ensemble_option(compare)
     sweep = command("sweep", results.cmd_sweep, "a tuning study in process: every combination of the `--set` "
                     "values of the controller's parameters (named and parsed as `ros2 param set` takes them) and "
                     "the estimator's (estimator.alpha, ...), held reference and preview, with the metrics of "
@@ -170,6 +193,7 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     sweep.add_argument("--travel-window", type=float, nargs=2, metavar=("T0", "T1"), help=TRAVEL_WINDOW_HELP)
     sweep.add_argument("--nmpc", action="store_true", help="beside each row the true-model NMPC with the same "
                        "horizon, training, dither, bounds and reference, and the ratio (needs `make peers`)")
+    _ensemble_option(sweep)
     command("robustness", results.cmd_robustness, "noise, a valve change, a leak, a sensor bias and a stuck pump "
             "against the nominal run (\"Scenario events\")")
     fleet = command("fleet", results.cmd_fleet, "N namespaced loops in realtime in 3 W container processes: a live "
@@ -188,10 +212,13 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
         fleet.add_argument(f"--{kind}-prefix", metavar="CMD", help=f"start the {kind} workers under this command, e.g. "
                                                    f"'ip netns exec {kind}s' or 'ssh host' (docs/deployment.md)")
     fleet.add_argument("--json", metavar="FILE", help="also write the per-loop figures to this file")
-    golden = command("golden", results.cmd_golden, "compares Table 2, the conventions and the constrained runs "
-                     "with `tests/golden/figures.json` (`--write`: regenerate it)")
+    golden = command("golden", results.cmd_golden, "checks Table 2, the conventions and the constrained runs "
+                     "against their ensemble bands in `tests/golden/figures.json`: the median of 8 runs, and "
+                     "min-LS's unperturbed run (`--write --ensemble N`: regenerate the file from N runs, default 64)")
     golden.add_argument("--file", default=str(ROOT / "tests" / "golden" / "figures.json"), metavar="FILE")
     golden.add_argument("--write", action="store_true", help="regenerate the file (when a change is intended)")
+    golden.add_argument("--ensemble", type=_members, metavar="N", help="with --write: the ensemble's size "
+                        "(default 64)")
     return parser
 
 

@@ -16,29 +16,57 @@ from ddpc_experiment.cli.common import (
 
 
 def cmd_table2(args) -> int:
-    from ddpc_experiment.results.table2 import format_table, table2_rows
+    from ddpc_experiment.results.table2 import format_table, table2_ensemble, table2_rows
 
-    rows = table2_rows(qp_backend=args.qp_backend)
+    rows = table2_rows(qp_backend=args.qp_backend) if args.ensemble == 1 else table2_ensemble(
+        args.ensemble, qp_backend=args.qp_backend)
     if args.json:
-        print(json.dumps([row.as_dict() for row in rows], indent=2))
+        print(json.dumps([_plain(row) for row in rows], indent=2))
     else:
-        print(f"Table 2 (QP backend: {args.qp_backend}); last row: MPC n_p = 20 with h3 <= 0.3 m (eq. 44)\n")
+        print(f"Table 2 (QP backend: {args.qp_backend}); last row: MPC n_p = 20 with h3 <= 0.3 m (eq. 44)")
+        print(_ensemble_line(args.ensemble) + "\n")
         print(format_table(rows))
     return 0
 
 
+def _ensemble_line(members: int) -> str:
+    if members == 1:
+        return ("One run (member 0 of an ensemble): another machine may give figures a few % apart; "
+                "--ensemble N gives their spread.")
+    return f"Ensemble of {members} runs, P_0 moved by 0 ... {members - 1} units in the last place: median [min, max]."
+
+
+def _plain(row) -> dict:
+    """A row for JSON: each Spread as {"median", "min", "max", "values"}."""
+    import dataclasses
+
+    from ddpc_experiment.results.ensemble import Spread
+
+    def value(item):
+        if isinstance(item, Spread):
+            return {"median": item.median, "min": item.low, "max": item.high, "values": list(item.values)}
+        return item
+
+    return {field.name: value(getattr(row, field.name)) for field in dataclasses.fields(row)}
+
+
 def cmd_golden(args) -> int:
     from ddpc_experiment.results import golden
+    from ddpc_experiment.results.ensemble import run_members
 
     path = Path(args.file)
     if args.write:
-        golden.write_golden(path)
-        print(f"written: {path}")
+        golden.write_golden(path, args.ensemble or golden.MEMBERS)
+        print(f"written: {path} ({args.ensemble or golden.MEMBERS} members)")
         return 0
-    moved = golden.differences(golden.golden_figures(), json.loads(path.read_text(encoding="utf-8")))
+    stored = json.loads(path.read_text(encoding="utf-8"))
+    members = stored["check_members"]  # the bands are those of a median of this many
+    moved = golden.differences(golden.check_values(run_members(golden.golden_figures, members)), stored)
     for line in moved:
         print(line)
-    print(f"{len(moved)} figures differ from {path}" if moved else f"every figure equals {path}")
+    print(f"{len(moved)} figures outside their bands in {path}" if moved else
+          f"every figure (min-LS: the unperturbed run; the rest: the median of {members} members) is inside its "
+          f"band in {path}")
     return 1 if moved else 0
 
 
@@ -60,14 +88,19 @@ def cmd_compare(args) -> int:
     else:
         mfac = None
     window = tuple(args.travel_window) if args.travel_window else None
-    rows, notes = compare.compare_rows(scenario, tuple(args.deepc_samples), args.deepc_seed, mfac,
-                                       travel_window=window)
+    if args.ensemble == 1:
+        rows, notes = compare.compare_rows(scenario, tuple(args.deepc_samples), args.deepc_seed, mfac,
+                                           travel_window=window)
+    else:
+        rows, notes = compare.compare_ensemble(scenario, args.ensemble, tuple(args.deepc_samples), args.deepc_seed,
+                                               mfac, travel_window=window)
     bound = next((b for b in scenario.controller.soft_bounds if b.has_upper), None)
     bounded = f"h{bound.output + 1} (bound {bound.upper:g})" if bound else "h3" if scenario.dims.outputs == 3 else \
         f"h{min(2, scenario.dims.outputs - 1) + 1}"
     name = Path(args.config).stem if args.config else "paper"
     convention = "training first, as Table 2" if args.training_first else "training inside the run, every sample"
-    print(f"{name}{' with ' + bounded if bound else ''}: {convention}; QP backend {scenario.controller.qp_backend}\n")
+    print(f"{name}{' with ' + bounded if bound else ''}: {convention}; QP backend {scenario.controller.qp_backend}")
+    print(_ensemble_line(args.ensemble) + "\n")
     print(compare.format_rows(rows, bounded, window))
     for note in notes:
         print(f"\nnote: {note}")
@@ -109,17 +142,23 @@ def cmd_sweep(args) -> int:
         total = len(sweep.grid_points(grid)) * len(previews)
         from tqdm import tqdm
 
-        with tqdm(total=total, desc="sweep", unit="run", disable=not sys.stderr.isatty()) as bar:
-            rows = sweep.sweep_rows(scenario, grid, previews, args.split,
-                                    tuple(args.travel_window) if args.travel_window else None,
-                                    lambda done, _: bar.update(1), oracle=args.nmpc)
+        window = tuple(args.travel_window) if args.travel_window else None
+        if args.ensemble == 1:
+            with tqdm(total=total, desc="sweep", unit="run", disable=not sys.stderr.isatty()) as bar:
+                rows = sweep.sweep_rows(scenario, grid, previews, args.split, window, lambda done, _: bar.update(1),
+                                        oracle=args.nmpc)
+        else:
+            with tqdm(total=args.ensemble, desc="sweep", unit="member", disable=not sys.stderr.isatty()) as bar:
+                rows = sweep.sweep_ensemble(scenario, grid, args.ensemble, previews, args.split, window,
+                                            lambda done, _: bar.update(1), oracle=args.nmpc)
     except ScenarioError as error:
         print(f"{prog()} sweep: {error}", file=sys.stderr)
         return 2
     name = Path(args.config).stem if args.config else "paper"
-    print(f"{name}: {total} runs, training {'first' if args.training_first else 'inside the run'}, QP backend "
-          f"{scenario.controller.qp_backend}\n")
-    print(sweep.format_sweep(rows, args.split))
+    print(f"{name}: {total * args.ensemble} runs, training {'first' if args.training_first else 'inside the run'}, "
+          f"QP backend {scenario.controller.qp_backend}")
+    print(_ensemble_line(args.ensemble) + "\n")
+    print(sweep.format_sweep(rows, args.split, bounded=bool(scenario.controller.soft_bounds)))
     return 0
 
 
@@ -165,14 +204,15 @@ def cmd_robustness(args) -> int:
 def cmd_excitation(args) -> int:
     from ddpc_experiment.results.excitation import excitation_table
 
-    print(excitation_table(args.horizon))
+    print(_ensemble_line(args.ensemble) + "\n")
+    print(excitation_table(args.horizon, args.ensemble))
     return 0
 
 
 def cmd_sensitivity(args) -> int:
     from ddpc_experiment.results.sensitivity import roundoff_sensitivity
 
-    print("Σe²/N with h1(0) moved by 0 ... 5 pm (1e-12 m), six runs each:\n")
+    print("Σe²/N of six ensemble members (P_0 moved by 0 ... 5 units in the last place):\n")
     print(roundoff_sensitivity())
     return 0
 
@@ -180,8 +220,9 @@ def cmd_sensitivity(args) -> int:
 def cmd_conventions(args) -> int:
     from ddpc_experiment.results.conventions import convention_table
 
-    print("Ratio to Table 2 under each reading of the paper's open conventions (one change at a time):\n")
-    print(convention_table())
+    print("Ratio to Table 2 under each reading of the paper's open conventions (one change at a time).")
+    print(_ensemble_line(args.ensemble) + "\n")
+    print(convention_table(members=args.ensemble))
     return 0
 
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import dataclasses
 
 from ddpc_experiment.loop.scenario import Scenario
-from ddpc_experiment.results.table2 import table2_rows
+from ddpc_experiment.results.ensemble import Spread, format_value
+from ddpc_experiment.results.table2 import table2_ensemble, table2_rows
 
 CONVENTIONS = {
     "defaults": {},
@@ -31,13 +32,21 @@ def convention_variant(changes: dict) -> Scenario:
     )
 
 
-def convention_table(horizons=(20,)) -> str:
-    """How far each alternative reading moves the ratios to Table 2 (min-LS and MPC)."""
+def convention_table(horizons=(20,), members: int = 1) -> str:
+    """How far each alternative reading moves the ratios to Table 2 (min-LS and MPC); with ``members`` > 1
+    each ratio as median [min, max] over the ensemble."""
+    def ratio(ours, paper):
+        if members == 1:
+            return f"{ours / paper:.3f}"
+        return format_value(Spread(tuple(value / paper for value in ours.values)), ".3f")
+
     lines = ["| convention | min-LS u² ratio | min-LS e² ratio | "
              + " | ".join(f"MPC{h} u² ratio | MPC{h} e² ratio" for h in horizons) + " |",
              "|---|---|---|" + "---|---|" * len(horizons)]
     for label, changes in CONVENTIONS.items():
-        rows = table2_rows(convention_variant(changes), horizons=horizons, include_constrained=False)
-        cells = " | ".join(f"{r.u2 / r.paper_u2:.3f} | {r.e2 / r.paper_e2:.3f}" for r in rows)
+        variant = convention_variant(changes)
+        rows = table2_rows(variant, horizons=horizons, include_constrained=False) if members == 1 else \
+            table2_ensemble(members, variant, horizons=horizons, include_constrained=False)
+        cells = " | ".join(f"{ratio(r.u2, r.paper_u2)} | {ratio(r.e2, r.paper_e2)}" for r in rows)
         lines.append(f"| {label} | {cells} |")
     return "\n".join(lines)

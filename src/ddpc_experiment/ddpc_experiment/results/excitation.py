@@ -10,6 +10,7 @@ the control phase, and how often and how long OSQP had to work.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -19,6 +20,7 @@ from ddpc_controller.controller import ControllerSettings
 from ddpc_controller.excitation import Dither
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.paper import scenario_for
+from ddpc_experiment.results.ensemble import format_value, perturbed, run_members, spreads
 
 # name -> changes to the paper's training (41) and dither
 CASES = {
@@ -49,8 +51,8 @@ def excitation_scenario(training_changes: dict, dither: tuple[float, ...], horiz
     return dataclasses.replace(scenario, controller=controller)
 
 
-def study(name: str, horizon: int = HORIZON) -> dict:
-    """Metrics and QP statistics of one case of CASES."""
+def study(name: str, horizon: int = HORIZON, member: int = 0) -> dict:
+    """Metrics and QP statistics of one case of CASES, for ensemble member ``member`` (0: unperturbed)."""
     conditions, iterations, solved = [], [], 0
     control_steps = 0
 
@@ -68,7 +70,7 @@ def study(name: str, horizon: int = HORIZON) -> dict:
             solved += 1
             iterations.append(result.iterations)
 
-    scenario = excitation_scenario(*CASES[name], horizon=horizon)
+    scenario = perturbed(excitation_scenario(*CASES[name], horizon=horizon), member)
     trajectory, metrics = simulate(scenario, observe)
     control = ~trajectory.training
     selection = np.asarray(scenario.controller.selection)
@@ -84,14 +86,21 @@ def study(name: str, horizon: int = HORIZON) -> dict:
             "osqp_iterations_max": int(max(iterations, default=0))}
 
 
-def excitation_table(horizon: int = HORIZON) -> str:
+def _member_studies(horizon: int, member: int) -> list[dict]:
+    return [study(name, horizon, member) for name in CASES]
+
+
+def excitation_table(horizon: int = HORIZON, members: int = 1) -> str:
+    """One row per case of CASES; with ``members`` > 1 every figure as median [min, max] over the ensemble."""
+    runs = run_members(functools.partial(_member_studies, horizon), members)
     lines = [f"| excitation (MPC n_p = {horizon}, OSQP) | Σe²/N (m², all) | Σe²/N (m², control) | Σu²/N (m⁶/s²) | "
              "cond(G) first control sample | cond(G) median, first 10 | cond(G) median, all | samples needing OSQP | "
              "OSQP iterations median / p95 / max |", "|---|---|---|---|---|---|---|---|---|"]
-    for name in CASES:
-        row = study(name, horizon)
-        lines.append(f"| {name} | {row['e2']:.4e} | {row['e2_control']:.4e} | {row['u2']:.4e} | "
-                     f"{row['condition_first']:.1e} | {row['condition_first10']:.1e} | {row['condition_median']:.1e} | "
-                     f"{row['osqp_share']:.0%} | {row['osqp_iterations_median']:.0f} / "
-                     f"{row['osqp_iterations_p95']:.0f} / {row['osqp_iterations_max']} |")
+    for index, name in enumerate(CASES):
+        row = spreads([run[index] for run in runs])
+        lines.append(f"| {name} | {format_value(row['e2'])} | {format_value(row['e2_control'])} | "
+                     f"{format_value(row['u2'])} | {format_value(row['condition_first'], '.1e')} | "
+                     f"{format_value(row['condition_first10'], '.1e')} | {format_value(row['condition_median'], '.1e')} | "
+                     f"{format_value(row['osqp_share'], '.0%')} | {format_value(row['osqp_iterations_median'], '.0f')} / "
+                     f"{format_value(row['osqp_iterations_p95'], '.0f')} / {format_value(row['osqp_iterations_max'], '.0f')} |")
     return "\n".join(lines)

@@ -1,27 +1,20 @@
-"""How much of Table 2 is round-off (``ddpc.py sensitivity``)."""
+"""How much of Table 2 is round-off (``ddpc sensitivity``): Table 2's Σe²/N over a small ensemble."""
 
 from __future__ import annotations
 
-import dataclasses
-
-from ddpc_experiment.loop.closed_loop import simulate
-from ddpc_experiment.loop.paper import scenario_for
+from ddpc_experiment.results.table2 import table2_ensemble
 
 
-def roundoff_sensitivity(perturbations=(0.0, 1e-12, 2e-12, 3e-12, 4e-12, 5e-12), horizons=(5, 20)) -> str:
-    """Sigma e^2 / N when h1(0) is moved by a picometre: how much of Table 2 is round-off.
+def roundoff_sensitivity(members: int = 6, horizons=(5, 20)) -> str:
+    """Σe²/N over ``members`` ensemble members (P_0 moved by 0 ... members - 1 units in the last place):
+    how much of Table 2 is round-off.
 
     The adaptive loop (P0 = 1e10 I, the Q1 - Q2 direction unexcited by (41))
     amplifies differences in the last digits; rows that differ by less than the
     spread shown here cannot be ranked.
     """
     lines = ["| controller | Σe²/N min | Σe²/N max | spread |", "|---|---|---|---|"]
-    for law, horizon in [("minls", None)] + [("mpc", h) for h in horizons]:
-        values = []
-        for delta in perturbations:
-            scenario = scenario_for(law, horizon)
-            scenario = dataclasses.replace(scenario, initial_levels=(delta, 0.0, 0.0))
-            values.append(simulate(scenario)[1].e2)
-        name = "min-LS" if law == "minls" else f"MPC n_p = {horizon}"
-        lines.append(f"| {name} | {min(values):.4e} | {max(values):.4e} | {(max(values) - min(values)) / min(values):.1%} |")
+    for row in table2_ensemble(members, horizons=horizons, include_constrained=False):
+        name = "min-LS" if row.controller == "minls" else f"MPC n_p = {row.np}"
+        lines.append(f"| {name} | {row.e2.low:.4e} | {row.e2.high:.4e} | {(row.e2.high - row.e2.low) / row.e2.low:.1%} |")
     return "\n".join(lines)

@@ -12,6 +12,7 @@ are its node's parameters of the same name with ``estimator.`` in front (``estim
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 
@@ -26,6 +27,7 @@ from ddpc_experiment.errors import ScenarioError
 from ddpc_experiment.loop.metrics import Metrics, compute_metrics, sample_errors
 from ddpc_experiment.loop.scenario import Scenario
 from ddpc_experiment.results.compare import format_offsets, run_law, true_model_nmpc
+from ddpc_experiment.results.ensemble import Spread, format_value, perturbed, run_members, spreads
 
 _GROUP = "<name>"  # the soft-bound groups' placeholder in the documented names: soft_bounds.<name>.upper
 _NESTED = ("training.", "dither.")
@@ -153,32 +155,82 @@ def sweep_rows(scenario: Scenario, grid: dict[str, list], previews=(False, True)
     return rows
 
 
+def _member_rows(scenario: Scenario, grid: dict[str, list], previews, split, travel_window, oracle: bool,
+                 member: int) -> list[SweepRow]:
+    return sweep_rows(perturbed(scenario, member), grid, previews, split, travel_window, oracle=oracle)
+
+
+def sweep_ensemble(scenario: Scenario, grid: dict[str, list], members: int, previews=(False, True),
+                   split: float | None = None, travel_window: tuple[float, float] | None = None, progress=None,
+                   oracle: bool = False, workers: int | None = None) -> list[SweepRow]:
+    """``sweep_rows`` over an ensemble of ``members`` (member k: P_0 moved by k units in the last place): every figure of a row
+    a Spread (results/ensemble.py); ``progress(done, total)`` after each member."""
+    runs = run_members(functools.partial(_member_rows, scenario, grid, previews, split, travel_window, oracle),
+                       members, workers, progress and (lambda done: progress(done, members)))
+
+    def metrics(items):
+        return None if items[0] is None else Metrics(**spreads(items))
+
+    rows = []
+    for index, row in enumerate(runs[0]):
+        member_rows = [run[index] for run in runs]
+        rows.append(SweepRow(row.settings, row.preview, metrics([r.metrics for r in member_rows]),
+                             spreads([r.e2_before for r in member_rows]), spreads([r.e2_after for r in member_rows]),
+                             metrics([r.nmpc for r in member_rows]), spreads([r.nmpc_before for r in member_rows]),
+                             spreads([r.nmpc_after for r in member_rows])))
+    return rows
+
+
+def ranks(rows: list[SweepRow]) -> list[int]:
+    """Each row's rank by its (median) control-phase Σe²/N among the rows of its reference mode, 1 the best."""
+    def median(value):
+        return value.median if isinstance(value, Spread) else value
+
+    order = {}
+    for preview in {row.preview for row in rows}:
+        chosen = sorted((median(row.metrics.e2_control), index) for index, row in enumerate(rows) if row.preview == preview)
+        order.update({index: rank for rank, (_, index) in enumerate(chosen, 1)})
+    return [order[index] for index in range(len(rows))]
+
+
 def _value(value) -> str:
     return "[" + ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in value) + "]" \
         if isinstance(value, (list, tuple)) else f"{value:g}" if isinstance(value, float) else str(value)
 
 
-def format_sweep(rows: list[SweepRow], split: float | None = None) -> str:
-    """A markdown table: the grid's names as columns, then the reference and the metrics."""
+def format_sweep(rows: list[SweepRow], split: float | None = None, bounded: bool = False) -> str:
+    """A markdown table: the grid's names as columns, then the reference, the rank by (median) control-phase
+    Σe²/N within the reference mode, and the metrics (ensemble figures as median [min, max]); ``bounded``
+    adds the bounded output's maximum."""
     names = list(rows[0].settings) if rows else []
-    head = names + ["reference", "Σe²/N control", "Σe²/N run", "final offset (mm)", "Σ\\|Δu\\| control"]
+    head = names + ["reference", "rank", "Σe²/N control", "Σe²/N run", "final offset (mm)", "Σ\\|Δu\\| control"]
     window = rows and rows[0].metrics.input_travel_window is not None
     head += ["Σ\\|Δu\\| window"] if window else []
+    head += ["max h3 (m)"] if bounded else []
     head += [f"control, t < {split:g} s", f"control, t ≥ {split:g} s"] if split is not None else []
     oracle = rows and rows[0].nmpc is not None
     head += ["NMPC Σe²/N control", "÷ NMPC", "NMPC final offset (mm)"] if oracle else []
     head += [f"NMPC, t < {split:g} s", f"NMPC, t ≥ {split:g} s"] if oracle and split is not None else []
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for row in rows:
+    for row, rank in zip(rows, ranks(rows)):
         m = row.metrics
         cells = [_value(row.settings[name]) for name in names]
-        cells += ["preview" if row.preview else "held", f"{m.e2_control:.4e}", f"{m.e2:.4e}",
-                  format_offsets(m.final_offset), f"{m.input_travel:.2f}"]
-        cells += [f"{m.input_travel_window:.2f}"] if window else []
-        cells += [f"{row.e2_before:.4e}", f"{row.e2_after:.4e}"] if split is not None else []
+        cells += ["preview" if row.preview else "held", str(rank), format_value(m.e2_control), format_value(m.e2),
+                  format_offsets(m.final_offset), format_value(m.input_travel, ".2f")]
+        cells += [format_value(m.input_travel_window, ".2f")] if window else []
+        cells += [format_value(m.h3_max, ".4f")] if bounded else []
+        cells += [format_value(row.e2_before), format_value(row.e2_after)] if split is not None else []
         if oracle:
-            ratio = m.e2_control / row.nmpc.e2_control if row.nmpc.e2_control > 0 else math.inf
-            cells += [f"{row.nmpc.e2_control:.4e}", f"{ratio:.2f}", format_offsets(row.nmpc.final_offset)]
-            cells += [f"{row.nmpc_before:.4e}", f"{row.nmpc_after:.4e}"] if split is not None else []
+            cells += [format_value(row.nmpc.e2_control), _ratio(m.e2_control, row.nmpc.e2_control),
+                      format_offsets(row.nmpc.final_offset)]
+            cells += [format_value(row.nmpc_before), format_value(row.nmpc_after)] if split is not None else []
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _ratio(ours, nmpc) -> str:
+    """ours / the NMPC's, the medians' for an ensemble (inf where the NMPC has no error)."""
+    def median(value):
+        return value.median if isinstance(value, Spread) else value
+
+    return f"{median(ours) / median(nmpc):.2f}" if median(nmpc) > 0 else f"{math.inf:.2f}"

@@ -1,8 +1,13 @@
-"""Table 2 of the paper, reproduced, and how far each open convention moves it."""
+"""Table 2 of the paper, reproduced, and how far each open convention moves it.
+
+One run of each row is one draw of a distribution (results/ensemble.py); ``table2_ensemble`` runs N
+members and gives each figure as a :class:`~ddpc_experiment.results.ensemble.Spread`.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 from ddpc_common.settings import default_of
@@ -10,6 +15,7 @@ from ddpc_controller.controller import ControllerSettings
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.results.ensemble import format_value, perturbed, run_members, spreads
 
 # Table 2: (controller, n_p) -> (Sigma u^2 / N, Sigma e^2 / N)
 PAPER_TABLE2 = {
@@ -24,6 +30,8 @@ PAPER_TABLE2 = {
 
 @dataclass
 class Table2Row:
+    """One row; in an ensemble (``table2_ensemble``) the figures u2, e2, h3_max and e2_control are Spreads."""
+
     controller: str
     np: int | None
     nc: int | None
@@ -57,21 +65,48 @@ def table2_rows(base: Scenario | None = None, horizons=(5, 10, 15, 20, 25), qp_b
     return rows
 
 
+def _member_rows(base: Scenario | None, horizons, qp_backend: str, include_constrained: bool, member: int):
+    return table2_rows(perturbed(base or Scenario(), member), horizons, qp_backend, include_constrained)
+
+
+def table2_ensemble(members: int, base: Scenario | None = None, horizons=(5, 10, 15, 20, 25),
+                    qp_backend: str = default_of(ControllerSettings, "qp_backend"), include_constrained: bool = True,
+                    workers: int | None = None) -> list[Table2Row]:
+    """``table2_rows`` over an ensemble of ``members`` (member k: P_0 moved by k units in the last place), the figures as Spreads."""
+    runs = run_members(functools.partial(_member_rows, base, horizons, qp_backend, include_constrained), members,
+                       workers)
+    rows = []
+    for index, row in enumerate(runs[0]):
+        figures = spreads([{name: getattr(run[index], name) for name in ("u2", "e2", "h3_max", "e2_control")}
+                           for run in runs])
+        rows.append(dataclasses.replace(row, **figures))
+    return rows
+
+
+def _ratio(ours, paper) -> str:
+    """ours / paper: the median's, and the range's where ``ours`` is a Spread."""
+    if not paper:
+        return "–"
+    if hasattr(ours, "median"):
+        if ours.low == ours.high:
+            return f"{ours.median / paper:.3f}"
+        return f"{ours.median / paper:.3f} [{ours.low / paper:.3f}, {ours.high / paper:.3f}]"
+    return f"{ours / paper:.3f}"
+
+
 def format_table(rows) -> str:
-    """Markdown table, ours beside the paper's with the ratio."""
+    """Markdown table, ours beside the paper's with the ratio; ensemble figures as median [min, max]."""
     lines = [
         "| controller | n_p | n_c | h3 <= 0.3 m | Σu²/N | paper | ratio | Σe²/N | paper | ratio | max h3 (m) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         name = "min-LS" if row.controller == "minls" else "MPC"
-
-        def ratio(ours, paper):
-            return f"{ours / paper:.3f}" if paper else "–"
-
+        paper_u2 = f"{row.paper_u2:.6e}" if row.paper_u2 else "–"
+        paper_e2 = f"{row.paper_e2:.6e}" if row.paper_e2 else "–"
         lines.append(
             f"| {name} | {row.np or '–'} | {row.nc or '–'} | {'yes' if row.constrained else 'no'} "
-            f"| {row.u2:.6e} | {row.paper_u2 or 0:.6e} | {ratio(row.u2, row.paper_u2)} "
-            f"| {row.e2:.6e} | {row.paper_e2 or 0:.6e} | {ratio(row.e2, row.paper_e2)} | {row.h3_max:.4f} |"
+            f"| {format_value(row.u2)} | {paper_u2} | {_ratio(row.u2, row.paper_u2)} "
+            f"| {format_value(row.e2)} | {paper_e2} | {_ratio(row.e2, row.paper_e2)} | {format_value(row.h3_max, '.4f')} |"
         )
-    return "\n".join(lines).replace("| 0.000000e+00 |", "| – |")
+    return "\n".join(lines)
