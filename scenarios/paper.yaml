@@ -52,7 +52,7 @@ controller:                 # the controller node's parameters of the same names
   reference_timing: next    # the laws aim at z_ref(t_k+1) (eq. 23) or z_ref(t_k): current
   reference_preview: false  # MPC: true uses the schedule at every predicted sample (false: held, eq. 30)
   dither: {amplitudes: [], hold: 10.0, seed: 0}   # PRBS +- amplitude added during control ([]: none)
-  soft_bounds: {}           # named bounds, e.g. {h3: {output: 2, upper: 0.3, relative_degree: 2, margin: 0.001}}
+  soft_bounds: {}           # named bounds, e.g. {h3: {output: 2, upper: 0.3, relative_degree: 2, margin: 0.003}}
                             # for h3 <= 0.3 m (eq. 44, as --h3-max sets it); also lower, quadratic_weight (1e4 per
                             # m^2), linear_weight (1e2 per m), slack (per_sample or shared), scale (0.1 m per slack unit)
 metrics:                    # Table 2

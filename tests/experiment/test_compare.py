@@ -1,6 +1,7 @@
 """The controllers of ``ddpc.py compare``: CFDL-MFAC and DeePC on hand-worked cases, and the table."""
 
 import dataclasses
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,8 @@ import pytest
 from ddpc_experiment.loop.scenario import Scenario
 from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning, hankel
 from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
-from ddpc_experiment.results.compare import RECOMMENDED, _with, compare_rows, format_rows, recommended
+from ddpc_experiment.results.compare import _with, compare_rows, format_rows, recommended
+from ddpc_experiment.results.ensemble import perturbed, run_members
 
 
 def test_mfac_one_step_by_hand():
@@ -71,9 +73,9 @@ def test_compare_fills_every_row():
     scenario = dataclasses.replace(Scenario(), duration=400.0, training_inside_duration=True)
     rows, notes = compare_rows(scenario, deepc_samples=(60, 200))
     names = [row.controller for row in rows]
-    recommended = "PC recommended, n_p = 20, move_weights 0.005, steady_state_weight 0"
-    assert names[:6] == ["min-LS (eq. 28)", "PC n_p = 20 (eq. 32), held reference", "PC n_p = 20, reference preview",
-                         f"{recommended}, held", f"{recommended}, preview", "CFDL-MFAC (Hou & Jin 2011)"]
+    same = " (PC recommended: the defaults)"  # the paper plant's recommendation: no rows of its own
+    assert names[:4] == ["min-LS (eq. 28)", f"PC n_p = 20 (eq. 32), held reference{same}",
+                         f"PC n_p = 20, reference preview{same}", "CFDL-MFAC (Hou & Jin 2011)"]
     assert [n for n in names if n.startswith("DeePC")] == ["DeePC T_ini = 5, N = 20, T = 200, held",
                                                           "DeePC T_ini = 5, N = 20, T = 200, preview"]  # 60: too few
     assert any("DeePC, 60 offline samples" in note and "at least 89" in note for note in notes)
@@ -131,19 +133,22 @@ def test_the_nmpc_predicts_one_sample_of_the_quadruple_tank_as_the_plant_steps(p
 
 def test_the_recommended_options_per_plant_kind():
     """RECOMMENDED reaches the controller: every input's move weight, the horizon and n_c (n_c back to n_p - 1
-    when only the horizon changes), the steady-state weight; a soft bound's rows start one sample later than its relative degree."""
+    when only the horizon changes), the steady-state weight; for the three tanks the defaults themselves, which
+    with a soft bound include the bound's move weight."""
+    from ddpc_controller.controller import BOUNDED_MOVE_WEIGHT
     from ddpc_experiment.loop.paper import scenario_for
     from ddpc_experiment.loop.scenario_file import load_scenario
 
-    bounded, label = recommended(scenario_for("mpc", 20, constrained=True))
-    ctl = bounded.controller
-    assert ctl.move_weights == (RECOMMENDED["three_tank"]["move_weight"],) * 2
-    assert ctl.horizon == 20 and [b.relative_degree for b in ctl.soft_bounds] == [3]  # the paper's h3: d = 2
-    assert "bound rows from y_k+d+1" in label
+    scenario = scenario_for("mpc", 20, constrained=True)
+    bounded, label = recommended(scenario)
+    assert bounded is scenario and label == "PC recommended: the defaults"
+    assert bounded.controller.move_weights == () and bounded.controller.move_weights_in_force == (BOUNDED_MOVE_WEIGHT,) * 2
+    assert scenario_for("mpc", 20).controller.move_weights_in_force == ()  # no bound: the paper's QP
+    assert dataclasses.replace(scenario.controller, move_weights=(0.0,)).move_weights_in_force == (0.0, 0.0)
     quadruple, label = recommended(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "quadruple_tank_nmp.yaml"))
     ctl = quadruple.controller
     assert (ctl.horizon, ctl.control_horizon, ctl.steady_state_weight) == (40, 15, 0.0)
-    assert ctl.move_weights == (0.0, 0.0) and ctl.soft_bounds == () and "bound rows" not in label
+    assert ctl.move_weights == (0.0, 0.0) and ctl.soft_bounds == ()
     assert "n_p = 40, n_c = 15" in label and "in-phase" not in label
     cosine = dataclasses.replace(quadruple, controller=dataclasses.replace(
         quadruple.controller, training=dataclasses.replace(quadruple.controller.training, signals=("cosine",))))
@@ -153,31 +158,42 @@ def test_the_recommended_options_per_plant_kind():
     assert "n_p = 40, n_c = 10" in label and label.endswith("for an in-phase training")
 
 
-def _scored(scenario, **changes):
+def _scored(scenario, window=(500.0, 700.0), **changes):
     from ddpc_experiment.loop.metrics import compute_metrics
     from ddpc_experiment.results.compare import run_law
 
     changed = _with(scenario, **changes)
-    return compute_metrics(run_law(changed)[0], changed, travel_window=(500.0, 700.0))
+    return compute_metrics(run_law(changed)[0], changed, travel_window=window)
 
 
-def test_the_recommended_paper_setting_stops_the_pumps_chattering_under_the_bound():
-    """Issue 23's target, side by side with the defaults: under h3 <= 0.3 m, held reference, the input travel
-    over 500-700 s at most 3 ranges (defaults: 22), Σe²/N no worse, max h3 <= 0.302 m."""
+def _scored_member(scenario, member, window=(500.0, 700.0)):
+    return _scored(perturbed(scenario, member), window)
+
+
+@pytest.mark.parametrize("training_inside_duration", [True, False])
+def test_a_soft_bound_left_at_its_defaults_runs_smoothly_on_every_ensemble_member(training_inside_duration):
+    """Under h3 <= 0.3 m (``--h3-max 0.3``) with every other setting at its default, held reference: on each of
+    8 ensemble members the input travel while the bound and the setpoints conflict (t = 500 ... 700 s of the
+    reference clock) stays within 3 input ranges and max h3 within 0.302 m (measured on 32 members: at most
+    1.98 ranges and 0.3006 m, docs/control-quality.md). With the move weight off (the paper's QP) the pumps
+    chatter on every member: the target is not met by default without it."""
     from ddpc_experiment.loop.paper import scenario_for
 
-    scenario = dataclasses.replace(scenario_for("mpc", 20, constrained=True), training_inside_duration=True)
-    better, _ = recommended(scenario)
-    defaults, chosen = _scored(scenario), _scored(better)
-    assert defaults.input_travel_window > 10.0  # the chatter is there to stop
-    assert chosen.input_travel_window <= 3.0
-    assert chosen.e2 <= defaults.e2 and chosen.h3_max <= 0.302
+    scenario = dataclasses.replace(scenario_for("mpc", 20, constrained=True),
+                                   training_inside_duration=training_inside_duration)
+    window = (500.0, 700.0) if training_inside_duration else (605.0, 805.0)  # training first: the clock moved
+    smooth = run_members(functools.partial(_scored_member, scenario, window=window), 8)
+    chatter = run_members(functools.partial(_scored_member, _with(scenario, move_weights=(0.0,)), window=window), 8)
+    assert all(m.input_travel_window <= 3.0 for m in smooth), [m.input_travel_window for m in smooth]
+    assert all(m.h3_max <= 0.302 for m in smooth), [m.h3_max for m in smooth]
+    assert all(m.input_travel_window > 10.0 for m in chatter), [m.input_travel_window for m in chatter]
 
 
 @pytest.mark.parametrize("name", ["quadruple_tank_mp", "quadruple_tank_nmp"])
 def test_after_the_papers_training_the_in_phase_recommendation_ends_on_its_setpoints(name):
     """The scenarios with the paper's training (41) in place of their PRBS: the recommendation for it ends
-    within 1 mm and beats min-LS (measured 0.37 at P-, 0.48 at P+), where the PRBS one ends 15 mm off at P+."""
+    within 1 mm and beats min-LS (on 16 ensemble members 0.34-0.44 of min-LS's control-phase Σe²/N at P-,
+    0.48-0.63 at P+), where the PRBS one ends 15 mm off at P+."""
     from ddpc_experiment.loop.scenario_file import load_scenario
 
     scenario = dataclasses.replace(load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / f"{name}.yaml"),
@@ -188,7 +204,7 @@ def test_after_the_papers_training_the_in_phase_recommendation_ends_on_its_setpo
     minls = _scored(scenario, law="minls", reference_preview=False)
     chosen = _scored(better, reference_preview=False)
     assert max(abs(v) for v in chosen.final_offset) <= 1e-3, chosen.final_offset
-    assert chosen.e2_control <= 0.55 * minls.e2_control, (chosen.e2_control, minls.e2_control)
+    assert chosen.e2_control <= 0.8 * minls.e2_control, (chosen.e2_control, minls.e2_control)
 
 
 @pytest.mark.parametrize("name", ["quadruple_tank_mp", "quadruple_tank_nmp"])

@@ -30,6 +30,12 @@ LAWS = ("minls", "mpc")
 REFERENCE_TIMING = ("next", "current")
 MODES = ("auto", "manual", "hold")  # issue 17: the law, the operator's flows, the last flows frozen
 
+# The move weight a soft bound brings when move_weights is left empty: under the paper's h3 <= 0.3 m the
+# adapted MPC otherwise swings both pumps up to half their range every sample while the bound binds. Of the
+# weights measured (0.005 ... 0.1, with the bound's 3 mm back-off), 0.07 is the one that keeps the input
+# travel within 3 ranges and max h3 within 0.302 m on every member of 32-member ensembles, held and
+# previewed, with the training first and inside (docs/control-quality.md, "Targets on the ensemble").
+BOUNDED_MOVE_WEIGHT = 7e-2
 
 @dataclass
 class ControllerSettings:
@@ -71,7 +77,9 @@ class ControllerSettings:
     # issue 18 (MPC only; the defaults are the paper's QP, eq. 32; docs/control-quality.md)
     move_weights: tuple[float, ...] = setting((), "MPC: penalty on each input's moves, 1/2 W_j ((u_k+i - u_k+i-1) / "
                                               "(flow_max - flow_min))^2 over the n_c moves from the input applied "
-                                              "last; one per input or one for all ([] or 0: none, the paper)",
+                                              "last; one per input or one for all. []: none without a soft bound "
+                                              f"(the paper), {BOUNDED_MOVE_WEIGHT:g} on each input with one (a "
+                                              "binding bound makes the QP swing the pumps otherwise); 0: none",
                                               unit="output unit^2", minimum=0.0, maximum=1e12, live=True)
     steady_state_weight: float = setting(0.0, "MPC: the error the last move would leave if held for ever (the "
                                          "adapted model's equilibrium) costs this many predicted samples of Q^PC "
@@ -87,6 +95,13 @@ class ControllerSettings:
     move_max: tuple[float, ...] = setting((), "Move limit |u_k - u_k-1| <= this, one per input or one for all: hard "
                                           "in the QP (every free move), a clip for min-LS ([]: none, the paper)",
                                           unit="input unit", minimum=0.0, maximum=1e12, live=True)
+
+    @property
+    def move_weights_in_force(self) -> tuple[float, ...]:
+        """``move_weights``, or where none are given and a soft bound is set, BOUNDED_MOVE_WEIGHT on each input."""
+        if self.move_weights or not self.soft_bounds:
+            return self.move_weights
+        return (BOUNDED_MOVE_WEIGHT,) * len(self.flow_min)
 
     def __post_init__(self) -> None:
         for name, choices in (("law", LAWS), ("reference_timing", REFERENCE_TIMING), ("qp_backend", BACKENDS),
@@ -155,7 +170,8 @@ class AdaptiveController:
                                     rank_tolerance=settings.rank_tolerance,
                                     output_weight=np.diag(settings.output_weights) if settings.output_weights else None,
                                     input_weight=np.diag(settings.input_weights) if settings.input_weights else None,
-                                    move_weight=np.diag(settings.move_weights) if any(settings.move_weights) else None,
+                                    move_weight=np.diag(settings.move_weights_in_force)
+                                    if any(settings.move_weights_in_force) else None,
                                     steady_state_weight=settings.steady_state_weight,
                                     move_max=settings.move_max or None, **common)
 

@@ -16,10 +16,12 @@ def paper_h3_bound(upper: float = H3_BOUND) -> SoftOutputBound:
     """h3 <= ``upper`` (eq. 44) as the constrained run uses it (README, "Soft output constraints").
 
     Tank 3 has no pump, so the flows reach h3 two samples later (relative
-    degree 2) and y_k+1 is left out; the 1 mm back-off covers the network's
-    two-step prediction error when h3 first comes up to the bound.
+    degree 2) and y_k+1 is left out; the 3 mm back-off covers the network's
+    prediction error when h3 comes up to the bound: with the bound's default
+    move weight the worst of 32 runs reached 0.3023 m with 1 mm, 0.3006 m with
+    3 mm (docs/control-quality.md, "Targets on the ensemble").
     """
-    return SoftOutputBound(output=2, upper=upper, relative_degree=2, margin=1e-3, name="h3")
+    return SoftOutputBound(output=2, upper=upper, relative_degree=2, margin=3e-3, name="h3")
 
 
 def scenario_for(law: str, horizon: int | None = None, constrained: bool = False, base: Scenario | None = None,

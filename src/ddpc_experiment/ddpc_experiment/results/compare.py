@@ -12,6 +12,7 @@ law's ``make_step``, measured in this process).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 
@@ -24,12 +25,14 @@ from ddpc_experiment.loop.trajectory import Trajectory
 from ddpc_experiment.peers import nmpc
 from ddpc_experiment.peers.deepc import DeepcLaw, DeepcTuning
 from ddpc_experiment.peers.mfac import MfacLaw, MfacTuning
+from ddpc_experiment.results.ensemble import Spread, format_value, perturbed, run_members, spreads
 
-# The MPC options recommended per plant kind (issue 23; docs/control-quality.md has the measurements behind
-# them): ControllerSettings changes, a move weight for every input, and soft-bound rows one sample later than
-# the bound's relative degree d (from y_k+d+1, so that u_k alone never has to meet a bound on its own)
+# The MPC options recommended per plant kind (docs/control-quality.md, "Recommended settings", measured on
+# ensembles): ControllerSettings changes and a move weight for every input. For the three tanks the defaults
+# are the recommendation (a soft bound brings its own move weight, controller.BOUNDED_MOVE_WEIGHT): no move
+# weight tracked better than none on the ensemble's median.
 RECOMMENDED = {
-    "three_tank": {"move_weight": 5e-3, "steady_state_weight": 0.0},
+    "three_tank": {},
     # n_p = 40 (2.4 x the P+ zero's 78 s), n_c = 15 free moves (the held tail of 25 samples acts as a terminal
     # condition), no move weight once the training excites Q1 - Q2 (the scenarios' PRBS): the same at P- and P+
     "quadruple_tank": {"horizon": 40, "control_horizon": 15, "move_weight": 0.0, "steady_state_weight": 0.0},
@@ -46,6 +49,9 @@ NMPC_MISSING = ("do-mpc is not installed (make peers, or pip install 'src/ddpc_e
 
 @dataclass
 class CompareRow:
+    """One controller's run; in an ensemble (``compare_ensemble``) every figure is a Spread and the trajectory
+    member 0's."""
+
     controller: str
     e2: float
     e2_control: float
@@ -126,11 +132,14 @@ def _with(scenario: Scenario, **controller_changes) -> Scenario:
 
 def recommended(scenario: Scenario) -> tuple[Scenario, str]:
     """``scenario`` with the MPC options of RECOMMENDED for its plant (RECOMMENDED_IN_PHASE's, where it has the
-    plant, after an in-phase training), and a label that says them."""
+    plant, after an in-phase training), and a label that says them; the scenario itself where the
+    recommendation is the defaults."""
     ctl = scenario.controller
     plant = plant_model(scenario.plant)
     in_phase = ctl.training.in_phase and plant in RECOMMENDED_IN_PHASE
     options = dict((RECOMMENDED_IN_PHASE if in_phase else RECOMMENDED)[plant])
+    if not options:
+        return scenario, "PC recommended: the defaults"
     horizon = options.pop("horizon", ctl.horizon)
     free_moves = options.pop("control_horizon", 0 if horizon != ctl.horizon else ctl.control_horizon)
     move = options.pop("move_weight")
@@ -138,10 +147,6 @@ def recommended(scenario: Scenario) -> tuple[Scenario, str]:
                    **options)
     label = (f"PC recommended, n_p = {horizon}{f', n_c = {free_moves}' if free_moves else ''}, move_weights {move:g}, "
              f"steady_state_weight {options['steady_state_weight']:g}{', for an in-phase training' if in_phase else ''}")
-    if ctl.soft_bounds:
-        changes["soft_bounds"] = tuple(dataclasses.replace(b, relative_degree=b.relative_degree + 1)
-                                       for b in ctl.soft_bounds)
-        label += ", bound rows from y_k+d+1"
     return _with(scenario, **changes), label
 
 
@@ -174,8 +179,13 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
             None, trained),
     ]
     better, label = recommended(scenario)
-    for preview in (False, True):
-        rows.append(row(f"{label}, {'preview' if preview else 'held'}", _with(better, reference_preview=preview), None, trained))
+    if better is scenario:  # the rows above are the recommended setting's
+        rows[1].controller += f" ({label})"
+        rows[2].controller += f" ({label})"
+    else:
+        for preview in (False, True):
+            rows.append(row(f"{label}, {'preview' if preview else 'held'}", _with(better, reference_preview=preview),
+                            None, trained))
     ctl = scenario.controller
     rows.append(row("CFDL-MFAC (Hou & Jin 2011)", _with(scenario, law="minls", reference_preview=False),
                     MfacLaw(ctl.selection, ctl.flow_min, ctl.flow_max, mfac), "the loop's last two samples"))
@@ -204,9 +214,43 @@ def compare_rows(scenario: Scenario, deepc_samples=DEEPC_SAMPLES, deepc_seed: in
     return rows, notes
 
 
+FIGURES = ("e2", "e2_control", "u2", "bounded_max", "violation", "step_median_ms", "step_p99_ms", "input_travel",
+           "input_travel_window", "final_offset")  # what an ensemble spreads; the rest is member 0's
+
+
+def _member_rows(scenario: Scenario, deepc_samples, deepc_seed, mfac, deepc, travel_window, member: int):
+    rows, notes = compare_rows(perturbed(scenario, member), deepc_samples, deepc_seed, mfac, deepc, travel_window)
+    if member:  # only member 0's trajectories are drawn
+        rows = [dataclasses.replace(row, trajectory=None) for row in rows]
+    return rows, notes
+
+
+def compare_ensemble(scenario: Scenario, members: int, deepc_samples=DEEPC_SAMPLES, deepc_seed: int = 0,
+                     mfac: MfacTuning | None = None, deepc: DeepcTuning | None = None,
+                     travel_window: tuple[float, float] | None = None,
+                     workers: int | None = None) -> tuple[list[CompareRow], list[str]]:
+    """``compare_rows`` over an ensemble of ``members`` (member k: P_0 moved by k units in the last place): every figure of a row
+    as a Spread (results/ensemble.py), the trajectory and notes member 0's."""
+    runs = run_members(functools.partial(_member_rows, scenario, deepc_samples, deepc_seed, mfac, deepc,
+                                         travel_window), members, workers)
+    rows = []
+    for index, row in enumerate(runs[0][0]):
+        members_rows = [run[0][index] for run in runs]
+        figures = {name: getattr(row, name) for name in FIGURES}
+        if row.input_travel_window is None:
+            figures.pop("input_travel_window")
+        figures = spreads([{name: getattr(member, name) for name in figures} for member in members_rows])
+        rows.append(dataclasses.replace(row, **figures))
+    return rows, runs[0][1]
+
+
 def format_offsets(offsets) -> str:
-    """Final offsets (m, one per controlled output) as a table cell in mm: "+0.03 / -0.04"."""
-    return " / ".join(f"{1e3 * value:+.2f}" for value in offsets)
+    """Final offsets (m, one per controlled output) as a table cell in mm: "+0.03 / -0.04" (Spreads as
+    median [min, max])."""
+    def millimetres(value):
+        return Spread(tuple(1e3 * v for v in value.values)) if isinstance(value, Spread) else 1e3 * value
+
+    return " / ".join(format_value(millimetres(value), "+.2f") for value in offsets)
 
 
 def format_rows(rows: list[CompareRow], bounded: str, travel_window: tuple[float, float] | None = None) -> str:
@@ -215,12 +259,13 @@ def format_rows(rows: list[CompareRow], bounded: str, travel_window: tuple[float
              f"{window} final offset (mm) | data used | step median / p99 (ms) |",
              "|---|---|---|---|---|---|---|" + ("---|" if window else "") + "---|---|---|"]
     for row in rows:
-        travel = f" {row.input_travel:.2f} |"
+        travel = f" {format_value(row.input_travel, '.2f')} |"
         if window:
-            travel += f" {row.input_travel_window:.2f} |"
-        lines.append(f"| {row.controller} | {row.e2:.4e} | {row.e2_control:.4e} | {row.u2:.4e} | "
-                     f"{row.bounded_max:.4f} | {row.violation:.4f} |{travel} {format_offsets(row.final_offset)} | "
-                     f"{row.data} | {row.step_median_ms:.2f} / {row.step_p99_ms:.2f} |")
+            travel += f" {format_value(row.input_travel_window, '.2f')} |"
+        lines.append(f"| {row.controller} | {format_value(row.e2)} | {format_value(row.e2_control)} | "
+                     f"{format_value(row.u2)} | {format_value(row.bounded_max, '.4f')} | "
+                     f"{format_value(row.violation, '.4f')} |{travel} {format_offsets(row.final_offset)} | "
+                     f"{row.data} | {format_value(row.step_median_ms, '.2f')} / {format_value(row.step_p99_ms, '.2f')} |")
     return "\n".join(lines)
 
 
