@@ -31,3 +31,21 @@ def paper_run(tmp_path_factory):
 @pytest.fixture(scope="session")
 def paper_bag(paper_run):
     return paper_run[0]
+
+
+@pytest.fixture(scope="session")
+def in_process_e2():
+    """``e2(law, horizon)``: Σe²/N of the paper scenario in the in-process loop, as ``report`` prints it
+    (%.6e). A lockstep run and its bag must give the same on this machine; a figure written down on another
+    machine would be another draw of the round-off (results/ensemble.py)."""
+    from ddpc_experiment.loop.closed_loop import simulate
+    from ddpc_experiment.loop.paper import scenario_for
+
+    cache = {}
+
+    def e2(law: str = "mpc", horizon: int | None = 20) -> str:
+        if (law, horizon) not in cache:
+            cache[law, horizon] = f"{simulate(scenario_for(law, horizon))[1].e2:.6e}"
+        return cache[law, horizon]
+
+    return e2

@@ -28,12 +28,12 @@ def test_choices_come_from_the_backends_and_laws_themselves():
     assert parser.parse_args(["compare", "--h3-max", "0.3"]).h3_max == 0.3
 
 
-def test_every_way_to_start_it_is_the_same_command():
+def test_every_way_to_start_it_is_the_same_command(in_process_e2):
     installed = Path(sys.executable).parent / "ddpc"
     for command in ([str(installed)], [sys.executable, "-m", "ddpc_experiment"],
                     [sys.executable, str(ROOT / "scripts" / "ddpc.py")]):
         result = subprocess.run([*command, "table2", "--json"], capture_output=True, text=True, timeout=300)
         assert result.returncode == 0, result.stderr
         rows = json.loads(result.stdout)
-        assert rows[0]["controller"] == "minls" and f"{rows[0]['e2']:.6e}" == "3.789325e-03"
+        assert rows[0]["controller"] == "minls" and f"{rows[0]['e2']:.6e}" == in_process_e2("minls", None)
         assert "usage:" in subprocess.run([*command, "--help"], capture_output=True, text=True, timeout=60).stdout

@@ -54,32 +54,32 @@ def _e2(stdout: str) -> str:
     return re.search(r"Σe²/N = ([0-9.e+-]+)", stdout).group(1)
 
 
-def test_a_bag_recorded_by_another_tool_gives_the_same_metrics(paper_bag, tmp_path):
+def test_a_bag_recorded_by_another_tool_gives_the_same_metrics(paper_bag, in_process_e2, tmp_path):
     _rewrite(paper_bag, tmp_path / "recorded")
     ours, theirs = _report(paper_bag), _report(tmp_path / "recorded")
     assert ours.returncode == 0 and theirs.returncode == 0, theirs.stderr
-    assert _e2(theirs.stdout) == _e2(ours.stdout) == "3.796414e-03"
+    assert _e2(theirs.stdout) == _e2(ours.stdout) == in_process_e2("mpc", 20)
     assert "no ddpc scenario in the bag: scenario paper (default), references from its reference topic" in theirs.stderr
     assert "no ddpc scenario" not in ours.stderr
 
 
-def test_the_namespace_is_found_and_a_config_is_used(paper_bag, tmp_path):
+def test_the_namespace_is_found_and_a_config_is_used(paper_bag, in_process_e2, tmp_path):
     _rewrite(paper_bag, tmp_path / "recorded", namespace="/tank7")
     config = ROOT / "scenarios" / "paper.yaml"
     run = _report(tmp_path / "recorded", "--config", config)
     assert run.returncode == 0, run.stderr
-    assert _e2(run.stdout) == "3.796414e-03"
+    assert _e2(run.stdout) == in_process_e2("mpc", 20)
     assert f"scenario {config}" in run.stderr
 
 
-def test_a_config_longer_than_the_bag_reports_what_the_bag_holds(paper_bag, tmp_path):
+def test_a_config_longer_than_the_bag_reports_what_the_bag_holds(paper_bag, in_process_e2, tmp_path):
     """Issue 19, item 2: a bag is what it is; the config only fills in what the bag cannot say."""
     _rewrite(paper_bag, tmp_path / "recorded")
     longer = tmp_path / "longer.yaml"
     longer.write_text("duration: 3000.0\n", encoding="utf-8")
     run = _report(tmp_path / "recorded", "--config", longer)
     assert run.returncode == 0, run.stderr
-    assert _e2(run.stdout) == "3.796414e-03" and "N = 321" in run.stdout
+    assert _e2(run.stdout) == in_process_e2("mpc", 20) and "N = 321" in run.stdout
     assert "321 samples (1605 s)" in run.stdout and "samples from the bag (321)" in run.stdout
 
 
@@ -114,7 +114,7 @@ def test_a_run_stopped_early_is_reported_over_the_samples_it_holds(paper_bag, tm
     assert "N = 149" in run.stdout and "levels missing from sample 150: reported up to there" in run.stdout
 
 
-def test_the_law_of_a_recorded_bag_comes_from_its_diagnostics(tmp_path):
+def test_the_law_of_a_recorded_bag_comes_from_its_diagnostics(in_process_e2, tmp_path):
     """Issue 19, item 1: a min-LS run recorded by another tool was labelled MPC n_p=20."""
     ours = tmp_path / "minls"
     run = subprocess.run([*CLI, "run", "--controller", "minls", "--bag", str(ours)], capture_output=True, text=True,
@@ -123,7 +123,7 @@ def test_the_law_of_a_recorded_bag_comes_from_its_diagnostics(tmp_path):
     _rewrite(ours, tmp_path / "recorded")
     report = _report(tmp_path / "recorded")
     assert report.returncode == 0, report.stderr
-    assert "[min-LS]" in report.stdout and _e2(report.stdout) == "3.789325e-03"
+    assert "[min-LS]" in report.stdout and _e2(report.stdout) == in_process_e2("minls", None)
     assert "law from controller/diagnostics" in report.stdout
     assert "horizon and soft bounds from paper (default) (the bag has no /parameter_events)" in report.stdout
     plot = subprocess.run([*CLI, "plot", str(tmp_path / "recorded"), "--out", str(tmp_path / "fig")],

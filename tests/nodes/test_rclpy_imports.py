@@ -62,8 +62,8 @@ def test_the_stub_really_blocks_cyclonedds():
     assert "blocked: a ROS 2 machine without PyPI cyclonedds" in run.stderr
 
 
-def test_report_runs_on_a_bag_without_cyclonedds(paper_bag):
+def test_report_runs_on_a_bag_without_cyclonedds(paper_bag, in_process_e2):
     run = subprocess.run([sys.executable, str(ROOT / "scripts" / "ddpc.py"), "report", str(paper_bag)], env=_env(),
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
-    assert "Σe²/N = 3.796414e-03" in run.stdout
+    assert f"Σe²/N = {in_process_e2('mpc', 20)}" in run.stdout

@@ -59,11 +59,11 @@ def _secure(keystore) -> dict:
                ROS_SECURITY_STRATEGY="Enforce")
 
 
-def test_the_run_is_unchanged_under_enforced_security(keystore, tmp_path):
+def test_the_run_is_unchanged_under_enforced_security(keystore, in_process_e2, tmp_path):
     run = subprocess.run([*CLI, "run", "--controller", "minls", "--bag", str(tmp_path / "bag")],
                          env=_secure(keystore), capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "Σe²/N = 3.789325e-03" in run.stdout  # Table 2's min-LS row, as without security
+    assert f"Σe²/N = {in_process_e2('minls', None)}" in run.stdout  # the in-process run's, as without security
 
 
 def test_an_enclave_without_permission_cannot_publish_flows(keystore):
