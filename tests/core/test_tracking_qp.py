@@ -11,6 +11,7 @@ from ddpc_controller.qp import BACKENDS
 from ddpc_controller.tracking_qp import SoftOutputBound, TrackingQp
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.paper import scenario_for
+from ddpc_experiment.results.ensemble import perturbed, run_members
 
 # y_k+1 = y_k + u_k (one output, one input, x = [y]): y_k+i = y_k + u_k + ... + u_k+i-1
 INTEGRATOR = SimpleNamespace(state_matrix=np.eye(1), input_matrix=np.eye(1), output_matrix=np.eye(1))
@@ -81,10 +82,14 @@ def test_soft_bound_fields_are_checked():
         SoftOutputBound(0, upper=1.0, lower=0.9, margin=0.06).check(1)
 
 
-def _constrained(backend: str, **bound_changes):
+def _constrained(backend: str, move_weights=None, **bound_changes):
+    """The paper's bounded run with ``bound_changes`` to its h3 bound; ``move_weights`` (0,): the paper's QP."""
     scenario = scenario_for("mpc", 20, constrained=True, qp_backend=backend)
     bounds = tuple(dataclasses.replace(b, **bound_changes) for b in scenario.controller.soft_bounds)
-    return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller, soft_bounds=bounds))
+    controller = dataclasses.replace(scenario.controller, soft_bounds=bounds)
+    if move_weights is not None:
+        controller = dataclasses.replace(controller, move_weights=move_weights)
+    return dataclasses.replace(scenario, controller=controller)
 
 
 @pytest.mark.slow
@@ -101,9 +106,16 @@ def test_constrained_paper_run_keeps_h3_below_0_302_with_every_backend(backend, 
     assert metrics.e2 < 1.25 * 4.020e-3, (backend, training_inside_duration, metrics.e2)
 
 
+def _slack_ratio(member):
+    """Σe²/N with one shared slack over Σe²/N with one per sample, both with rows from y_k+1 and no back-off (the
+    formulation before the per-sample slack) and the paper's QP (no move weight), ensemble member ``member``."""
+    runs = [simulate(perturbed(_constrained("daqp", (0.0,), relative_degree=1, margin=0.0, **slack), member))[1].e2
+            for slack in ({}, {"slack": "shared"})]
+    return runs[1] / runs[0]
+
+
 @pytest.mark.slow
 def test_one_shared_slack_tracks_worse_than_one_per_sample():
-    """Both with every row from y_k+1 on (the formulation before issue 11), DAQP: Σe²/N 6.9e-3 against 4.0e-3."""
-    per_sample = simulate(_constrained("daqp", relative_degree=1, margin=0.0))[1]
-    shared = simulate(_constrained("daqp", slack="shared", relative_degree=1, margin=0.0))[1]
-    assert shared.e2 > 1.3 * per_sample.e2, (shared.e2, per_sample.e2)
+    """On every one of 4 ensemble members (measured on 8: 1.21 ... 2.91 times the per-sample Σe²/N)."""
+    ratios = run_members(_slack_ratio, 4)
+    assert all(ratio > 1.1 for ratio in ratios), ratios
