@@ -136,7 +136,10 @@ def cmd_demo(args) -> int:
         lines.append(f"| {describe(scenario)} | {result.metrics.u2:.6e} | {result.metrics.e2:.6e} | "
                      f"{result.metrics.h3_max:.4f} | {replay.u2:.6e} | {replay.e2:.6e} | {result.wall_time:.1f} |")
     figures = _paper_figures(loaded, out)
-    lines += ["", "## Table 2 (in-process core, every horizon) beside the paper", "", format_table(table2_rows())]
+    lines += ["", "## Table 2 (in-process core, every horizon) beside the paper", "",
+              "One run of each row (member 0): another machine may draw figures a few % apart; "
+              "`ddpc table2 --ensemble 32` gives each as median [min, max] (README, \"Results: Table 2\").", "",
+              format_table(table2_rows())]
     (out / "table2.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines[-10:]))
     print(f"\nbags: {bags}/{{minls,pc20,pc20_h3}}\nfigures: {', '.join(figures)}\ntable: {out / 'table2.md'}")
