@@ -194,8 +194,8 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     sweep.add_argument("--nmpc", action="store_true", help="beside each row the true-model NMPC with the same "
                        "horizon, training, dither, bounds and reference, and the ratio (needs `make peers`)")
     _ensemble_option(sweep)
-    command("robustness", results.cmd_robustness, "noise, a valve change, a leak, a sensor bias and a stuck pump "
-            "against the nominal run (\"Scenario events\")")
+    _ensemble_option(command("robustness", results.cmd_robustness, "noise, a valve change, a leak, a sensor bias "
+                             "and a stuck pump against the nominal run (\"Scenario events\")"))
     fleet = command("fleet", results.cmd_fleet, "N namespaced loops in realtime in 3 W container processes: a live "
                     "summary, then a table per loop (late samples, latency, fallbacks, watchdog, resets, Σe²/N of "
                     "the recorded ones); dead estimator or controller workers are restarted, a dead plant worker's "

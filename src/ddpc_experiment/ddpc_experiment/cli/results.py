@@ -196,8 +196,9 @@ def cmd_fleet(args) -> int:
 def cmd_robustness(args) -> int:
     from ddpc_experiment.results.robustness import robustness_table
 
-    print("Each scenario event against the nominal run (paper scenario, Σe²/N of the plant's own levels):\n")
-    print(robustness_table())
+    print("Each scenario event against the nominal run (paper scenario, Σe²/N of the plant's own levels).")
+    print(_ensemble_line(args.ensemble) + "\n")
+    print(robustness_table(members=args.ensemble))
     return 0
 
 

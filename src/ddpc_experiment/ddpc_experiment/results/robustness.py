@@ -8,11 +8,13 @@ with noise or a biased sensor the measured error is not the error the process se
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.metrics import compute_metrics
 from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.loop.scenario import Scenario
+from ddpc_experiment.results.ensemble import Spread, format_value, perturbed, run_members
 from ddpc_plant.events import events_from_dicts
 
 EVENTS = {
@@ -41,12 +43,21 @@ def robustness_rows(base: Scenario | None = None) -> dict[str, dict[str, tuple[f
     return out
 
 
-def robustness_table(base: Scenario | None = None) -> str:
-    rows = robustness_rows(base)
-    nominal = rows["nominal"]
+def _member_rows(base: Scenario | None, member: int):
+    return robustness_rows(perturbed(base or Scenario(), member))
+
+
+def robustness_table(base: Scenario | None = None, members: int = 1) -> str:
+    """One row per event; with ``members`` > 1 each Σe²/N (and its ratio to the nominal run's, member by
+    member) as median [min, max] over the ensemble."""
+    runs = run_members(functools.partial(_member_rows, base), members)
     lines = ["| event | " + " | ".join(f"{name}: Σe²/N (× nominal)" for name in LAWS) + " |",
              "|---|" + "---|" * len(LAWS)]
-    for label, cells in rows.items():
-        lines.append(f"| {label} | " + " | ".join(
-            f"{cells[name][0]:.4e} ({cells[name][0] / nominal[name][0]:.2f})" for name in LAWS) + " |")
+    for label in EVENTS:
+        cells = []
+        for name in LAWS:
+            e2 = Spread(tuple(run[label][name][0] for run in runs))
+            ratio = Spread(tuple(run[label][name][0] / run["nominal"][name][0] for run in runs))
+            cells.append(f"{format_value(e2)} ({format_value(ratio, '.2f')})")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
