@@ -39,7 +39,8 @@ def run_processes(scenario, timeout=120.0, command=venv_command):
     params = node_parameters(scenario)
     params["plant"]["wait_for_subscribers"] = 3
     executor = NodeExecutor()
-    collector = CollectorNode("collector", namespace, scenario.samples, shapes=topic_shapes(scenario))
+    # the plant waits for the collector's levels reader, which waits until every node's writers were found
+    collector = CollectorNode("collector", namespace, scenario.samples, hold_plant=True, shapes=topic_shapes(scenario))
     executor.add_node(collector)
     procs = [
         subprocess.Popen(command(exe, [*ros_arguments(params[key]), "-r", f"__ns:={namespace}"]),

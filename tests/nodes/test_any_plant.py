@@ -34,6 +34,7 @@ class LinearPlant(DdpcNode):
     def __init__(self, namespace: str, remaps: list[str], readers: int):
         super().__init__("linear_plant", namespace=namespace, cli_args=["--ros-args", *remaps])
         self.x, self.k, self.readers, self.started, self.sent = np.zeros(2), 0, readers, False, 0.0
+        self.held = lambda: False  # True while something else must happen before sample 0
         self.publish = self.array_publisher(contract.LEVELS)
         self.array_subscription(contract.FLOWS, self.on_inputs)
         self.create_timer(0.02, self.on_timer)
@@ -45,7 +46,7 @@ class LinearPlant(DdpcNode):
     def on_timer(self):
         """Start once the readers matched; re-send y_k when no input came within 1 s (the lockstep contract:
         a node that matched late answers a re-sent sample)."""
-        if not self.started and self.subscriber_count(contract.LEVELS) >= self.readers:
+        if not self.started and self.subscriber_count(contract.LEVELS) >= self.readers and not self.held():
             self.started = True
             self.send()
         elif self.started and time.monotonic() - self.sent > 1.0:
@@ -85,6 +86,8 @@ def test_a_users_plant_closes_the_loop_and_follows_a_setpoint_topic():
     plant = LinearPlant(namespace, ros_remaps, readers=3)
     collector = CollectorNode("collector", namespace, SAMPLES, writers={"levels": "linear_plant"},
                               cli_args=["--ros-args", *ros_remaps])
+    # sample 0 once the collector found the writers of every topic (a user's plant publishes no diagnostics)
+    plant.held = lambda: bool(set(collector.without_publisher()) - {contract.PLANT_DIAGNOSTICS.name})
     operator = DdpcNode("operator", namespace=namespace)
     send_setpoint = operator.array_publisher(contract.SETPOINT)
     executor = NodeExecutor(plant, collector, operator)

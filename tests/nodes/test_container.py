@@ -35,7 +35,8 @@ def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path):
             names.append(f"{namespace}/{executable}")
     params_file = tmp_path / "fleet.yaml"
     params_file.write_text(yaml.safe_dump(sections), encoding="utf-8")
-    collectors = {ns: CollectorNode("collector", ns, s.samples, shapes=topic_shapes(s)) for ns, s in loops.items()}
+    collectors = {ns: CollectorNode("collector", ns, s.samples, hold_plant=True, shapes=topic_shapes(s))
+                  for ns, s in loops.items()}  # each plant waits until its collector found every writer
     executor = NodeExecutor(*collectors.values())
     container = subprocess.Popen([sys.executable, "-m", "ddpc_experiment.stack.container", *names, "--ros-args",
                                   "--params-file", str(params_file)], stdout=subprocess.PIPE,
