@@ -62,6 +62,8 @@ def test_pc_falls_back_to_min_ls_then_hold():
     from ddpc_controller.tracking_qp import SoftOutputBound
 
     class Broken:
+        exact = False  # the law tries the unconstrained minimiser first
+
         def solve(self, *_):
             raise QpError("solver exploded")
 
