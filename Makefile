@@ -57,11 +57,13 @@ table2: demo
 peers: $(STAMP)
 	$(PY) -m pip install --quiet -r requirements-peers.txt
 
+# `make compare ENSEMBLE=32`: every figure as median [min, max] over 32 runs
+ENSEMBLE ?= 1
 compare: $(STAMP)
-	$(VENV)/bin/ddpc compare --travel-window 500 700
-	$(VENV)/bin/ddpc compare --h3-max 0.3 --travel-window 500 700
-	$(VENV)/bin/ddpc compare --config scenarios/quadruple_tank_mp.yaml
-	$(VENV)/bin/ddpc compare --config scenarios/quadruple_tank_nmp.yaml
+	$(VENV)/bin/ddpc compare --travel-window 500 700 --ensemble $(ENSEMBLE)
+	$(VENV)/bin/ddpc compare --h3-max 0.3 --travel-window 500 700 --ensemble $(ENSEMBLE)
+	$(VENV)/bin/ddpc compare --config scenarios/quadruple_tank_mp.yaml --ensemble $(ENSEMBLE)
+	$(VENV)/bin/ddpc compare --config scenarios/quadruple_tank_nmp.yaml --ensemble $(ENSEMBLE)
 
 clean:
 	rm -rf $(VENV) $(VENV_ROS2) out .pytest_cache .hypothesis
