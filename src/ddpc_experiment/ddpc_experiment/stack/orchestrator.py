@@ -68,16 +68,16 @@ def node_environment(environ=None) -> dict[str, str]:
     return apply_loopback_defaults(dict(os.environ if environ is None else environ))
 
 
-def _wait(procs: dict[str, subprocess.Popen], timeout: float, waiting_for: str) -> dict[str, int]:
-    """Exit statuses of every process, or RunError naming the first one still running after ``timeout`` s."""
+def _wait(procs: dict[str, subprocess.Popen], timeout: float, waiting_for: str, executor) -> dict[str, int]:
+    """Exit statuses of every process, or RunError naming the first one still running after ``timeout`` s;
+    ``executor`` spins meanwhile, so this process's readers take (and acknowledge) the nodes' last messages."""
     deadline = time.monotonic() + timeout
-    codes = {}
-    for name, proc in procs.items():
-        try:
-            codes[name] = proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            raise RunError(f"{name} still running {timeout:.0f} s after {waiting_for}") from None
-    return codes
+    while any(proc.poll() is None for proc in procs.values()):
+        if time.monotonic() > deadline:
+            name = next(name for name, proc in procs.items() if proc.poll() is None)
+            raise RunError(f"{name} still running {timeout:.0f} s after {waiting_for}")
+        executor.spin_once(0.05)
+    return {name: proc.returncode for name, proc in procs.items()}
 
 
 class Progress:
@@ -155,7 +155,8 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
                                    "discovery range (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE)?")
                 raise RunError(f"scenario not finished after {timeout:.0f} s; missing {recorder.store.missing()}")
         progress.update(scenario.samples)
-        codes = _wait(procs, 30.0, "the last sample was recorded")
+        # a finished node leaves once its readers acknowledged its last messages, after LINGER s at the latest
+        codes = _wait(procs, NodeExecutor.LINGER + 15.0, "the last sample was recorded", executor)
         recorder.drain(executor)  # what is still in the readers (late re-sends, other writers) goes into the bag
         failed = {name: code for name, code in codes.items() if code != 0}
         if failed:
