@@ -39,6 +39,7 @@ class Stack:
                                  ("controller", ("levels", "weights"))):
                 self.params[name].update({f"{topic}_writers": "*" for topic in topics})
         self.params["plant"]["wait_for_subscribers"] = 3
+        self.params["plant"]["wait_for_readers"] = "recorder"  # not an intruder's reader instead of it
         if checkpoint:
             self.params["estimator"]["checkpoint"] = str(tmp_path / "estimator.npz")
         self.bag = BagWriter(tmp_path / "bag", self.namespace)

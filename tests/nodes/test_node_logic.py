@@ -91,6 +91,39 @@ def test_plant_waits_start_delay_after_its_readers_matched(monkeypatch):
     assert ctx.last("levels").sample == 0
 
 
+def test_plant_waits_for_the_readers_it_names_not_for_any_reader():
+    """wait_for_readers: a reader of another node (an intruder's, before ``ddpc run``'s recorder) does not
+    start the plant; the named node's reader does."""
+    import time
+
+    from ddpc_common.node_base import DdpcNode
+    from tests.nodes.fake_context import NODES
+
+    node, ctx = probe(PlantNode, wait_for_subscribers=1, start_delay=0.0, wait_for_readers="ddpc_recorder")
+    _, tick = ctx.timers[0]
+    ctx.readers = 1  # enough readers by count
+
+    def reader(name):
+        other = DdpcNode(name)
+        NODES.append(other)
+        other.array_subscription(contract.LEVELS, lambda *_: None)
+
+    def graph_shows(count):
+        deadline = time.monotonic() + 10.0
+        while len(node.get_subscriptions_info_by_topic("/levels")) < count and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return len(node.get_subscriptions_info_by_topic("/levels")) >= count
+
+    reader("intruder")
+    assert graph_shows(1)
+    tick()
+    assert ctx.sent["levels"] == []  # a reader, but not the one named
+    reader("ddpc_recorder")
+    assert graph_shows(2)
+    tick()
+    assert ctx.last("levels").sample == 0
+
+
 def test_realtime_plant_steps_one_sample_per_tick_of_a_ts_over_rate_timer():
     node, ctx = probe(PlantNode, mode="realtime", rate=100.0, wait_for_subscribers=0, start_delay=0.0)
     period, tick = ctx.timers[0]

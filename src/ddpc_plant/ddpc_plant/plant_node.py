@@ -87,13 +87,27 @@ class SimulatedPlantNode(DdpcNode):
         return self.sample * self.parameters["sample_time"]
 
     def _ready(self) -> bool:
-        """True once enough readers matched and start_delay has passed since (checked on the timer)."""
-        if self.subscriber_count(self.levels_topic) < self.parameters["wait_for_subscribers"]:
+        """True once enough readers, and the named ones, matched and start_delay has passed since (checked on
+        the timer)."""
+        if self.subscriber_count(self.levels_topic) < self.parameters["wait_for_subscribers"] or \
+                not self._named_readers_matched():
             self._matched_at = None
             return False
         if self._matched_at is None:
             self._matched_at = time.monotonic()
         return time.monotonic() - self._matched_at >= self.parameters["start_delay"]
+
+    def _named_readers_matched(self) -> bool:
+        """True when every node of ``wait_for_readers`` has a reader on the levels topic (the ROS graph)."""
+        names = [name.strip() for name in self.parameters["wait_for_readers"].split(",") if name.strip()]
+        if not names:
+            return True
+        prefix = self.get_namespace().rstrip("/")
+        wanted = {name if name.startswith("/") else f"{prefix}/{name}" for name in names}
+        topic = self._publishers_by_topic[self.levels_topic.name].topic_name
+        found = {f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                 for info in self.get_subscriptions_info_by_topic(topic)}
+        return wanted <= found
 
     def _send(self) -> None:
         if self.sample not in self.sent_at:

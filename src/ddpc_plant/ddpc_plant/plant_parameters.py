@@ -15,6 +15,10 @@ TIMING_PARAMETERS = [  # every simulated plant node
     ParameterSpec("rate", 1.0, "Realtime speed-up: the plant samples every sample_time / rate seconds", 1e-3, 1e4),
     SAMPLES,
     ParameterSpec("wait_for_subscribers", 2, "Start once this many readers match the levels topic", 0, 100),
+    ParameterSpec("wait_for_readers", "", "Start also only once each of these ROS nodes reads the levels topic: "
+                  "names relative to this node's namespace or absolute, comma-separated (a recorder that must "
+                  "not miss sample 0; any other reader, an intruder's too, counts only for wait_for_subscribers; "
+                  "empty: none named)"),
     ParameterSpec("start_delay", 0.5, "Wait this long after the readers matched before sample 0 "
                   "(lets the other nodes match each other too)", 0.0, 60.0, unit="s"),
     ParameterSpec("phase", 0.0, "Realtime: where in its period the plant samples, as a fraction of it (many plants "

@@ -111,6 +111,8 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     """Run ``scenario`` through the three node processes, recording into ``bag_dir``."""
     params = node_parameters(scenario, mode, rate)
     params["plant"]["wait_for_subscribers"] = 3  # estimator, controller, recorder
+    # by name: another reader of levels (an intruder's) must not start the plant before the recorder reads
+    params["plant"]["wait_for_readers"] = f"estimator_node,controller_node,{RecorderNode.default_name}"
     if timeout is None:
         timeout = 300.0 if mode == "lockstep" else scenario.samples * scenario.sample_time / rate + 120.0
     bag = BagWriter(bag_dir, namespace, scenario_to_yaml(scenario))
