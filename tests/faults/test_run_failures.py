@@ -21,8 +21,10 @@ def _start(bag: Path) -> tuple[subprocess.Popen, dict]:
     nodes = {}
     while time.monotonic() < deadline and len(nodes) < 3:
         for child in parent.children():
+            command = child.cmdline()  # the executable or module before the ROS arguments, which name nodes too
+            program = command[:command.index("--ros-args")] if "--ros-args" in command else command
             for name in ("estimator_node", "controller_node", "plant_node"):
-                if any(name in part for part in child.cmdline()):
+                if any(Path(part).name == name or part.endswith(f".{name}") for part in program):
                     nodes[name] = child
         time.sleep(0.2)
     assert len(nodes) == 3

@@ -19,6 +19,8 @@ import sys
 import time
 from dataclasses import dataclass, field
 
+import rclpy
+
 from ddpc_common.dds import apply_loopback_defaults
 from ddpc_common.parameters import ros_arguments
 from ddpc_common.ros import NodeExecutor
@@ -140,6 +142,8 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
 
         while not finished():
             executor.spin_once(0.05)
+            if not rclpy.ok():  # rclpy's SIGINT handler shut the context down; the KeyboardInterrupt it raised
+                raise KeyboardInterrupt  # after can be lost, when it lands in a __del__
             progress.update(max(recorder.store.measured - 1, 0))
             for name, proc in procs.items():
                 code = proc.poll()
