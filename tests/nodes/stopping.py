@@ -8,14 +8,18 @@ import sys
 import time
 
 
-def stop_a_running_plant(namespace: str, number: int) -> tuple[int, str]:
-    """(exit status, stderr) of a realtime plant node stopped with signal ``number`` after it started."""
+def stop_a_running_plant(namespace: str, number: int, ready=None) -> tuple[int, str]:
+    """(exit status, stderr) of a realtime plant node stopped with signal ``number`` after it started (and
+    once ``ready()`` is true, if given: a listener matched it, within 30 s)."""
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     node = subprocess.Popen([sys.executable, "-m", "ddpc_plant.plant_node", "--ros-args", "-p", "mode:=realtime",
                              "-p", "rate:=50.0", "-p", "samples:=0", "-p", "wait_for_subscribers:=0",
                              "-p", "start_delay:=0.0", "-r", f"__ns:={namespace}"], env=env,
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)  # started, and some samples in
+    started = time.monotonic()
+    while ready is not None and not ready() and time.monotonic() - started < 30.0:
+        time.sleep(0.05)
+    time.sleep(max(0.0, started + 3.0 - time.monotonic()))  # started, and some samples in
     node.send_signal(number)
     _, err = node.communicate(timeout=30)
     return node.returncode, err

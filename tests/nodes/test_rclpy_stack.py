@@ -147,7 +147,7 @@ def test_a_node_stopped_by_its_operator_exits_0_and_its_last_line_reaches_rosout
     import time
 
     from rcl_interfaces.msg import Log
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     from tests.nodes.stopping import assert_stopped_quietly, stop_a_running_plant
 
@@ -155,8 +155,10 @@ def test_a_node_stopped_by_its_operator_exits_0_and_its_last_line_reaches_rosout
     namespace = f"/probe_rosout{number}{fresh_namespace().strip('/')}"
     listener = rclpy.create_node("rosout_listener")
     lines = []
+    # transient local, as rcl's /rosout writers are: the plant's first lines arrive even if discovery was late
     listener.create_subscription(Log, "/rosout", lambda msg: lines.append((msg.name, msg.msg)),
-                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                            durability=DurabilityPolicy.TRANSIENT_LOCAL))
     executor = rclpy.executors.SingleThreadedExecutor()
     executor.add_node(listener)
     import threading
@@ -164,10 +166,10 @@ def test_a_node_stopped_by_its_operator_exits_0_and_its_last_line_reaches_rosout
     done = threading.Event()
     spinner = threading.Thread(target=lambda: [executor.spin_once(0.05) for _ in iter(done.is_set, True)])
     spinner.start()
-    try:
-        code, err = stop_a_running_plant(namespace, number)
+    ours = f"{namespace.strip('/')}.plant_node"
+    try:  # stopped once the listener has the plant's first line: then its writer is matched
+        code, err = stop_a_running_plant(namespace, number, ready=lambda: any(n == ours for n, _ in lines))
         deadline = time.monotonic() + 5
-        ours = f"{namespace.strip('/')}.plant_node"
         while time.monotonic() < deadline and not any(n == ours and "stopped" in m for n, m in lines):
             time.sleep(0.05)
     finally:
