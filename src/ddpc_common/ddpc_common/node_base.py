@@ -25,7 +25,7 @@ from . import contract, health
 from .attributed import AttributedSubscription
 from .errors import ParameterError
 from .live_parameters import LiveParameters, describe_change, validate_change
-from .ros import READER_QOS, RECORDER_QOS, WRITER_QOS, init
+from .ros import LOCKSTEP_WRITER_QOS, READER_QOS, RECORDER_QOS, WRITER_QOS, init
 from .ros_parameters import declare_all, overrides, parameter
 from .writers import GRAPH_GRACE, UNKNOWN, UNKNOWN_NODE_NAMES, MessageSource, Writer, WriterPolicy
 
@@ -126,8 +126,11 @@ class DdpcNode(Node):
     # ---- the ddpc topics -------------------------------------------------------------------------------
 
     def array_publisher(self, spec: contract.TopicSpec):
-        """publish(sample, time s, values) on ``spec``'s topic, in the contract's layout."""
-        publisher = self.create_publisher(Float64MultiArray, spec.name, WRITER_QOS)
+        """publish(sample, time s, values) on ``spec``'s topic, in the contract's layout: KEEP_ALL in lockstep
+        (ros.py says why), KEEP_LAST(QUEUE_DEPTH) in realtime, where a reader that stopped must not hold up the
+        loop."""
+        lockstep = self.parameters.get("mode") == "lockstep"
+        publisher = self.create_publisher(Float64MultiArray, spec.name, LOCKSTEP_WRITER_QOS if lockstep else WRITER_QOS)
         self._publishers_by_topic[spec.name] = publisher
         layouts: dict[tuple, list] = {}
 

@@ -38,6 +38,11 @@ def qos(depth: int | None) -> QoSProfile:
 
 
 WRITER_QOS = qos(QUEUE_DEPTH)
+# lockstep: every sample reaches every reader, a recorder that lags behind the loop included. Fast DDS evicts
+# the oldest sample of a full KEEP_LAST history even if a reader has not acknowledged it (Cyclone DDS kept it
+# until acknowledged); waiting for the acknowledgements instead stalls a sample for a heartbeat period (3 s)
+# about once in fifty here.
+LOCKSTEP_WRITER_QOS = qos(None)
 READER_QOS = qos(READER_DEPTH)
 RECORDER_QOS = qos(None)
 
