@@ -130,9 +130,10 @@ def test_loops_over_three_hosts_survive_an_estimator_and_a_plant_link_outage(thr
         assert 20 <= missing <= 30 + 25, (loop, output[-2000:])
         late = _runs(loop["late_samples"])
         assert all(len(run) <= WATCHDOG_SAMPLES for run in late if run[0] <= watchdog[-1]), loop  # flows held on
-        # time by the watchdog, after the samples it waits for weights
-        assert late and late[-1][0] > watchdog[-1] and late[-1][-1] < SAMPLES - 30, loop  # the plants' outage,
-        # and every loop on time again
+        # time by the watchdog, after the samples it waits for weights. The plants' late samples of their outage
+        # are seen only where their diagnostics crossed before the flows did (rediscovery's order, either way);
+        # every loop is on time again long before the end
+        assert not late or late[-1][-1] < SAMPLES - 30, loop
         bag = read_bag(out / f"bag_loop{loop['namespace'][-4:]}", loop["namespace"])
         by_topic = {}
         for topic, message, _ in bag.messages:

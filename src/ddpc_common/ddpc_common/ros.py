@@ -12,6 +12,7 @@ container keep running meanwhile.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import os
 import signal
 import threading
@@ -165,17 +166,28 @@ class NodeExecutor:
         """``spin()`` for a command's main, until every node is done or a SIGINT (Ctrl-C) or SIGTERM asks the
         process to stop: 0, or the number of that signal. The nodes stay up until the caller has logged
         their last line (it reaches ``/rosout``: the context is still valid)."""
-        asked: list[int] = []
-        previous = {}
-        if threading.current_thread() is threading.main_thread():
-            for number in (signal.SIGINT, signal.SIGTERM):
-                previous[number] = signal.signal(number, lambda received, _frame: asked.append(received))
-        try:
-            while self.nodes and not asked:
-                self.spin_once()
-        except KeyboardInterrupt:  # a SIGINT handler of someone else's raised it
-            asked.append(signal.SIGINT)
-        finally:
-            for number, handler in previous.items():
-                signal.signal(number, handler)
+        with stop_requests((signal.SIGINT, signal.SIGTERM)) as asked:
+            try:
+                while self.nodes and not asked:
+                    self.spin_once()
+            except KeyboardInterrupt:  # a SIGINT handler of someone else's raised it
+                asked.append(signal.SIGINT)
         return asked[0] if asked else 0
+
+
+@contextlib.contextmanager
+def stop_requests(numbers=(signal.SIGINT,)):
+    """The signals ``numbers`` received meanwhile, noted in the yielded list instead of acted on, for a loop
+    that spins to look at between two spins. rclpy's own SIGINT handler shuts the context down under a spin
+    (the next spin raises RCLError), and Python's KeyboardInterrupt can land in a ``__del__`` and be lost.
+    Outside the main thread (where Python delivers signals) nothing is installed."""
+    asked: list[int] = []
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for number in numbers:
+            previous[number] = signal.signal(number, lambda received, _frame: asked.append(received))
+    try:
+        yield asked
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, signal.SIG_DFL if handler is None else handler)

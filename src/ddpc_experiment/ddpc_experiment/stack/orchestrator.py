@@ -19,11 +19,10 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-import rclpy
 
 from ddpc_common.dds import apply_loopback_defaults
 from ddpc_common.parameters import ros_arguments
-from ddpc_common.ros import NodeExecutor
+from ddpc_common.ros import NodeExecutor, stop_requests
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.incidents import guard_report
 from ddpc_experiment.bags.recorder import RecorderNode
@@ -70,15 +69,15 @@ def node_environment(environ=None) -> dict[str, str]:
     return apply_loopback_defaults(dict(os.environ if environ is None else environ))
 
 
-def _wait(procs: dict[str, subprocess.Popen], timeout: float, waiting_for: str, executor) -> dict[str, int]:
+def _wait(procs: dict[str, subprocess.Popen], timeout: float, waiting_for: str, spin) -> dict[str, int]:
     """Exit statuses of every process, or RunError naming the first one still running after ``timeout`` s;
-    ``executor`` spins meanwhile, so this process's readers take (and acknowledge) the nodes' last messages."""
+    ``spin()`` meanwhile, so this process's readers take (and acknowledge) the nodes' last messages."""
     deadline = time.monotonic() + timeout
     while any(proc.poll() is None for proc in procs.values()):
         if time.monotonic() > deadline:
             name = next(name for name, proc in procs.items() if proc.poll() is None)
             raise RunError(f"{name} still running {timeout:.0f} s after {waiting_for}")
-        executor.spin_once(0.05)
+        spin()
     return {name: proc.returncode for name, proc in procs.items()}
 
 
@@ -130,50 +129,56 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
     logs = {}
     start = time.monotonic()
     progress = Progress(scenario.samples, label)
-    try:
-        _start_nodes(scenario, params, namespace, log_dir, procs, logs)
+    # Ctrl-C is looked at between two spins: rclpy's handler would shut the context down under one
+    with stop_requests() as interrupts:
 
-        def finished() -> bool:
-            if mode == "lockstep":
-                return recorder.complete()
-            # realtime: the plant's clock rules; a sample the controller missed was held by the plant
-            plant = procs[PLANT_NODES[plant_model(scenario.plant)][1]]
-            return recorder.store.plant_complete() and plant.poll() is not None
-
-        while not finished():
+        def spin() -> None:
             executor.spin_once(0.05)
-            if not rclpy.ok():  # rclpy's SIGINT handler shut the context down; the KeyboardInterrupt it raised
-                raise KeyboardInterrupt  # after can be lost, when it lands in a __del__
-            progress.update(max(recorder.store.measured - 1, 0))
-            for name, proc in procs.items():
-                code = proc.poll()
-                if code is not None and code != 0:
-                    raise RunError(f"{name} exited with status {code} at sample {recorder.store.measured}; "
-                                   f"its log: {logs[name].name}")
-            if all(proc.poll() is not None for proc in procs.values()):
-                recorder.drain(executor)
-                if not finished():
-                    _recorder_fell_behind(recorder, scenario)
-            if time.monotonic() - start > timeout:
-                if not recorder.levels_subscribed:
-                    raise RunError(f"the recorder found no publisher of {recorder.without_publisher()} within "
-                                   f"{timeout:.0f} s, so the plant never started: are all nodes on one domain and "
-                                   "discovery range (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE)?")
-                raise RunError(f"scenario not finished after {timeout:.0f} s; missing {recorder.store.missing()}")
-        progress.update(scenario.samples)
-        # a finished node leaves once its readers acknowledged its last messages, after LINGER s at the latest
-        codes = _wait(procs, NodeExecutor.LINGER + 15.0, "the last sample was recorded", executor)
-        recorder.drain(executor)  # what is still in the readers (late re-sends, other writers) goes into the bag
-        failed = {name: code for name, code in codes.items() if code != 0}
-        if failed:
-            raise RunError(f"node(s) exited with errors: {failed}")
-    finally:
-        progress.close()
-        processes.stop(procs)  # each node and what it started (ros2 run's node)
-        for handle in logs.values():
-            handle.close()
-        bag.close()
-        executor.shutdown()  # the recorder's store keeps what it received
+            if interrupts:
+                raise KeyboardInterrupt
+
+        try:
+            _start_nodes(scenario, params, namespace, log_dir, procs, logs)
+
+            def finished() -> bool:
+                if mode == "lockstep":
+                    return recorder.complete()
+                # realtime: the plant's clock rules; a sample the controller missed was held by the plant
+                plant = procs[PLANT_NODES[plant_model(scenario.plant)][1]]
+                return recorder.store.plant_complete() and plant.poll() is not None
+
+            while not finished():
+                spin()
+                progress.update(max(recorder.store.measured - 1, 0))
+                for name, proc in procs.items():
+                    code = proc.poll()
+                    if code is not None and code != 0:
+                        raise RunError(f"{name} exited with status {code} at sample {recorder.store.measured}; "
+                                       f"its log: {logs[name].name}")
+                if all(proc.poll() is not None for proc in procs.values()):
+                    recorder.drain(executor)
+                    if not finished():
+                        _recorder_fell_behind(recorder, scenario)
+                if time.monotonic() - start > timeout:
+                    if not recorder.levels_subscribed:
+                        raise RunError(f"the recorder found no publisher of {recorder.without_publisher()} within "
+                                       f"{timeout:.0f} s, so the plant never started: are all nodes on one domain and "
+                                       "discovery range (ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE)?")
+                    raise RunError(f"scenario not finished after {timeout:.0f} s; missing {recorder.store.missing()}")
+            progress.update(scenario.samples)
+            # a finished node leaves once its readers acknowledged its last messages, after LINGER s at the latest
+            codes = _wait(procs, NodeExecutor.LINGER + 15.0, "the last sample was recorded", spin)
+            recorder.drain(executor)  # what is still in the readers (late re-sends, other writers) goes into the bag
+            failed = {name: code for name, code in codes.items() if code != 0}
+            if failed:
+                raise RunError(f"node(s) exited with errors: {failed}")
+        finally:
+            progress.close()
+            processes.stop(procs)  # each node and what it started (ros2 run's node)
+            for handle in logs.values():
+                handle.close()
+            bag.close()
+            executor.shutdown()  # the recorder's store keeps what it received
     wall = time.monotonic() - start
     incidents, failed = guard_report(recorder.store, scenario.dims.outputs, scenario.dims.inputs, recorder.foreign)
     return RunResult(compute_metrics(recorder.trajectory(), scenario), bag_dir, wall, codes,
