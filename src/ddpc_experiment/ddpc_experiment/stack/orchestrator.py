@@ -19,7 +19,6 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-
 from ddpc_common.dds import apply_loopback_defaults
 from ddpc_common.parameters import ros_arguments
 from ddpc_common.ros import NodeExecutor, stop_requests
