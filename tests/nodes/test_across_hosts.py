@@ -138,8 +138,10 @@ def test_loops_over_three_hosts_survive_an_estimator_and_a_plant_link_outage(thr
         by_topic = {}
         for topic, message, _ in bag.messages:
             by_topic.setdefault(topic, {})[message.sample] = message.values
-        # the watchdog acted for samples without weights; at the last one (its release) they came just after
-        assert set(watchdog) & set(by_topic["weights"]) <= {watchdog[-1]}
+        # the watchdog acted for samples without weights. At its end, while rediscovery completes, the weights of
+        # the last samples may come just after the controller's deadline: only there, for a few samples
+        came = sorted(set(watchdog) & set(by_topic["weights"]))
+        assert came == watchdog[len(watchdog) - len(came):] and len(came) <= WATCHDOG_SAMPLES, (watchdog, came)
         held = np.array([by_topic["flows"][k] for k in watchdog])
         high = [i for i, k in enumerate(watchdog) if np.any(by_topic["levels"][k] >= PUMPS_OFF_LEVEL)]
         off = high[0] if high else len(watchdog)  # held the flows, and stopped the pumps from a level near H_max
