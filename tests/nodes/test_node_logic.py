@@ -1,6 +1,7 @@
 """Node logic, the callbacks driven by hand (fake_context.py): ordering, duplicates, lockstep re-sends, shutdown."""
 
 import dataclasses
+import types
 
 import numpy as np
 import pytest
@@ -134,17 +135,24 @@ def test_realtime_plant_steps_one_sample_per_tick_of_a_ts_over_rate_timer():
         assert node.sample == k and ctx.last("levels").sample == k
 
 
-def test_a_collector_holding_the_plant_reads_levels_only_once_every_node_was_found():
-    from ddpc_experiment.bags.collector import CollectorNode
+def test_a_collector_holding_the_plant_reads_levels_only_settle_s_after_every_node_was_found(monkeypatch):
+    from ddpc_experiment.bags import collector as collector_module
 
-    collector, ctx = probe(CollectorNode, 10, hold_plant=True)
+    clock = [100.0]
+    monkeypatch.setattr(collector_module, "time", types.SimpleNamespace(monotonic=lambda: clock[0]))
+    collector, ctx = probe(collector_module.CollectorNode, 10, hold_plant=True)
     assert "levels" not in ctx.callbacks and "flows" in ctx.callbacks  # the plant waits for this reader
     (_, release), = ctx.timers
     release()
     assert "levels" not in ctx.callbacks and "controller/diagnostics" in collector.without_publisher()
-    ctx.writer_count = 1  # every other topic now has a publisher
+    ctx.writer_count = 1  # every other topic now has a publisher: the writers may not send to us yet
     release()
-    assert "levels" in ctx.callbacks and collector.levels_subscribed and collector.without_publisher() == []
+    clock[0] += 0.9 * collector.SETTLE
+    release()
+    assert "levels" not in ctx.callbacks and collector.without_publisher() == []
+    clock[0] += 0.2 * collector.SETTLE
+    release()
+    assert "levels" in ctx.callbacks and collector.levels_subscribed
 
 
 def test_a_collector_with_the_runs_sizes_is_not_sized_by_a_rogue_writer():

@@ -3,6 +3,8 @@ over DDS can be turned back into a :class:`Trajectory` and scored like the core.
 
 from __future__ import annotations
 
+import time
+
 from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode
 from ddpc_common.writers import ROLE_WRITERS, WriterPolicy
@@ -14,7 +16,7 @@ class CollectorNode(DdpcNode):
 
     ``shapes`` (``topic_shapes(scenario)``): the sizes of the run; a message of other sizes (a rogue
     writer) is rejected and counted, so it cannot size the store.
-    ``hold_plant``: subscribe to ``levels`` only once every other topic has a publisher. A plant that
+    ``hold_plant``: subscribe to ``levels`` only SETTLE s after every other topic has a publisher. A plant that
     waits for this collector among its levels readers then cannot start before the collector has
     found every node of the run (discovery between two of the nodes can be slower than the run).
     Writers: every valid message goes to ``on_raw`` (a recorder keeps them all), but only those of the
@@ -23,6 +25,10 @@ class CollectorNode(DdpcNode):
     """
 
     default_name = "collector"
+    # s between finding the last writer and reading levels (releasing the plant). DDS matches a writer and a
+    # reader on each side separately: this reader may see a writer before that writer sends to it (under
+    # load 0.6 s and more after: a run lost the controller's first 7 diagnostics)
+    SETTLE = 1.0
 
     def __init__(self, node_name: str | None, namespace: str, samples: int, hold_plant: bool = False,
                  shapes: dict | None = None, writers: dict | None = None, attributed: bool = True, **node_options):
@@ -35,11 +41,12 @@ class CollectorNode(DdpcNode):
         self.roles = WriterPolicy(self.get_namespace(), {**ROLE_WRITERS, **(writers or {})})
         self.foreign: dict[str, int] = {}  # topic -> valid messages from writers other than the topic's node
         self.levels_subscribed = False
+        self._found_all_at: float | None = None  # monotonic time every writer but the plant's was found
         for spec in contract.ALL_TOPICS:
             if spec is not contract.LEVELS:
                 self._subscribe(spec)
         if hold_plant:
-            self.create_timer(0.05, self._release_plant)
+            self._release_timer = self.create_timer(0.05, self._release_plant)
         else:
             self._subscribe(contract.LEVELS)
 
@@ -57,8 +64,15 @@ class CollectorNode(DdpcNode):
             self.count_publishers(spec.name)
 
     def _release_plant(self) -> None:
-        if not self.levels_subscribed and not self.without_publisher():
+        if self.without_publisher():
+            self._found_all_at = None
+            return
+        now = time.monotonic()
+        if self._found_all_at is None:
+            self._found_all_at = now
+        if now - self._found_all_at >= self.SETTLE:
             self._subscribe(contract.LEVELS)
+            self._release_timer.cancel()
 
     def on_message(self, spec, dims, data_offset, data) -> None:
         self.received += 1
