@@ -30,7 +30,7 @@ class Probe:
         node._publish_status = self._publish_status
         node.subscriber_count = lambda spec: self.readers
         node.publisher_count = lambda spec: self.writer_count or len(self.discovered.get(spec.name, []))
-        node.writers_of = lambda topic: list(self.discovered.get(topic, []))
+        node.writers_of = lambda topic, grace=None: list(self.discovered.get(topic, []))
         if node._health_publisher is None:
             node._health_publisher = object()  # statuses go to self.health only
         node.get_logger = lambda: _LOGGER  # what the node logs reaches pytest's caplog (logger "fake")

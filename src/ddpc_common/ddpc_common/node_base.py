@@ -27,7 +27,7 @@ from .errors import ParameterError
 from .live_parameters import LiveParameters, describe_change, validate_change
 from .ros import LOCKSTEP_WRITER_QOS, READER_QOS, RECORDER_QOS, WRITER_QOS, init
 from .ros_parameters import declare_all, overrides, parameter
-from .writers import GRAPH_GRACE, UNKNOWN, UNKNOWN_NODE_NAMES, MessageSource, Writer, WriterPolicy
+from .writers import DISCOVERY_GRACE, GRAPH_GRACE, UNKNOWN, UNKNOWN_NODE_NAMES, MessageSource, Writer, WriterPolicy
 
 OPERATIONS_CALLER = "scenario operations"
 ROS_CLIENT = "a ROS 2 parameter client"  # rclpy does not say who called the parameter services
@@ -198,15 +198,15 @@ class DdpcNode(Node):
         first = self._unnamed_since.setdefault(gid, time.monotonic())
         return Writer(gid, None) if time.monotonic() - first >= GRAPH_GRACE else None
 
-    def writers_of(self, topic: str) -> list[Writer]:
+    def writers_of(self, topic: str, grace: float = GRAPH_GRACE) -> list[Writer]:
         """The publishers the ROS graph shows on the (remapped) topic, with their nodes. One the graph does not
-        name yet (rmw's _NODE_NAME_UNKNOWN_) is left out for GRAPH_GRACE s, then counts as of no node."""
+        name yet (rmw's _NODE_NAME_UNKNOWN_) is left out for ``grace`` s, then counts as of no node."""
         found = []
         for info in self.get_publishers_info_by_topic(self._subscriptions_by_topic[topic].topic_name):
             gid = bytes(info.endpoint_gid).hex()
             if info.node_name in UNKNOWN_NODE_NAMES or info.node_namespace in UNKNOWN_NODE_NAMES:
                 first = self._unnamed_since.setdefault(gid, time.monotonic())
-                if time.monotonic() - first >= GRAPH_GRACE:
+                if time.monotonic() - first >= grace:
                     found.append(Writer(gid, None))
             else:
                 found.append(Writer(gid, f"{info.node_namespace.rstrip('/')}/{info.node_name}"))
@@ -396,7 +396,7 @@ class DdpcNode(Node):
             count = self.publisher_count(spec)
             if count == self._writer_counts.get(spec.name):
                 continue
-            writers = self.writers_of(spec.name)
+            writers = self.writers_of(spec.name, DISCOVERY_GRACE)
             if len(writers) >= count:
                 self._writer_counts[spec.name] = count  # else some are still resolving: look again next time
             for writer in writers:

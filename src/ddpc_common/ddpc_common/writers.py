@@ -49,6 +49,10 @@ UNKNOWN = MessageSource()
 # s: a writer whose ROS node is not yet known (its ros_discovery_info entry can arrive after its first data;
 # rmw then names it _NODE_NAME_UNKNOWN_) is given this long before it counts as unexpected
 GRAPH_GRACE = 0.5
+# s: a writer that discovery shows and the graph does not name yet is reported as of no ROS node only after
+# this long (its messages are judged after GRAPH_GRACE): on a loaded host a run's own estimator stayed unnamed
+# for longer than GRAPH_GRACE and was reported as an intruder, its messages all accepted
+DISCOVERY_GRACE = 5.0
 UNKNOWN_NODE_NAMES = ("_NODE_NAME_UNKNOWN_", "_NODE_NAMESPACE_UNKNOWN_")  # rmw_dds_common's placeholders
 
 PLANT_NAMES = "plant_node,quadruple_tank_node"  # the simulated plants the project ships
