@@ -325,8 +325,24 @@ class DdpcNode(Node):
         self.applied_changes = collections.deque(maxlen=1000)  # (sample, caller, changes): the newest thousand
         self._caller = ROS_CLIENT
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._introspect_set_services()
         self._announced_to = 0  # /parameter_events readers matched at the last announcement
         self.create_timer(WRITER_CHECK_PERIOD, self._announce_parameters)
+
+    def _introspect_set_services(self) -> None:
+        """Service introspection (METADATA) on the set-parameters services: every request taken is announced
+        on ``<service>/_service_event`` with the client's GID, which the ROS graph names, so a console or
+        ``ros2 service echo`` tells who changed what (ddpc_common.parameter_callers). The clock lives as long
+        as the services: rcl keeps a pointer to it."""
+        from rclpy.clock import Clock, ClockType
+        from rclpy.qos import qos_profile_services_default
+        from rclpy.service_introspection import ServiceIntrospectionState
+
+        self._introspection_clock = Clock(clock_type=ClockType.SYSTEM_TIME)
+        for service in self.services:
+            if service.srv_name.rsplit("/", 1)[-1] in ("set_parameters", "set_parameters_atomically"):
+                service.configure_introspection(self._introspection_clock, qos_profile_services_default,
+                                                ServiceIntrospectionState.METADATA)
 
     def _announce_parameters(self) -> None:
         """Announce every parameter on /parameter_events again, as rclpy did when it declared them, each time a
