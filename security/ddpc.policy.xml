@@ -9,6 +9,7 @@
      /ddpc/controller_node: the controller
      /ddpc/recorder: ddpc.py run's and record's recorder, ddpc.py echo: read every topic, write none
      /ddpc/operator: whoever may change setpoints and live settings: ddpc.py setpoint and param, or an rclpy node of yours named 'operator'
+     /ddpc/console: ddpc console: the operator's rights (setpoints, the live settings), and reads what its pages show
      A namespaced loop: ddpc_common.security_policy.policy_xml('/tank1'). -->
 <policy version="0.2.0">
   <enclaves>
@@ -75,6 +76,8 @@
             <topic>weights</topic>
             <topic>estimator/diagnostics</topic>
             <topic>/diagnostics</topic>
+            <topic>~/set_parameters/_service_event</topic>
+            <topic>~/set_parameters_atomically/_service_event</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>/parameter_events</topic>
@@ -104,6 +107,8 @@
             <topic>reference</topic>
             <topic>controller/diagnostics</topic>
             <topic>/diagnostics</topic>
+            <topic>~/set_parameters/_service_event</topic>
+            <topic>~/set_parameters_atomically/_service_event</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>/parameter_events</topic>
@@ -293,6 +298,60 @@
             <service>estimator_node/list_parameters</service>
             <service>estimator_node/set_parameters</service>
             <service>estimator_node/set_parameters_atomically</service>
+          </services>
+        </profile>
+      </profiles>
+    </enclave>
+    <enclave path="/ddpc/console">
+      <profiles>
+        <profile ns="/" node="ddpc_console">
+          <topics publish="ALLOW">
+            <topic>/rosout</topic>
+            <topic>/parameter_events</topic>
+            <topic>setpoint</topic>
+          </topics>
+          <topics subscribe="ALLOW">
+            <topic>/parameter_events</topic>
+            <topic>/clock</topic>
+            <topic>levels</topic>
+            <topic>flows</topic>
+            <topic>reference</topic>
+            <topic>plant/diagnostics</topic>
+            <topic>estimator/diagnostics</topic>
+            <topic>controller/diagnostics</topic>
+            <topic>/diagnostics</topic>
+            <topic>/rosout</topic>
+            <topic>controller_node/set_parameters/_service_event</topic>
+            <topic>controller_node/set_parameters_atomically/_service_event</topic>
+            <topic>estimator_node/set_parameters/_service_event</topic>
+            <topic>estimator_node/set_parameters_atomically/_service_event</topic>
+          </topics>
+          <services reply="ALLOW" request="ALLOW">
+            <service>~/describe_parameters</service>
+            <service>~/get_parameter_types</service>
+            <service>~/get_parameters</service>
+            <service>~/list_parameters</service>
+            <service>~/set_parameters</service>
+            <service>~/set_parameters_atomically</service>
+            <service>~/get_type_description</service>
+          </services>
+          <services request="ALLOW">
+            <service>controller_node/describe_parameters</service>
+            <service>controller_node/get_parameter_types</service>
+            <service>controller_node/get_parameters</service>
+            <service>controller_node/list_parameters</service>
+            <service>controller_node/set_parameters</service>
+            <service>controller_node/set_parameters_atomically</service>
+            <service>estimator_node/describe_parameters</service>
+            <service>estimator_node/get_parameter_types</service>
+            <service>estimator_node/get_parameters</service>
+            <service>estimator_node/list_parameters</service>
+            <service>estimator_node/set_parameters</service>
+            <service>estimator_node/set_parameters_atomically</service>
+            <service>plant_node/describe_parameters</service>
+            <service>plant_node/get_parameter_types</service>
+            <service>plant_node/get_parameters</service>
+            <service>plant_node/list_parameters</service>
           </services>
         </profile>
       </profiles>

@@ -27,6 +27,9 @@ PARAMETER_SERVICES = tuple(name[2:] for name in RCLPY_SERVICES if "parameter" in
 LIVE_NODES = ("controller_node", "estimator_node")
 OPERATOR_CALLS = tuple(f"{node}/{service}" for node in LIVE_NODES for service in PARAMETER_SERVICES)
 
+# the nodes with live settings announce every set-parameters request they take (service introspection: who
+# changed what, ddpc_common.parameter_callers); the console reads them
+SET_SERVICE_EVENTS = tuple(f"{service}/_service_event" for service in PARAMETER_SERVICES if service.startswith("set_"))
 DIAGNOSTICS = ("plant/diagnostics", "estimator/diagnostics", "controller/diagnostics")
 HEALTH = health.TOPIC  # /diagnostics: diagnostic_msgs/DiagnosticArray, every ddpc node (health.py)
 
@@ -46,9 +49,11 @@ ENCLAVES = (
             "the three-tank plant"),
     Enclave("quadruple_tank_node", ("quadruple_tank_node",), ("levels", "plant/diagnostics", HEALTH), ("flows",),
             "the quadruple-tank plant"),
-    Enclave("estimator_node", ("estimator_node",), ("weights", "estimator/diagnostics", HEALTH), ("levels", "flows"),
-            "the estimator"),
-    Enclave("controller_node", ("controller_node",), ("flows", "reference", "controller/diagnostics", HEALTH),
+    Enclave("estimator_node", ("estimator_node",), ("weights", "estimator/diagnostics", HEALTH,
+                                                    *(f"~/{event}" for event in SET_SERVICE_EVENTS)),
+            ("levels", "flows"), "the estimator"),
+    Enclave("controller_node", ("controller_node",), ("flows", "reference", "controller/diagnostics", HEALTH,
+                                                      *(f"~/{event}" for event in SET_SERVICE_EVENTS)),
             ("levels", "weights", "plant/diagnostics", "setpoint"), "the controller"),
     Enclave("recorder", ("ddpc_recorder", "ddpc_echo"), (),
             ("levels", "flows", "weights", "reference", "setpoint", *DIAGNOSTICS, HEALTH),
@@ -56,6 +61,12 @@ ENCLAVES = (
     Enclave("operator", ("ddpc_setpoint", "ddpc_param", "operator"), ("setpoint",),
             ("reference", "controller/diagnostics"), "whoever may change setpoints and live settings: ddpc.py "
             "setpoint and param, or an rclpy node of yours named 'operator'", OPERATOR_CALLS),
+    Enclave("console", ("ddpc_console",), ("setpoint",),
+            ("levels", "flows", "reference", *DIAGNOSTICS, HEALTH, "/rosout",
+             *(f"{node}/{event}" for node in LIVE_NODES for event in SET_SERVICE_EVENTS)),
+            "ddpc console: the operator's rights (setpoints, the live settings), and reads what its pages show",
+            (*OPERATOR_CALLS, *(f"plant_node/{service}" for service in PARAMETER_SERVICES
+                                if not service.startswith("set_")))),
 )
 
 
