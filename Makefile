@@ -4,21 +4,31 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PACKAGES := src/ddpc_common src/ddpc_plant src/ddpc_quadruple_tank src/ddpc_estimator src/ddpc_controller src/ddpc_experiment
 STAMP := $(VENV)/.ddpc-installed
+# the console's browser tests drive Debian's chromium (installed with apt when missing; root: CI and these machines are)
+CHROMIUM := /usr/bin/chromium
 
-.PHONY: venv test test-fast test-ros2 demo table2 bench compare peers clean
+.PHONY: venv test test-fast test-ros2 demo table2 bench compare peers screenshot clean
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt $(addsuffix /setup.py,$(PACKAGES))
+$(STAMP): requirements.txt requirements-console.txt $(addsuffix /setup.py,$(PACKAGES))
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet -r requirements.txt -r requirements-console.txt
 	$(PY) -m pip install --quiet --no-deps $(addprefix -e ,$(PACKAGES))
 	touch $@
 
-# the whole suite on rclpy (Jazzy's, from PyPI), in a network namespace with only loopback (tests/isolated.sh)
-test: $(STAMP)
+$(CHROMIUM):
+	apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+
+# the whole suite on rclpy (Jazzy's, from PyPI), the console's in headless chromium, in a network namespace with
+# only loopback (tests/isolated.sh)
+test: $(STAMP) $(CHROMIUM)
 	tests/isolated.sh $(PY) -m pytest
+
+# docs/figures/console.png: the console's faceplate during the worked example (the tests check it is current)
+screenshot: $(STAMP) $(CHROMIUM)
+	tests/isolated.sh $(VENV)/bin/ddpc docs --screenshot
 
 # the quick loop while working: everything but the tests marked slow
 test-fast: $(STAMP)

@@ -154,9 +154,20 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     param.add_argument("names", nargs="*", metavar="NAME", help="get/describe: names; set: NAME VALUE")
     param.add_argument("--namespace", default="", metavar="NS", help="this tool's own namespace")
     param.add_argument("--timeout", type=float, default=5.0, metavar="S", help="wait this long for the node, s")
+    console = command("console", tools.cmd_console, "the operator console in the browser: every loop on the "
+                      "domain in one table, each loop's faceplate (trends, mode, setpoint, manual flows, the live "
+                      "settings the nodes declare, health, the audit trail); every command through the nodes' "
+                      "parameter services and the setpoint topic (docs/operations.md, \"The console\"). Needs "
+                      "NiceGUI (`make venv` installs it; with a sourced ROS 2, requirements-ros.txt)")
+    from ddpc_experiment.console.app import add_arguments as console_arguments
+
+    console_arguments(console)
     command("docs", results.cmd_docs, "regenerates what is generated from the code: the topic table of "
             "docs/interfaces.md, docs/parameters.md, the README's command table, security/ddpc.policy.xml and the "
-            "installed params files")
+            "installed params files; `--screenshot`: instead, the console's faceplate during the worked example "
+            "(docs/figures/console.png; `make screenshot`)").add_argument(
+        "--screenshot", action="store_true", help="run the worked example with a console and screenshot it in "
+        "headless chromium (on loopback: `make screenshot`)")
     excitation = command("excitation", results.cmd_excitation, "the paper's MPC under each training excitation "
                          "(the table in \"Excitation\")")
     excitation.add_argument("--horizon", "--np", dest="horizon", type=int, default=default_of(ControllerSettings, "horizon"),

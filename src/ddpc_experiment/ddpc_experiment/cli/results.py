@@ -273,6 +273,13 @@ def cmd_docs(args) -> int:
     docs/parameters.md (the nodes' parameter specs), the README's command table (this parser), the SROS2
     policy security/ddpc.policy.xml (ddpc_common.security_policy) and the params files of the shipped
     scenarios (src/ddpc_experiment/config, installed to share/ddpc_experiment/config)."""
+    if args.screenshot:
+        from ddpc_experiment.console import screenshot
+
+        path = ROOT / "docs" / "figures" / "console.png"
+        screenshot.take(ROOT, path)
+        print(f"written: {path}")
+        return 0
     from ddpc_common import contract_table, parameter_table, security_policy
     from ddpc_experiment.cli import readme
     from ddpc_experiment.loop.node_parameters import node_parameter_specs

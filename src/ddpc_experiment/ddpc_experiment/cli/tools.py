@@ -60,6 +60,13 @@ def cmd_setpoint(args) -> int:
     return 0
 
 
+def cmd_console(args) -> int:
+    """The console's node and web server until Ctrl-C (ddpc_experiment.console.app)."""
+    from ddpc_experiment.console.app import run
+
+    return run(args)
+
+
 def cmd_param(args) -> int:
     """Like `ros2 param list/get/set/describe`: rclpy's parameter client on any node of the domain, from a
     node named ``ddpc_param``; values are read as ``ros2 param set`` reads them."""

@@ -96,8 +96,9 @@ class TokenGate:
         return await self.app(scope, receive, with_cookie)
 
 
-def run(args) -> int:
-    """Serve the console until interrupted; 2 for an address without a token."""
+def run(args, ros_arguments: list[str] | None = None) -> int:
+    """Serve the console until interrupted; 2 for an address without a token. ``ros_arguments``: a ROS
+    command line for rclpy (``--ros-args -r __node:=...``)."""
     token = args.token or os.environ.get("DDPC_CONSOLE_TOKEN") or None
     refused = check_access(args.host, token)
     if refused:
@@ -110,7 +111,7 @@ def run(args) -> int:
     from ddpc_experiment.console import pages
     from ddpc_experiment.console.ros import ConsoleNode
 
-    rclpy.init(args=["ddpc_console"])
+    rclpy.init(args=["ddpc_console", *(ros_arguments or [])])
     console = ConsoleNode(args.name)
     console.start()
     pages.build(console, args.read_only)
@@ -122,6 +123,8 @@ def run(args) -> int:
     try:
         ui.run(host=args.host, port=args.port, reload=False, show=False, title="ddpc console",
                show_welcome_message=False, favicon="🛢", binding_refresh_interval=None)
+    except KeyboardInterrupt:  # Ctrl-C, SIGINT from `ddpc run`'s or a test's stop: the normal end
+        pass
     finally:
         console.stop()
         console.destroy_node()
@@ -132,8 +135,8 @@ def run(args) -> int:
 def main(argv=None) -> int:
     """``ros2 run ddpc_experiment ddpc_console`` (rclpy strips the ROS arguments it reads)."""
     argv = sys.argv[1:] if argv is None else argv
-    ours = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
-    return run(parser().parse_args(ours))
+    split = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    return run(parser().parse_args(argv[:split]), argv[split:])
 
 
 if __name__ == "__main__":

@@ -311,7 +311,8 @@ def build(console, read_only: bool) -> None:
             state.set_text(row.state)
             state.props(f"color={LEVEL_COLOURS.get(row.state, 'grey')}")
             alarms.set_text(row.alarms)
-            mode_label.set_text(mode or row.mode or "…")
+            # the mode in force is the controller's status; the parameter is what was asked, from the next sample
+            mode_label.set_text((row.mode or "…") + (f" (asked: {mode})" if mode and mode != row.mode else ""))
             controller_health.set_text("\n".join(f"{k}: {v}" for k, v in health[0].items()) or "no sample yet")
             estimator_health.set_text("\n".join(f"{k}: {v}" for k, v in health[1].items()) or "no sample yet")
             messages.set_text("\n".join(f"{time.strftime('%H:%M:%S', time.localtime(stamp))} {node}: {text}"

@@ -145,17 +145,22 @@ class ConsoleNode(Node):
             self._thread.join(timeout=5.0)
 
     def _spin(self) -> None:
+        """Bursts: the pages' tasks, then every message that is in, for at most ``batch`` s (a busy domain must
+        not starve the pages' requests), then a pause of ``batch`` s unless messages are still waiting."""
         executor = SingleThreadedExecutor()
         executor.add_node(self)
         try:
             while not self._stop.is_set() and rclpy.ok():
-                self._stop.wait(self.batch)
                 self._run_tasks()
-                while not self._stop.is_set():
+                deadline, busy = time.monotonic() + self.batch, False
+                while not self._stop.is_set() and time.monotonic() < deadline:
                     before = self.callbacks
                     executor.spin_once(timeout_sec=0.0)
                     if self.callbacks == before:
                         break
+                    busy = True
+                if not busy:
+                    self._stop.wait(self.batch)
         finally:
             executor.remove_node(self)
 
@@ -204,8 +209,8 @@ class ConsoleNode(Node):
         for topic, types in self.get_topic_names_and_types():
             if topic.endswith("/levels") and "std_msgs/msg/Float64MultiArray" in types:
                 self.follow(topic[:-len("/levels")] or "/")
-        for loop in list(self.views):
-            roles = {}
+        for loop in [loop for loop in self.views if loop in self.opened or len(self.roles.get(loop, {})) < 3]:
+            roles = {}  # a loop's nodes once found stay; an open faceplate's are looked up again each time
             for role, topic in (("plant", "levels"), ("estimator", "weights"), ("controller", "flows")):
                 writers = self.get_publishers_info_by_topic(self._topic(loop, topic))
                 if writers:
