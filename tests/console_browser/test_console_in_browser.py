@@ -155,8 +155,8 @@ def test_manual_puts_the_controller_in_manual_and_the_flows_hold(faceplate, read
 
 
 def test_a_new_setpoint_reaches_the_reference(faceplate):
-    faceplate.get_by_test_id("setpoint-1").locator("input").fill("0.25", timeout=60_000)
-    faceplate.get_by_test_id("setpoint-2").locator("input").fill("0.18")
+    faceplate.get_by_test_id("setpoint-1").fill("0.25", timeout=60_000)
+    faceplate.get_by_test_id("setpoint-2").fill("0.18")
     faceplate.get_by_test_id("setpoint-send").click()
     faceplate.get_by_test_id("setpoint-answer").get_by_text("in force from sample").wait_for(timeout=30_000)
     assert wait_for(lambda: points(faceplate, "outputs")["reference 1"][-1][1] == 0.25), \
@@ -165,8 +165,8 @@ def test_a_new_setpoint_reaches_the_reference(faceplate):
 
 
 def test_a_20_m_setpoint_shows_the_nodes_refusal(faceplate):
-    faceplate.get_by_test_id("setpoint-1").locator("input").fill("20", timeout=60_000)
-    faceplate.get_by_test_id("setpoint-2").locator("input").fill("0.2")
+    faceplate.get_by_test_id("setpoint-1").fill("20", timeout=60_000)
+    faceplate.get_by_test_id("setpoint-2").fill("0.2")
     faceplate.get_by_test_id("setpoint-send").click()
     answer = faceplate.get_by_test_id("setpoint-answer")
     answer.get_by_text("refused by /controller_node").wait_for(timeout=30_000)
@@ -185,7 +185,7 @@ def test_a_refused_setting_shows_the_reason_and_changes_nothing(faceplate, reade
 
 
 def test_a_retune_of_the_horizon_appears_in_the_audit_trail(faceplate, reader):
-    faceplate.get_by_test_id("set-/controller_node-horizon").locator("input").fill("40", timeout=60_000)
+    faceplate.get_by_test_id("set-/controller_node-horizon").fill("40", timeout=60_000)
     faceplate.get_by_test_id("send-/controller_node-horizon").click()
     faceplate.get_by_test_id("answer-/controller_node-horizon").get_by_text("accepted").wait_for(timeout=30_000)
     row = faceplate.get_by_test_id("audit").locator("tr", has_text="horizon: 20 → 40")
@@ -202,7 +202,7 @@ def test_the_fleet_table_lists_every_loop(browser):
     grid = page.get_by_test_id("fleet")
     assert wait_for(lambda: all(grid.get_by_text(name, exact=False).count() for name in expected), 120.0), \
         grid.inner_text()
-    page.get_by_test_id("filter").locator("input").fill("loop0001")
+    page.get_by_test_id("filter").fill("loop0001")
     assert wait_for(lambda: grid.locator(".ag-row").count() == 1, 10.0), grid.inner_text()
     grid.locator(".ag-row").first.click()
     page.wait_for_url("**/loop?ns=*loop0001", timeout=10_000)
