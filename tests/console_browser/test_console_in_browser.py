@@ -176,7 +176,7 @@ def test_a_20_m_setpoint_shows_the_nodes_refusal(faceplate):
 
 
 def test_a_refused_setting_shows_the_reason_and_changes_nothing(faceplate, reader):
-    entry = faceplate.get_by_test_id("set-/controller_node-horizon").locator("input")
+    entry = faceplate.get_by_test_id("set-/controller_node-horizon")
     entry.fill("1", timeout=60_000)
     faceplate.get_by_test_id("send-/controller_node-horizon").click()
     answer = faceplate.get_by_test_id("answer-/controller_node-horizon")
