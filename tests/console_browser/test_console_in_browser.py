@@ -1,5 +1,5 @@
 """The console in a real browser: Debian's headless chromium driven by Playwright, beside loops on rclpy, in a
-network namespace with only loopback (``make test-console``, part of ``make test``).
+network namespace with only loopback (part of ``make test``, which installs Debian's chromium).
 
 Three things run at once for the whole module: the worked example of docs/operations.md (``/example``,
 scenarios/operations.yaml, untouched: its faceplate is the one in docs/figures/console.png), the paper's loop
@@ -15,20 +15,14 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+from playwright import sync_api as playwright_api
 
-pytest.importorskip("nicegui", reason="the console's venv (make venv-console) has NiceGUI")
-playwright_api = pytest.importorskip("playwright.sync_api", reason="the console's venv has Playwright")
-
-from ddpc_experiment.console import screenshot  # noqa: E402
-from ddpc_experiment.stack import processes  # noqa: E402
+from ddpc_experiment.console import screenshot
+from ddpc_experiment.stack import processes
 
 ROOT = Path(__file__).resolve().parents[2]
 PORT = 18000 + os.getpid() % 1000
 FLEET_LOOPS = 3
-if os.environ.get("DDPC_ROS2_SKIP"):
-    pytest.skip(os.environ["DDPC_ROS2_SKIP"], allow_module_level=True)
-if not Path(screenshot.CHROMIUM).exists():
-    pytest.skip(f"no {screenshot.CHROMIUM}: `make test-console` installs Debian's chromium", allow_module_level=True)
 
 
 def environment() -> dict:
@@ -43,6 +37,8 @@ def ddpc(*args) -> list[str]:
 @pytest.fixture(scope="module")
 def system(tmp_path_factory):
     """The example, the paper's loop, a fleet and the console, running; their logs' directory."""
+    if not Path(screenshot.CHROMIUM).exists():
+        pytest.fail(f"no {screenshot.CHROMIUM}: `make test` installs Debian's chromium (apt-get install chromium)")
     out = tmp_path_factory.mktemp("console")
     commands = {
         "example": ddpc("run", "--config", str(ROOT / "scenarios" / "operations.yaml"), "--mode", "realtime",
@@ -103,16 +99,15 @@ def wait_for(what, timeout: float = 60.0, every: float = 0.5):
 
 @pytest.fixture(scope="module")
 def reader(system):
-    """An rclpy node of the test's own, to read parameters back as ``ros2 param get`` does (``ddpc param`` is
-    a Cyclone DDS participant, which rclpy's Fast DDS nodes do not match across vendors)."""
-    import rclpy
+    """An rclpy node of the test's own, to read parameters back as ``ros2 param get`` does."""
     from rclpy.node import Node
 
-    rclpy.init()
+    from ddpc_common.ros import init
+
+    init()
     node = Node("console_test_reader")
     yield node
     node.destroy_node()
-    rclpy.try_shutdown()
 
 
 def param_get(reader, node: str, name: str):
