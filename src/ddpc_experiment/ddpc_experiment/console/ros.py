@@ -165,7 +165,9 @@ class ConsoleNode(Node):
             executor.remove_node(self)
 
     def _run_tasks(self) -> None:
-        while True:
+        """The tasks submitted before this burst; one a task submits (a call waiting for its service to be
+        discovered tries again) waits for the next, after the executor spun: run at once, it would loop here."""
+        for _ in range(self._tasks.qsize()):
             try:
                 task, result = self._tasks.get_nowait()
             except queue.Empty:
@@ -220,6 +222,8 @@ class ConsoleNode(Node):
                 self.roles[loop] = roles
             if changed and "controller" in roles:
                 self._read_trend_parameters(loop, roles["controller"])
+            if loop in self.opened:
+                self._note_introspection(roles.values())
 
     @staticmethod
     def _topic(loop: str, topic: str) -> str:
@@ -299,6 +303,15 @@ class ConsoleNode(Node):
                     self.audit.introspected.add(node)
 
             self.create_subscription(event_type, f"{name}/_service_event", on_event, _qos(100))
+
+    def _note_introspection(self, nodes) -> None:
+        """The nodes that announce their set-parameters requests (a writer on the event topic): a change of
+        theirs that no request asked for is their own, not one the console cannot attribute."""
+        for node in nodes:
+            if node not in self.audit.introspected and any(
+                    self.get_publishers_info_by_topic(f"{node}/{service}/_service_event") for service in SET_SERVICES):
+                with self.lock:
+                    self.audit.introspected.add(node)
 
     def _client_endpoints(self, service: str) -> list[tuple[bytes, str, str]]:
         """(GID, namespace, node) of every client of ``service``: the DDS topics rmw_fastrtps_cpp and
