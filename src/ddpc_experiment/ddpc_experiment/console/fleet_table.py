@@ -18,6 +18,7 @@ LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}  # diagnostic_msgs' levels
 STALE = 3
 STALE_PERIODS = 3.0
 DEFAULT_PERIOD = 1.0  # s, diagnostic_updater's default period
+AGE_STEP = 5  # s, the resolution of a row's "last status": a row moves when it steps, not every second
 
 
 def loop_of(node: str) -> str:
@@ -63,7 +64,7 @@ class Row:
         return {"loop": self.loop, "state": self.state, "mode": self.mode, "alarms": self.alarms,
                 "late": "–" if self.late is None else self.late,
                 "e2": "–" if self.e2 is None else f"{self.e2:.4e}", "sample": self.samples,
-                "age": f"{self.age:.0f} s"}
+                "age": f"{AGE_STEP * int(self.age // AGE_STEP)} s"}
 
 
 class FleetTable:

@@ -126,12 +126,20 @@ def build(console, read_only: bool) -> None:
         grid.props("data-testid=fleet")
         count = ui.label().props("data-testid=count")
 
+        shown: dict[str, dict] = {}  # loop -> its row as the grid has it
+
         def rows() -> None:
+            """The rows that moved, as one transaction: with a thousand loops, the whole table sent anew every
+            second kept the browser re-rendering it (a filter typed took more than 30 s to show its row)."""
             now = time.monotonic()
             with console.lock:
                 table = console.fleet.rows(now)
-            grid.options["rowData"] = [row.as_dict() for row in table]
-            grid.update()
+            fresh = {row.loop: row.as_dict() for row in table}
+            added = [row for loop, row in fresh.items() if loop not in shown]
+            moved = [row for loop, row in fresh.items() if loop in shown and shown[loop] != row]
+            if added or moved:
+                grid.run_grid_method("applyTransaction", {"add": added, "update": moved})
+                shown.update(fresh)
             count.set_text(f"{len(table)} loops")
 
         def search_changed(event) -> None:
@@ -139,7 +147,11 @@ def build(console, read_only: bool) -> None:
 
         search.on_value_change(search_changed)
         grid.on("cellClicked", lambda event: ui.navigate.to(faceplate_url(event.args["data"]["loop"])))
-        rows()
+        with console.lock:
+            first = console.fleet.rows(time.monotonic())
+        shown.update({row.loop: row.as_dict() for row in first})
+        grid.options["rowData"] = list(shown.values())  # what the page opens with; then only what moved
+        count.set_text(f"{len(first)} loops")
         ui.timer(1.0, rows)
 
     @ui.page("/loop", title="ddpc console: faceplate")

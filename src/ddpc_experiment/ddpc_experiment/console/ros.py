@@ -8,8 +8,9 @@ itself: a setting goes through the node's ``set_parameters`` service, a setpoint
 as ``ros2 param set`` and ``ros2 topic pub`` do; the node checks, refuses with its reason or applies it at its
 next sample.
 
-Threads: the executor spins in its own thread, in bursts (``batch`` s apart: rclpy builds its wait set from
-every entity at each wait, so a thousand loops' subscriptions cost per wait, not per message); the web pages
+Threads: the executor spins in its own thread, in bursts (``batch`` s apart), on rclpy's EventsExecutor: the
+SingleThreadedExecutor builds its wait set from every entity at each callback, and with a thousand loops'
+3000 subscriptions the console spent a core on that and found 160 loops in 110 s (all 1000 in 20 s now); the web pages
 call :meth:`ConsoleNode.submit` and :meth:`ConsoleNode.call`, which run in that thread, and read the models
 under ``lock``.
 """
@@ -33,7 +34,7 @@ from rcl_interfaces.srv import (
     SetParameters_Event,
     SetParametersAtomically_Event,
 )
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_parameter_events
 from std_msgs.msg import Float64MultiArray
@@ -147,7 +148,7 @@ class ConsoleNode(Node):
     def _spin(self) -> None:
         """Bursts: the pages' tasks, then every message that is in, for at most ``batch`` s (a busy domain must
         not starve the pages' requests), then a pause of ``batch`` s unless messages are still waiting."""
-        executor = SingleThreadedExecutor()
+        executor = EventsExecutor()
         executor.add_node(self)
         try:
             while not self._stop.is_set() and rclpy.ok():
