@@ -62,6 +62,10 @@ def test_bench_quick_writes_every_figure(tmp_path):
     assert fleet_soak["loop_samples"] == 4 * 8 and len(fleet_soak["windows"]) >= 2  # 40 s: 8 samples per loop
     assert fleet_soak["memory_mb_per_loop"]["end"] > 0 and fleet_soak["cpu_us_per_loop_sample"]["end"] > 0
     assert "soak: 4 mpc loops for 40 s" in run.stdout
+    console = result["console"]  # 20 loops' traffic for 30 s: a few samples drawn in each of two faceplates
+    assert console["loops"] == 20 and console["listed_all_after_s"] is not None
+    assert console["samples_drawn"] >= 4 and 0 < console["latency_s"]["median"] <= console["latency_s"]["max"]
+    assert console["filter_s"]["max"] > 0 and console["console_cpu_fraction"] > 0
     for heading in ("1. Estimator update", "2. Control cycle", "2b. MPC n_p = 20 with h3", "3. Whole stack", "4. Memory",
-                    "5. Messaging", "6. Fleet"):
+                    "5. Messaging", "6. Fleet", "8. Console beside 20 loops"):
         assert heading in run.stdout

@@ -17,7 +17,7 @@ def format_bench(result: dict) -> str:
     m = result["machine"]
     head = [f"ddpc benchmarks: {m['cpus']} cores, Python {m['python']} ({m['platform']})", ""]
     sections = (_estimator(result), _control_cycle(result), _stack(result), _memory(result), _messaging(result),
-                _fleet(result), beside_baseline(result, load_baseline()))
+                _fleet(result), beside_baseline(result, load_baseline()), _console(result))
     return "\n".join(head + [line for section in sections for line in section])
 
 
@@ -148,3 +148,23 @@ def _fleet(result: dict) -> list[str]:
                   f"| CPU per loop-sample (µs) | {cpu['early']:.0f} | {cpu['middle']:.0f} | {cpu['end']:.0f} | "
                   f"{cpu['end'] - cpu['middle']:+.0f} |"]
     return lines
+
+
+def _console(result: dict) -> list[str]:
+    console = result.get("console")
+    if not console:
+        return []
+    latency, filters = console["latency_s"], console["filter_s"]
+    listed = console["listed_all_after_s"]
+    return ["", f"8. Console beside {console['loops']} loops' traffic (Ts = 5 s; bench/console.py), two faceplates "
+                "and the fleet table open in headless chromium", "",
+            "| figure | median | max |", "|---|---|---|",
+            f"| sample published → point drawn in a faceplate (ms), {console['samples_drawn']} samples | "
+            f"{1e3 * latency['median']:.0f} | {1e3 * latency['max']:.0f} |" if latency else
+            "| sample published → point drawn | no sample drawn | |",
+            f"| fleet table: filter typed → the loop's row shown (ms) | {1e3 * filters['median']:.0f} | "
+            f"{1e3 * filters['max']:.0f} |" if filters else "| fleet table filter | not measured | |",
+            "", f"every loop listed {listed:.0f} s after the table opened" if listed is not None else
+            f"the table did not list all {console['loops']} loops before the measurement began",
+            f"console: {100 * console['console_cpu_fraction']:.0f} % of one core, "
+            f"{console['console_memory_mb']:.0f} MB, over {console['seconds']:.0f} s"]

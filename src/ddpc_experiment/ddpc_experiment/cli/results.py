@@ -233,6 +233,7 @@ def cmd_bench(args) -> int:
     import time as _time
     from pathlib import Path
 
+    from ddpc_experiment.bench import console as bench_console
     from ddpc_experiment.bench import core as bench_core
     from ddpc_experiment.bench import stack as bench_stack
     from ddpc_experiment.bench.report import format_bench
@@ -260,6 +261,9 @@ def cmd_bench(args) -> int:
     samples = args.soak_samples or (500 if quick else 10**5)
     print(f"memory soak ({samples} samples, realtime) ...", file=sys.stderr, flush=True)
     result["memory_soak"] = bench_stack.memory_soak(samples, args.soak_rate)
+    loops = 20 if quick else 1000
+    print(f"console beside {loops} loops' traffic (Ts = 5 s, headless chromium) ...", file=sys.stderr, flush=True)
+    result["console"] = bench_console.console_beside_loops(loops, 30.0 if quick else 120.0)
     result["wall_s"] = _time.time() - started
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=2), encoding="utf-8")
