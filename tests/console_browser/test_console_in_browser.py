@@ -25,11 +25,6 @@ PORT = 18000 + os.getpid() % 1000
 FLEET_LOOPS = 3
 
 
-def environment() -> dict:
-    """This process's environment without pytest's marker, which would put NiceGUI in its own test mode."""
-    return {name: value for name, value in os.environ.items() if name != "PYTEST_CURRENT_TEST"}
-
-
 def ddpc(*args) -> list[str]:
     return [sys.executable, "-m", "ddpc_experiment", *args]
 
@@ -52,7 +47,7 @@ def system(tmp_path_factory):
     started = {}
     for name, command in commands.items():
         with open(out / f"{name}.log", "w", encoding="utf-8") as log:
-            started[name] = processes.start(command, log, environment())
+            started[name] = processes.start(command, log, dict(os.environ))
     try:
         screenshot.wait_for_page(f"http://127.0.0.1:{PORT}/")
         yield out
@@ -221,7 +216,7 @@ def test_an_address_beyond_loopback_needs_a_token_which_every_request_brings(sys
     port = PORT + 1
     with open(system / "gated.log", "w", encoding="utf-8") as log:
         gated = processes.start(ddpc("console", "--port", str(port), "--token", "s3cret", "--read-only",
-                                     "--name", "ddpc_console_gated"), log, environment())
+                                     "--name", "ddpc_console_gated"), log, dict(os.environ))
     try:
         screenshot.wait_for_page(f"http://127.0.0.1:{port}/?token=s3cret")
         with pytest.raises(urllib.error.HTTPError) as error:

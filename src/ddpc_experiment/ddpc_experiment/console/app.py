@@ -13,6 +13,8 @@ import os
 import sys
 import urllib.parse
 
+from ddpc_common.dds import apply_loopback_defaults
+
 LOOPBACK = ("127.0.0.1", "::1", "localhost")
 COOKIE = "ddpc_console_token"
 
@@ -104,7 +106,10 @@ def run(args, ros_arguments: list[str] | None = None) -> int:
     if refused:
         print(f"ddpc console: {refused}", file=sys.stderr)
         return 2
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    apply_loopback_defaults()
+    # NiceGUI serves its own test mode when it sees pytest's marker, which a console started from anything
+    # running under pytest (a test, the bench's smoke run) inherits: it is not a test of NiceGUI's
+    os.environ.pop("PYTEST_CURRENT_TEST", None)
     import rclpy
     from nicegui import app, ui
 
