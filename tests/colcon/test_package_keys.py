@@ -32,7 +32,9 @@ def test_pypi_only_packages_are_named_for_ros_users():
     text = (ROOT / "requirements-ros.txt").read_text(encoding="utf-8")
     for name in ("osqp", "daqp", "mcap", "rosbags"):
         assert f"\n{name}==" in text
-    pinned = {line.split("==")[0]: line for line in (ROOT / "requirements.txt").read_text().splitlines() if "==" in line}
+    pinned = {line.split("==")[0]: line for name in ("requirements.txt", "requirements-console.txt")
+              for line in (ROOT / name).read_text().splitlines() if "==" in line}
     for line in text.splitlines():
         if "==" in line:
-            assert pinned[line.split("==")[0]] == line, f"requirements-ros.txt {line} differs from requirements.txt"
+            assert pinned.get(line.split("==")[0]) == line, \
+                f"requirements-ros.txt {line} differs from requirements.txt and requirements-console.txt"

@@ -124,6 +124,7 @@ class ConsoleNode(Node):
         self.roles: dict[str, dict[str, str]] = {}  # loop -> {"plant"|"estimator"|"controller": node}
         self.opened: set[str] = set()  # loops with a faceplate open (their full set of subscriptions)
         self._service_clients: dict[tuple[str, str], object] = {}
+        self._event_readers: dict[str, list] = {}  # node -> the console's readers of its service events
         self._setpoints: dict[str, object] = {}
         self._tasks: queue.SimpleQueue = queue.SimpleQueue()
         self._stop = threading.Event()
@@ -282,13 +283,14 @@ class ConsoleNode(Node):
         if loop in self.opened:
             return
         self.opened.add(loop)
-        self.discover()
-        for node in self.roles.get(loop, {}).values():
-            self._introspect(node)
+        self.discover()  # reads who calls the loop's nodes from now on (_note_introspection)
 
     def _introspect(self, node: str) -> None:
         """Who calls ``node``'s set-parameters services: its REQUEST_RECEIVED events, the caller's GID named by
         the graph (its request writer or response reader)."""
+        if node in self._event_readers:
+            return
+        self._event_readers[node] = []
         for service, event_type in zip(SET_SERVICES, (SetParameters_Event, SetParametersAtomically_Event)):
             name = f"{node}/{service}"
 
@@ -303,14 +305,17 @@ class ConsoleNode(Node):
                     self.audit.on_request(node, stamp, caller)
                     self.audit.introspected.add(node)
 
-            self.create_subscription(event_type, f"{name}/_service_event", on_event, _qos(100))
+            self._event_readers[node].append(
+                self.create_subscription(event_type, f"{name}/_service_event", on_event, _qos(100)))
 
     def _note_introspection(self, nodes) -> None:
-        """The nodes that announce their set-parameters requests (a writer on the event topic): a change of
-        theirs that no request asked for is their own, not one the console cannot attribute."""
+        """Read who calls each of ``nodes`` (a node found after its faceplate opened too); once the console's
+        readers matched a node's event writers, a change of its that no request asked for is its own, not one
+        the console cannot attribute (before, a request could go unseen)."""
         for node in nodes:
+            self._introspect(node)
             if node not in self.audit.introspected and any(
-                    self.get_publishers_info_by_topic(f"{node}/{service}/_service_event") for service in SET_SERVICES):
+                    reader.get_publisher_count() for reader in self._event_readers[node]):
                 with self.lock:
                     self.audit.introspected.add(node)
 
