@@ -3,7 +3,8 @@ network namespace with only loopback (part of ``make test``, which installs Debi
 
 Three things run at once for the whole module: the worked example of docs/operations.md (``/example``,
 scenarios/operations.yaml, untouched: its faceplate is the one in docs/figures/console.png), the paper's loop
-in the root namespace (the one the tests command), and a small ``ddpc fleet``; one console sees them all.
+in a namespace of the module's own (the one the tests command; like every test's loop, it meets no other test's
+nodes), and a small ``ddpc fleet``; one console sees them all.
 """
 
 import os
@@ -23,6 +24,8 @@ from ddpc_experiment.stack import processes
 ROOT = Path(__file__).resolve().parents[2]
 PORT = 18000 + os.getpid() % 1000
 FLEET_LOOPS = 3
+PAPER = f"/console_paper{os.getpid()}"  # the commanded loop's namespace
+CONTROLLER = f"{PAPER}/controller_node"
 
 
 def ddpc(*args) -> list[str]:
@@ -39,7 +42,7 @@ def system(tmp_path_factory):
         "example": ddpc("run", "--config", str(ROOT / "scenarios" / "operations.yaml"), "--mode", "realtime",
                         "--rate", str(screenshot.EXAMPLE_RATE), "--namespace", screenshot.EXAMPLE,
                         "--bag", str(out / "example")),
-        "paper": ddpc("run", "--mode", "realtime", "--rate", "10", "--bag", str(out / "paper")),
+        "paper": ddpc("run", "--mode", "realtime", "--rate", "10", "--namespace", PAPER, "--bag", str(out / "paper")),
         "fleet": ddpc("fleet", "--loops", str(FLEET_LOOPS), "--rate", "10", "--duration", "400", "--record", "0",
                       "--out", str(out / "fleet")),
         "console": ddpc("console", "--port", str(PORT)),
@@ -69,7 +72,7 @@ def faceplate(browser):
     outside = []
     page.on("request", lambda request: outside.append(request.url)
             if not request.url.startswith(f"http://127.0.0.1:{PORT}/") else None)
-    page.goto(f"http://127.0.0.1:{PORT}/loop?ns=/")
+    page.goto(f"http://127.0.0.1:{PORT}/loop?ns={PAPER}")
     yield page
     page.close()
     assert outside == [], "the page asked for something beyond the console"
@@ -133,7 +136,7 @@ def test_the_trend_has_points_after_a_few_samples(faceplate):
 def test_manual_puts_the_controller_in_manual_and_the_flows_hold(faceplate, reader):
     faceplate.get_by_test_id("mode-manual").click(timeout=60_000)
     faceplate.get_by_test_id("manual-answer").get_by_text("accepted").wait_for(timeout=30_000)
-    assert param_get(reader, "/controller_node", "control_mode") == "manual"
+    assert param_get(reader, CONTROLLER, "control_mode") == "manual"
     mode = faceplate.get_by_test_id("mode")
     assert wait_for(lambda: mode.inner_text() == "manual", 30.0), mode.inner_text()
     settled = points(faceplate, "inputs")["pump 1"][-1][0]  # in force from the next sample: count after this one
@@ -159,36 +162,36 @@ def test_a_20_m_setpoint_shows_the_nodes_refusal(faceplate):
     faceplate.get_by_test_id("setpoint-2").fill("0.2")
     faceplate.get_by_test_id("setpoint-send").click()
     answer = faceplate.get_by_test_id("setpoint-answer")
-    answer.get_by_text("refused by /controller_node").wait_for(timeout=30_000)
+    answer.get_by_text(f"refused by {CONTROLLER}").wait_for(timeout=30_000)
     assert "outside" in answer.inner_text()  # the controller's own words: the range it holds setpoints to
     time.sleep(2.0)
     assert 20.0 not in [value for _, value in points(faceplate, "outputs")["reference 1"]]
 
 
 def test_a_refused_setting_shows_the_reason_and_changes_nothing(faceplate, reader):
-    entry = faceplate.get_by_test_id("set-/controller_node-horizon")
+    entry = faceplate.get_by_test_id(f"set-{CONTROLLER}-horizon")
     entry.fill("1", timeout=60_000)
-    faceplate.get_by_test_id("send-/controller_node-horizon").click()
-    answer = faceplate.get_by_test_id("answer-/controller_node-horizon")
-    answer.get_by_text("refused by /controller_node").wait_for(timeout=30_000)
-    assert param_get(reader, "/controller_node", "horizon") == 20
+    faceplate.get_by_test_id(f"send-{CONTROLLER}-horizon").click()
+    answer = faceplate.get_by_test_id(f"answer-{CONTROLLER}-horizon")
+    answer.get_by_text(f"refused by {CONTROLLER}").wait_for(timeout=30_000)
+    assert param_get(reader, CONTROLLER, "horizon") == 20
 
 
 def test_a_retune_of_the_horizon_appears_in_the_audit_trail(faceplate, reader):
-    faceplate.get_by_test_id("set-/controller_node-horizon").fill("40", timeout=60_000)
-    faceplate.get_by_test_id("send-/controller_node-horizon").click()
-    faceplate.get_by_test_id("answer-/controller_node-horizon").get_by_text("accepted").wait_for(timeout=30_000)
+    faceplate.get_by_test_id(f"set-{CONTROLLER}-horizon").fill("40", timeout=60_000)
+    faceplate.get_by_test_id(f"send-{CONTROLLER}-horizon").click()
+    faceplate.get_by_test_id(f"answer-{CONTROLLER}-horizon").get_by_text("accepted").wait_for(timeout=30_000)
     row = faceplate.get_by_test_id("audit").locator("tr", has_text="horizon: 20 → 40")
     row.wait_for(timeout=30_000)
     assert wait_for(lambda: row.locator("td").first.inner_text().isdigit(), 30.0), row.inner_text()  # its sample
     assert "/ddpc_console" in row.inner_text()  # who: the console's node name
-    assert param_get(reader, "/controller_node", "horizon") == 40
+    assert param_get(reader, CONTROLLER, "horizon") == 40
 
 
 def test_the_fleet_table_lists_every_loop(browser):
     page = browser.new_page(viewport=screenshot.VIEWPORT)
     page.goto(f"http://127.0.0.1:{PORT}/")
-    expected = ["/", screenshot.EXAMPLE, *[f"loop{i:04d}" for i in range(FLEET_LOOPS)]]
+    expected = [PAPER, screenshot.EXAMPLE, *[f"loop{i:04d}" for i in range(FLEET_LOOPS)]]
     grid = page.get_by_test_id("fleet")
     assert wait_for(lambda: all(grid.get_by_text(name, exact=False).count() for name in expected), 120.0), \
         grid.inner_text()
