@@ -4,6 +4,8 @@ Node logic, the callbacks driven by hand: each message carries its writer and so
 subscription gives them (ddpc_common/attributed.py).
 """
 
+import time
+
 import numpy as np
 
 from ddpc_common import contract, health
@@ -140,3 +142,20 @@ def test_a_node_whose_messages_come_without_their_writer_takes_the_safe_action_o
     ctx.discovered["weights"] = [ESTIMATOR, Writer("aa", "/_ros2cli_1234")]  # `ros2 topic pub /weights ...`
     ctx.run_timers()
     assert "unexpected writer" in node.safe_mode and node.rejected_counts()[-1] == 1.0
+
+
+def test_an_executor_runs_the_writer_check_of_its_nodes_in_one_pass_instead_of_their_timers():
+    from ddpc_common.ros import NodeExecutor
+
+    ctx, node = _lockstep_plant()
+    executor = NodeExecutor(node)  # adopts the node's duties: their timers go
+    try:
+        assert node.check_writers not in [callback for _, callback in ctx.timers]
+        ctx.discovered["flows"] = [CONTROLLER, INTRUDER]
+        now = time.monotonic()
+        node.run_due_duties(now)
+        assert not node.policy.reported  # not due yet
+        node.run_due_duties(now + 1.5)
+        assert node.rejected_counts()[-1] == 1.0  # reported at the check, before the intruder sends anything
+    finally:
+        executor.shutdown()

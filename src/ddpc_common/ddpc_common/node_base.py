@@ -114,6 +114,7 @@ class DdpcNode(Node):
         self._published_level = None
         self._progress_at = time.monotonic()  # when the node last completed a sample (or started)
         self.live = None
+        self._duties: list[list] = []  # [period s, callback, next due (monotonic s), its own timer or None]
 
     @property
     def full_name(self) -> str:
@@ -122,6 +123,28 @@ class DdpcNode(Node):
     def finish(self) -> None:
         """The run is over (``samples`` reached): no more callbacks; the executor retires the node."""
         self.done = True
+
+    # ---- periodic duties (the writer check, announcements, health) -----------------------------------------
+
+    def every(self, period: float, callback) -> None:
+        """``callback`` every ``period`` s: on a timer of this node's own, until an executor adopts its duties."""
+        self._duties.append([period, callback, time.monotonic() + period, self.create_timer(period, callback)])
+
+    def adopt_duties(self) -> None:
+        """From now on :meth:`run_due_duties` runs the duties, called by the executor (ros.NodeExecutor) in one
+        pass over all its nodes: in a container a timer per duty and node cost more CPU than the duties'
+        work (100 idle controllers: 0.48 ms/s each on their own timers, 0.21 in one pass)."""
+        for duty in self._duties:
+            if duty[3] is not None:
+                self.destroy_timer(duty[3])
+                duty[3] = None
+
+    def run_due_duties(self, now: float) -> None:
+        """Run the adopted duties that are due at monotonic time ``now``."""
+        for duty in self._duties:
+            if duty[3] is None and now >= duty[2]:
+                duty[2] = now + duty[0]
+                duty[1]()
 
     # ---- the ddpc topics -------------------------------------------------------------------------------
 
@@ -264,7 +287,7 @@ class DdpcNode(Node):
         period = self.parameters.get("health_period", 0.0)
         if period > 0.0:
             self._health_publisher = self.create_publisher(DiagnosticArray, health.TOPIC, WRITER_QOS)
-            self.create_timer(period, self.publish_health)
+            self.every(period, self.publish_health)
 
     def awaited(self) -> str:
         """What the node waits for while no sample completes, for the stale status ("no levels for 30 s")."""
@@ -327,7 +350,7 @@ class DdpcNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._introspect_set_services()
         self._announced_to = 0  # /parameter_events readers matched at the last announcement
-        self.create_timer(WRITER_CHECK_PERIOD, self._announce_parameters)
+        self.every(WRITER_CHECK_PERIOD, self._announce_parameters)
 
     def _introspect_set_services(self) -> None:
         """Service introspection (METADATA) on the set-parameters services: every request taken is announced
@@ -401,7 +424,7 @@ class DdpcNode(Node):
         """Accept each topic only from the writers its ``*_writers`` parameter names, and watch discovery."""
         self.policy = WriterPolicy(self.get_namespace(), {spec.name: text for spec, text in topics.items()})
         self._guarded = list(topics)
-        self.create_timer(WRITER_CHECK_PERIOD, self.check_writers)
+        self.every(WRITER_CHECK_PERIOD, self.check_writers)
 
     def check_writers(self) -> None:
         """Report every unexpected writer discovered on a guarded topic, once, before it sends anything.

@@ -80,7 +80,8 @@ class NodeExecutor:
     are destroyed at :meth:`shutdown`: destroying endpoints in a participant with thousands of them takes
     milliseconds each, and at the end of a fleet run delayed the loops still running. A node that keeps
     every sample (a recorder, ``keeps_all``) is destroyed at the next spin, as its readers would otherwise
-    keep filling.
+    keep filling. The nodes' periodic duties (``DdpcNode.every``: the writer check, health) run here, in one
+    pass over the nodes every CHECK_PERIOD s, not on a timer per duty and node.
     """
 
     # s a finished node waits for its readers' acknowledgements: longer than DDS takes to unmatch a reader whose
@@ -107,6 +108,8 @@ class NodeExecutor:
             raise ValueError(f"{node.get_name()} subscribes with its writers attributed (attributed.py), which "
                              "Jazzy's EventsExecutor does not run safely: build it with attributed=False, or spin "
                              "it on NodeExecutor(events=False)")
+        if hasattr(node, "adopt_duties"):
+            node.adopt_duties()
         self.nodes.append(node)
         self._executor.add_node(node)
 
@@ -124,6 +127,9 @@ class NodeExecutor:
         if self.events and now < self._next_check:
             return  # a container's thousand nodes are looked at every CHECK_PERIOD s, not at every callback
         self._next_check = now + self.CHECK_PERIOD
+        for node in self.nodes:
+            if not node.done and hasattr(node, "run_due_duties"):
+                node.run_due_duties(now)
         for node in [n for n in self.nodes if n.done]:
             if id(node) not in self._finishing:
                 self._executor.remove_node(node)
