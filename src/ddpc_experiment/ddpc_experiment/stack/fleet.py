@@ -72,7 +72,10 @@ class LoopMonitor(DdpcNode):
     default_name = "ddpc_fleet_monitor"
 
     def __init__(self, namespace: str, stats: LoopStats, outputs: int, inputs: int):
-        super().__init__(namespace=namespace, attributed=False)
+        # the fleet's own reader: no settings to serve and nothing to log to /rosout. Seven parameter services
+        # a loop made creating a thousand monitors take minutes (each endpoint costs more in a participant
+        # that has thousands)
+        super().__init__(namespace=namespace, attributed=False, start_parameter_services=False, enable_rosout=False)
         self.stats = stats
         fields = contract.plant_fields(outputs, inputs)
         self._age, self._latency = fields.index("flows_age"), fields.index("latency")
@@ -124,6 +127,13 @@ def loop_scenarios(base: Scenario, loops: int, spread: float = 0.05, seed: int =
         levels = tuple(float(v) for v in rng.uniform(0.0, spread, len(base.initial_levels)))
         out.append(dataclasses.replace(base, initial_levels=levels))
     return out
+
+
+def startup_limit(loops: int) -> float:
+    """s the workers get to build their nodes and every loop to take its first sample. rclpy builds a node in
+    a time that grows with the endpoints already in the process: 100 controllers alone in one took 3.7 s, the
+    fourth hundred 17.8 s; three workers building theirs at once on two cores take longer."""
+    return 120.0 + 1.0 * loops
 
 
 def namespaces(fleet: str, loops: int) -> list[str]:
@@ -251,6 +261,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
     start = time.monotonic()
     cpu_done, peak = 0.0, 0.0
     steady = None  # (cpu s, loop-samples) when the last loop took its first sample
+    started_at = None  # monotonic s, then
     steady_cpu_us = None
     trace = []
     try:
@@ -288,6 +299,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             loop_samples = sum(s.samples for s in stats)
             if steady is None and all(s.samples >= 1 for s in stats):
                 steady = (total_cpu, loop_samples)
+                started_at = now
             elif steady is not None and running == len(pool) and loop_samples > steady[1]:
                 steady_cpu_us = 1e6 * (total_cpu - steady[0]) / (loop_samples - steady[1])
             if now >= next_report:
@@ -300,8 +312,12 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
                 next_report = now + report_every
             if running == 0:
                 break
-            if now - start > duration + 120.0 + 0.05 * loops:
-                raise TimeoutError(f"the fleet did not finish {duration:.0f} s + grace; see {out}/*.log")
+            if started_at is None and now - start > startup_limit(loops):
+                raise TimeoutError(f"not every loop of the fleet took its first sample within "
+                                   f"{startup_limit(loops):.0f} s; see {out}/*.log")
+            if started_at is not None and now - started_at > duration + 120.0 + 0.05 * loops:
+                raise TimeoutError(f"the fleet did not finish {duration:.0f} s + grace after its start; see "
+                                   f"{out}/*.log")
         _drain(executor, stats, recorders.values())
     finally:
         processes.stop({str(i): w.process for i, w in enumerate(pool) if w.process is not None})
