@@ -133,7 +133,7 @@ class DdpcNode(Node):
     def adopt_duties(self) -> None:
         """From now on :meth:`run_due_duties` runs the duties, called by the executor (ros.NodeExecutor) in one
         pass over all its nodes: in a container a timer per duty and node cost more CPU than the duties'
-        work (100 idle controllers: 0.48 ms/s each on their own timers, 0.21 in one pass)."""
+        work (100 idle controllers: 0.48-0.62 ms/s CPU each on their own timers, 0.095 in one pass)."""
         for duty in self._duties:
             if duty[3] is not None:
                 self.destroy_timer(duty[3])
