@@ -47,10 +47,7 @@ def system(tmp_path_factory):
                       "--out", str(out / "fleet")),
         "console": ddpc("console", "--port", str(PORT)),
     }
-    started = {}
-    for name, command in commands.items():
-        with open(out / f"{name}.log", "w", encoding="utf-8") as log:
-            started[name] = processes.start(command, log, dict(os.environ))
+    started = processes.start_logged(commands, out)
     try:
         screenshot.wait_for_page(f"http://127.0.0.1:{PORT}/")
         yield out
@@ -217,9 +214,8 @@ def test_an_address_beyond_loopback_needs_a_token_which_every_request_brings(sys
     refused = subprocess.run(ddpc("console", "--host", "0.0.0.0"), capture_output=True, text=True, timeout=60)
     assert refused.returncode == 2 and "give a token" in refused.stderr
     port = PORT + 1
-    with open(system / "gated.log", "w", encoding="utf-8") as log:
-        gated = processes.start(ddpc("console", "--port", str(port), "--token", "s3cret", "--read-only",
-                                     "--name", "ddpc_console_gated"), log, dict(os.environ))
+    gated = processes.start_logged({"gated": ddpc("console", "--port", str(port), "--token", "s3cret", "--read-only",
+                                                  "--name", "ddpc_console_gated")}, system)
     try:
         screenshot.wait_for_page(f"http://127.0.0.1:{port}/?token=s3cret")
         with pytest.raises(urllib.error.HTTPError) as error:
@@ -228,4 +224,4 @@ def test_an_address_beyond_loopback_needs_a_token_which_every_request_brings(sys
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/loop?ns=/&token=s3cret", timeout=10) as answer:
             assert answer.status == 200 and "ddpc_console_token=s3cret" in answer.headers["set-cookie"]
     finally:
-        processes.stop({"gated": gated})
+        processes.stop(gated)

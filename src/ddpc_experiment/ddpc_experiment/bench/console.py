@@ -13,7 +13,6 @@ runs the traffic alone and writes when each sample of loop 0 was published.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import tempfile
 import time
@@ -156,10 +155,7 @@ def console_beside_loops(loops: int = 1000, seconds: float = 120.0, port: int = 
     commands = {"traffic": [sys.executable, "-m", "ddpc_experiment.bench.console", str(loops),
                             str(settle + seconds), str(out / "published.json")],
                 "console": [*ddpc, "console", "--port", str(port), "--read-only"]}
-    started = {}
-    for name, command in commands.items():
-        with open(out / f"{name}.log", "w", encoding="utf-8") as log:
-            started[name] = processes.start(command, log, dict(os.environ))
+    started = processes.start_logged(commands, out)
     try:
         screenshot.wait_for_page(f"http://127.0.0.1:{port}/")
         with sync_playwright() as playwright:

@@ -75,7 +75,7 @@ def write_png(screenshot: bytes, facts: dict, path: Path) -> None:
     Image.open(io.BytesIO(screenshot)).save(path, pnginfo=info, optimize=True)
 
 
-def start_example(root: Path, out: Path, port: int) -> list[subprocess.Popen]:
+def start_example(root: Path, out: Path, port: int) -> dict[str, subprocess.Popen]:
     """The worked example (scenarios/operations.yaml, realtime) in EXAMPLE and a console on ``port``."""
     from ddpc_experiment.stack import processes
 
@@ -84,11 +84,7 @@ def start_example(root: Path, out: Path, port: int) -> list[subprocess.Popen]:
                             "realtime", "--rate", str(EXAMPLE_RATE), "--namespace", EXAMPLE, "--bag",
                             str(out / "example")],
                 "console": [*ddpc, "console", "--port", str(port)]}
-    started = []
-    for name, command in commands.items():
-        with open(out / f"{name}.log", "w", encoding="utf-8") as log:
-            started.append(processes.start(command, log, dict(os.environ)))
-    return started
+    return processes.start_logged(commands, out)
 
 
 def wait_for_page(url: str, timeout: float = 60.0) -> None:
@@ -142,7 +138,7 @@ def take(root: Path, path: Path, port: int = 8765) -> dict:
             finally:
                 browser.close()
     finally:
-        processes.stop({str(i): p for i, p in enumerate(started)})
+        processes.stop(started)
         if os.environ.get("DDPC_KEEP") is None:
             shutil.rmtree(out, ignore_errors=True)
     return facts

@@ -27,6 +27,16 @@ def start(command: list[str], log, env: dict) -> subprocess.Popen:
                             env={**env, EXIT_WITH_PARENT: str(os.getpid())})
 
 
+def start_logged(commands: dict[str, list[str]], log_dir, env: dict | None = None) -> dict[str, subprocess.Popen]:
+    """Each of ``commands`` (name -> command) as :func:`start` starts it, its output into ``log_dir/<name>.log``;
+    ``env``: this process's environment by default."""
+    started = {}
+    for name, command in commands.items():
+        with open(os.path.join(log_dir, f"{name}.log"), "w", encoding="utf-8") as log:
+            started[name] = start(command, log, dict(os.environ if env is None else env))
+    return started
+
+
 def group_alive(pgid: int) -> bool:
     """True while a process of group ``pgid`` runs. Zombies do not count: an orphan's is reaped by init
     when init gets to it (seconds, on some hosts), long after it stopped running."""
