@@ -110,6 +110,12 @@ def encode(spec: TopicSpec, sample: int, time: float, values) -> tuple[list[tupl
     return dims, HEADER, [float(sample), float(time), *values.reshape(-1).tolist()]
 
 
+def unpack(message) -> tuple[list[tuple[str, int, int]], int, object]:
+    """(dims, data_offset, data) of a ``std_msgs/Float64MultiArray`` (rclpy's message, or a bag reader's): what
+    :func:`decode` takes."""
+    return [(d.label, d.size, d.stride) for d in message.layout.dim], message.layout.data_offset, message.data
+
+
 def decode(spec: TopicSpec, dims, data_offset: int, data, shape: tuple[int, ...] | None = None) -> ArrayMessage:
     """Validate a received message against ``spec`` (and the expected ``shape``) and unpack it.
 

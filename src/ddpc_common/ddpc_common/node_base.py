@@ -190,13 +190,11 @@ class DdpcNode(Node):
         self.keeps_all = self.keeps_all or keep_all
 
     def _on_received(self, spec: contract.TopicSpec, received) -> None:
-        message = received.message
-        self.deliver(spec.name, [(d.label, d.size, d.stride) for d in message.layout.dim], message.layout.data_offset,
-                     message.data, MessageSource(self._writer(spec.name, received.gid), received.stamp))
+        self.deliver(spec.name, *contract.unpack(received.message),
+                     MessageSource(self._writer(spec.name, received.gid), received.stamp))
 
     def _on_message(self, spec: contract.TopicSpec, message) -> None:
-        self.deliver(spec.name, [(d.label, d.size, d.stride) for d in message.layout.dim], message.layout.data_offset,
-                     message.data)
+        self.deliver(spec.name, *contract.unpack(message))
 
     def deliver(self, topic: str, dims, data_offset: int, data, source: MessageSource = UNKNOWN) -> None:
         """Run the callback of ``topic`` on one message from ``source`` (what the middleware does; tests call it)."""

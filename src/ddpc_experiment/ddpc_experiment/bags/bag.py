@@ -68,8 +68,7 @@ def serialize(dims, data_offset: int, data) -> bytes:
 
 def deserialize(payload: bytes):
     """(dims, data_offset, data) of one CDR Float64MultiArray."""
-    message = TYPESTORE.deserialize_cdr(payload, SCHEMA_NAME)
-    return ([(d.label, d.size, d.stride) for d in message.layout.dim], message.layout.data_offset, message.data)
+    return contract.unpack(TYPESTORE.deserialize_cdr(payload, SCHEMA_NAME))
 
 
 class BagWriter:

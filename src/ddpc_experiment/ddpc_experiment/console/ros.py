@@ -39,6 +39,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_parameter_events
 from std_msgs.msg import Float64MultiArray
 
+from ddpc_common import contract
 from ddpc_common.parameter_callers import REQUEST_RECEIVED, node_of
 from ddpc_experiment.console.audit import AuditTrail
 from ddpc_experiment.console.fleet_table import FleetTable
@@ -91,10 +92,6 @@ def _descriptor(d) -> dict:
             "additional_constraints": d.additional_constraints,
             "integer_range": [(r.from_value, r.to_value) for r in d.integer_range],
             "floating_point_range": [(r.from_value, r.to_value) for r in d.floating_point_range]}
-
-
-def _float_array(msg: Float64MultiArray):
-    return [(d.label, d.size, d.stride) for d in msg.layout.dim], msg.layout.data_offset, msg.data
 
 
 def _settle(future, result: concurrent.futures.Future) -> None:
@@ -238,8 +235,8 @@ class ConsoleNode(Node):
                 view = self.views[loop] = LoopView(loop)
         handlers = {"levels": view.on_levels, "reference": view.on_reference, "flows": view.on_flows,
                     "plant/diagnostics": view.on_plant_diagnostics,
-                    "controller/diagnostics": self._controller_handler(loop, view),
-                    "estimator/diagnostics": self._estimator_handler(loop, view)}
+                    "controller/diagnostics": self._diagnostics_handler(loop, view, "controller"),
+                    "estimator/diagnostics": self._diagnostics_handler(loop, view, "estimator")}
         for topic in topics:
             if topic not in view.subscribed:
                 view.subscribed.add(topic)
@@ -251,23 +248,18 @@ class ConsoleNode(Node):
         def on_message(msg: Float64MultiArray) -> None:
             self.callbacks += 1
             with self.lock:
-                handle(*_float_array(msg))
+                handle(*contract.unpack(msg))
         return on_message
 
-    def _controller_handler(self, loop: str, view: LoopView):
-        def handle(dims, offset, data) -> None:
-            view.on_controller_diagnostics(dims, offset, data)
-            node = self.roles.get(loop, {}).get("controller")
-            if node and view.controller:
-                self.audit.on_changes_count(node, int(view.controller["sample"]), int(view.controller["changes"]))
-        return handle
+    def _diagnostics_handler(self, loop: str, view: LoopView, role: str):
+        """The controller's or estimator's diagnostics into ``view``, and their ``changes`` count into the audit."""
+        on_diagnostics = getattr(view, f"on_{role}_diagnostics")
 
-    def _estimator_handler(self, loop: str, view: LoopView):
         def handle(dims, offset, data) -> None:
-            view.on_estimator_diagnostics(dims, offset, data)
-            node = self.roles.get(loop, {}).get("estimator")
-            if node and view.estimator:
-                self.audit.on_changes_count(node, int(view.estimator["sample"]), int(view.estimator["changes"]))
+            on_diagnostics(dims, offset, data)
+            node, latest = self.roles.get(loop, {}).get(role), getattr(view, role)
+            if node and latest:
+                self.audit.on_changes_count(node, int(latest["sample"]), int(latest["changes"]))
         return handle
 
     def _figures(self, loop: str):
