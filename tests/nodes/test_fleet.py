@@ -59,7 +59,8 @@ def test_a_fleet_runs_every_loop_and_restarts_a_killed_controller_worker(tmp_pat
     assert killed, "the controller worker was not found"
     assert sum(w.restarts for w in result.workers if w.kind == "controller") == 1
     assert any("controller worker (2 loops) exited with -9: restarted" in line for line in lines)
-    assert [s.samples for s in result.stats] == [result.samples] * 4  # every plant stepped every sample
+    # every plant stepped every sample
+    assert [s.samples for s in result.stats] == [result.samples] * 4, [(s.namespace, s.unseen) for s in result.stats]
     assert not any(s.failed for s in result.stats)
     # loops 0, 1 share the killed worker; 2, 3 are the other worker's and go on untouched
     assert result.stats[3].e2 is not None and 0 < result.stats[3].e2 < 0.1  # the recorded loop
@@ -91,7 +92,7 @@ def test_a_dead_plant_worker_stops_its_loops_and_the_fleet_ends_without_waiting(
     assert stopped == ["controller", "estimator"] and all(w.loops == [0, 1] for w in result.workers if w.stopped)
     assert sum("stopped: none of its loops can finish" in line for line in lines) == 2
     assert sum(w.restarts for w in result.workers) == 0
-    assert [s.samples for s in result.stats[2:]] == [result.samples] * 2
+    assert [s.samples for s in result.stats[2:]] == [result.samples] * 2, [s.unseen for s in result.stats[2:]]
     assert result.wall < duration + 30.0  # ended with the healthy loops, not at duration + 120 s
     assert not _fleet_workers(fleet)
 

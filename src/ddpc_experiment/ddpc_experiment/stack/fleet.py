@@ -28,11 +28,12 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from std_msgs.msg import Float64MultiArray
 
 from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode
 from ddpc_common.parameters import nested
-from ddpc_common.ros import NodeExecutor
+from ddpc_common.ros import READER_QOS, NodeExecutor
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.loop.metrics import compute_metrics
@@ -51,6 +52,7 @@ class LoopStats:
 
     namespace: str
     samples: int = 0  # plant diagnostics received (one per sample stepped)
+    unseen: list = field(default_factory=list)  # samples with no plant diagnostics here, found by a later one
     late: int = 0  # samples stepped with flows of an earlier sample
     late_samples: list = field(default_factory=list)  # which
     latencies: list = field(default_factory=list)  # s, levels_k -> flows_k at the plant
@@ -77,6 +79,7 @@ class LoopMonitor(DdpcNode):
         # that has thousands)
         super().__init__(namespace=namespace, attributed=False, start_parameter_services=False, enable_rosout=False)
         self.stats = stats
+        self._next_sample = 0
         fields = contract.plant_fields(outputs, inputs)
         self._age, self._latency = fields.index("flows_age"), fields.index("latency")
         self._plant_size = len(fields)
@@ -87,11 +90,18 @@ class LoopMonitor(DdpcNode):
         self.array_subscription(contract.PLANT_DIAGNOSTICS, self.on_plant)
         self.array_subscription(contract.ESTIMATOR_DIAGNOSTICS, self.on_estimator)
         self.array_subscription(contract.CONTROLLER_DIAGNOSTICS, self.on_controller)
+        # last, and only to be counted: the plant starts once it matched this reader of levels (the fleet's
+        # wait_for_subscribers), and DDS announces a participant's readers in order, so by then its
+        # diagnostics writer has matched the readers above (without this, on a CI host monitors missed a sample)
+        self.create_subscription(Float64MultiArray, contract.LEVELS.name, lambda _: None, READER_QOS, raw=True)
 
     def on_plant(self, dims, offset, data) -> None:
         message = self.receive(contract.PLANT_DIAGNOSTICS, dims, offset, data, (self._plant_size,))
         if message is None:
             return
+        if message.sample > self._next_sample:  # the plant steps every sample: one or more did not come here
+            self.stats.unseen.extend(range(self._next_sample, message.sample))
+        self._next_sample = max(self._next_sample, message.sample + 1)
         self.stats.samples += 1
         age, latency = message.values[self._age], message.values[self._latency]
         if age >= 1:
@@ -145,7 +155,8 @@ def params_sections(scenarios, spaces, rate: float, recorded: set[int], checkpoi
     sections = {}
     for index, (scenario, namespace) in enumerate(zip(scenarios, spaces)):
         params = node_parameters(scenario, "realtime", rate)
-        params["plant"]["wait_for_subscribers"] = 2 + (index in recorded)  # estimator, controller (, recorder)
+        # estimator, controller, the fleet's monitor (, recorder)
+        params["plant"]["wait_for_subscribers"] = 3 + (index in recorded)
         params["plant"]["start_delay"] = 1.0
         params["plant"]["phase"] = index / len(scenarios)  # spread the loops' samples over the period
         params["estimator"]["checkpoint"] = str(checkpoints / f"loop{index:04d}.npz")
