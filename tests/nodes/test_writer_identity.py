@@ -49,3 +49,22 @@ def test_discovery_reports_a_writer_the_graph_does_not_name_only_after_the_disco
     clock[0] += DISCOVERY_GRACE
     node.check_writers()
     assert list(node.policy.reported.values()) == [Writer(bytes(range(16)).hex(), None)]
+
+
+def test_the_grace_of_a_message_counts_from_its_first_message_not_from_when_discovery_saw_the_writer(monkeypatch):
+    from ddpc_common import node_base
+
+    clock = [500.0]
+    monkeypatch.setattr(node_base.time, "monotonic", lambda: clock[0])
+    node, ctx = probe(PlantNode, wait_for_subscribers=0, start_delay=0.0)
+    gid = bytes(range(16))
+    unnamed = types.SimpleNamespace(endpoint_gid=gid, node_name=UNKNOWN_NODE_NAMES[0],
+                                    node_namespace=UNKNOWN_NODE_NAMES[1])
+    node.get_publishers_info_by_topic = lambda topic: [unnamed]
+    node.writers_of = types.MethodType(DdpcNode.writers_of, node)
+    ctx.writer_count = 1
+    node.check_writers()  # discovery sees it, not yet named
+    clock[0] += 2 * GRAPH_GRACE
+    assert node._writer("flows", gid.hex()) is None  # its first message: not known yet, not refused
+    clock[0] += GRAPH_GRACE
+    assert node._writer("flows", gid.hex()) == Writer(gid.hex(), None)

@@ -108,6 +108,7 @@ class DdpcNode(Node):
         self._publishers_by_topic: dict[str, object] = {}
         self._writer_names: dict[str, Writer] = {}  # gid -> the writer, its ROS node named by the graph
         self._unnamed_since: dict[str, float] = {}  # gid -> when the graph first showed it without a node
+        self._first_unnamed_message: dict[str, float] = {}  # gid -> when its first message came, unnamed
         self._writer_counts: dict[str, int] = {}  # topic -> matched writers at the last check
         self._health = None  # (kind, fields, values, problems) of the newest sample, published by the timer
         self._health_publisher = None
@@ -216,7 +217,7 @@ class DdpcNode(Node):
                 self._writer_names.setdefault(found.gid, found)
         if gid in self._writer_names:
             return self._writer_names[gid]
-        first = self._unnamed_since.setdefault(gid, time.monotonic())
+        first = self._first_unnamed_message.setdefault(gid, time.monotonic())
         return Writer(gid, None) if time.monotonic() - first >= GRAPH_GRACE else None
 
     def writers_of(self, topic: str, grace: float = GRAPH_GRACE) -> list[Writer]:
