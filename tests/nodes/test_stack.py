@@ -30,7 +30,7 @@ def test_three_nodes_in_one_process_match_the_core(law, constrained):
 def test_three_processes_match_the_core():
     scenario = scenario_for("mpc", 20)
     collector, codes, outputs = run_processes(scenario)
-    assert collector.complete(), outputs
+    assert collector.complete(), (collector.store.missing(), outputs)
     assert codes == [0, 0, 0], outputs
     _, core = simulate(scenario)
     _assert_same(compute_metrics(collector.trajectory(), scenario), core)

@@ -27,8 +27,9 @@ class CollectorNode(DdpcNode):
     default_name = "collector"
     # s between finding the last writer and reading levels (releasing the plant). DDS matches a writer and a
     # reader on each side separately: this reader may see a writer before that writer sends to it (under
-    # load 0.6 s and more after: a run lost the controller's first 7 diagnostics)
-    SETTLE = 1.0
+    # load 0.6 s and more after: a run lost the controller's first 7 diagnostics; with 1 s a three-process
+    # run on a CI host ended incomplete)
+    SETTLE = 2.0
 
     def __init__(self, node_name: str | None, namespace: str, samples: int, hold_plant: bool = False,
                  shapes: dict | None = None, writers: dict | None = None, attributed: bool = True, **node_options):

@@ -80,10 +80,16 @@ class SampleStore:
         """Every measurement is in (realtime: the controller may have missed samples; the plant held)."""
         return self.measured > self.samples
 
-    def missing(self) -> dict[str, int]:
+    def missing(self) -> dict[str, str]:
+        """Per topic a run needs, how many samples are missing and which (the first few), e.g. ``"2 (0, 1)"``."""
         need = {"levels": self.samples + 1, "flows": self.samples, "reference": self.samples,
                 "controller/diagnostics": self.samples}
-        return {t: n - self.count(t) for t, n in need.items()}
+        out = {}
+        for topic, n in need.items():
+            absent = np.flatnonzero(~self.present[topic][:n])
+            shown = ", ".join(str(k) for k in absent[:5]) + (", ..." if len(absent) > 5 else "")
+            out[topic] = f"{len(absent)} ({shown})" if len(absent) else "0"
+        return out
 
     def late_samples(self) -> int:
         """Samples with no flows from the controller (the plant held the previous ones)."""
