@@ -7,6 +7,7 @@ namespace) cannot be told apart by name: its messages conflict with the controll
 safe action, and the run fails loudly.
 """
 
+import re
 import signal
 import subprocess
 import sys
@@ -112,3 +113,6 @@ def test_ddpc_run_exits_3_with_a_clear_message_when_an_intruder_was_seen(tmp_pat
     assert run.returncode == 3, run.stdout + run.stderr
     assert "ddpc.py run failed: someone other than the run's nodes wrote to its topics" in run.stderr
     assert "unexpected writer" in run.stdout and "Traceback" not in run.stderr
+    # the nodes' own error lines name the writer: its node and gid
+    assert re.search(r"plant_node: \[ERROR\].*unexpected writer on flows: /\S+/intruder \(gid [0-9a-f.]+\)",
+                     run.stderr), run.stderr

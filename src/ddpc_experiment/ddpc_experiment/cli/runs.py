@@ -42,10 +42,21 @@ def cmd_run(args) -> int:
     for line in result.incidents:
         print(f"  {line}")
     if result.failed:
+        for line in _logged_errors(Path(result.bag)):
+            print(f"  {line}", file=sys.stderr)
         print(f"{prog()} run failed: someone other than the run's nodes wrote to its topics, or two writers "
               f"conflicted (see above and the node logs in {result.bag})", file=sys.stderr)
         return EXIT_INTRUDER
     return 0
+
+
+def _logged_errors(log_dir: Path, limit: int = 20) -> list[str]:
+    """The first ``limit`` ERROR lines of the node logs in ``log_dir``: who the unexpected writer was."""
+    lines = []
+    for log in sorted(log_dir.glob("*.log")):
+        lines += [f"{log.stem}: {line}" for line in log.read_text(encoding="utf-8", errors="replace").splitlines()
+                  if line.startswith("[ERROR]")]
+    return lines[:limit]
 
 
 def cmd_report(args) -> int:
