@@ -58,3 +58,55 @@ def in_process_e2():
         return cache[law, horizon]
 
     return e2
+
+
+LEFT_BEHIND = []  # (test, command line) of the node processes a test left running, stopped after it
+
+
+def _node_processes() -> dict:
+    """pid -> command line of this process's descendants that are ROS nodes or ddpc commands."""
+    import psutil
+
+    found = {}
+    for child in psutil.Process().children(recursive=True):
+        try:
+            cmdline = " ".join(child.cmdline())
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            continue
+        if "--ros-args" in cmdline or "ddpc" in cmdline:
+            found[child.pid] = cmdline
+    return found
+
+
+@pytest.fixture(autouse=True)
+def stop_node_processes_left_behind(request):
+    """A node a test left running writes into the next tests' topics (the root namespace is everyone's):
+    wait for it a while (a finished node lingers for its readers' acknowledgements), then stop it, and list
+    it at the end of the session."""
+    import psutil
+
+    before = set(_node_processes())
+    yield
+    left = {pid: cmdline for pid, cmdline in _node_processes().items() if pid not in before}
+    if not left:
+        return
+    procs = []
+    for pid in left:
+        try:
+            procs.append(psutil.Process(pid))
+        except psutil.NoSuchProcess:
+            pass
+    _, alive = psutil.wait_procs(procs, timeout=15)
+    for proc in alive:
+        LEFT_BEHIND.append((request.node.nodeid, left[proc.pid]))
+        proc.terminate()
+    _, alive = psutil.wait_procs(alive, timeout=10)
+    for proc in alive:
+        proc.kill()
+
+
+def pytest_terminal_summary(terminalreporter):
+    if LEFT_BEHIND:
+        terminalreporter.section("node processes left running by a test (stopped after it)")
+        for test, cmdline in LEFT_BEHIND:
+            terminalreporter.write_line(f"{test}: {cmdline[:300]}")
