@@ -194,8 +194,8 @@ class FleetResult:
     cpu_seconds: float  # of every worker process, user + system, start-up included
     peak_rss_mb: float  # sum over the workers, sampled
     samples: int  # per loop, planned
-    steady_cpu_us: float | None = None  # CPU per loop-sample once every loop runs (start-up excluded), µs; None:
-    # the run was too short to tell
+    steady_cpu_us: float | None = None  # CPU per loop-sample while every loop runs (from the last loop's first
+    # sample to the first loop's last: start-up and teardown excluded), µs; None: the run was too short to tell
     trace: list = field(default_factory=list)  # (wall s, loop-samples, worker CPU s, worker RSS MB), each report
 
     @property
@@ -311,7 +311,8 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             if steady is None and all(s.samples >= 1 for s in stats):
                 steady = (total_cpu, loop_samples)
                 started_at = now
-            elif steady is not None and running == len(pool) and loop_samples > steady[1]:
+            elif steady is not None and running == len(pool) and loop_samples > steady[1] and \
+                    max(s.samples for s in stats) < samples:  # not once loops finish: their nodes' teardown
                 steady_cpu_us = 1e6 * (total_cpu - steady[0]) / (loop_samples - steady[1])
             if now >= next_report:
                 rss = sum(_rss_mb(w.process.pid) for w in pool if w.process.poll() is None)
@@ -398,7 +399,7 @@ def format_result(result: FleetResult, rows: int = 10) -> str:
     lines += ["", f"{len(result.stats)} loops, {loop_samples} loop-samples in {result.wall:.0f} s: late "
                   f"{result.late}, p99 latency {result.p99_latency * 1e3:.0f} ms ({result.steady_p99_latency * 1e3:.0f} "
                   f"after the first sample), CPU "
-                  f"{'–' if result.steady_cpu_us is None else f'{result.steady_cpu_us:.0f}'} µs per loop-sample once "
+                  f"{'–' if result.steady_cpu_us is None else f'{result.steady_cpu_us:.0f}'} µs per loop-sample while "
                   "every loop runs "
                   f"({1e6 * result.cpu_seconds / max(loop_samples, 1):.0f} with start-up), memory "
                   f"{result.peak_rss_mb / max(len(result.stats), 1):.2f} MB per loop ({result.peak_rss_mb:.0f} MB "
