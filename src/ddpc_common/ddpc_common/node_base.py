@@ -34,6 +34,8 @@ ROS_CLIENT = "a ROS 2 parameter client"  # rclpy does not say who called the par
 
 LOG_INTERVAL = 1.0  # s: at most one log line per kind of rejected message per second
 WRITER_CHECK_PERIOD = 1.0  # s: how often a node looks at the writers discovered on its topics
+PHASE_TOLERANCE = 0.005  # s a phased sample timer may start after its instant; later, it waits for the next one
+PHASE_RETRIES = 5  # instants a phased sample timer skips at most before it starts anyway
 
 
 @contextlib.contextmanager
@@ -245,21 +247,38 @@ class DdpcNode(Node):
             subscription.handle.get_publisher_count()
 
     def sample_timer(self, period: float, callback, phase: float = 0.0) -> None:
-        """``callback`` every ``period`` s, the first ``phase`` s (0 <= phase < period) into the period."""
+        """``callback`` every ``period`` s; with ``phase`` > 0 (0 <= phase < period) at the instants of the node's
+        clock that are ``phase`` s into a period (:func:`phase_instant`), whenever the node was built.
+
+        The instants are the clock's, not counted from the node's construction: a container builds its nodes
+        one after the other for seconds before it spins, and a first timer of ``phase`` s counted from each
+        construction fired for every node built more than a period before the spin at once, so their samples
+        were no longer spread (most of a 100-loop fleet sampled in one batch, 60-70 ms from levels to flows)."""
         if self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is true: this node's timer runs on /clock, and samples only "
                                       "while something publishes /clock (a realtime run needs use_sim_time false)")
         if phase <= 0.0:
             self.create_timer(period, callback)
             return
-        first = []
+        first: dict = {"tries": 0}
 
-        def start() -> None:  # one shot after ``phase`` s, then every ``period`` s
-            self.destroy_timer(first[0])
+        def now() -> float:
+            return self.get_clock().now().nanoseconds * 1e-9
+
+        def arm() -> None:
+            first["at"] = phase_instant(now(), period, phase)
+            first["timer"] = self.create_timer(max(first["at"] - now(), 0.0), start)
+
+        def start() -> None:  # one shot at a phase instant, then every ``period`` s
+            self.destroy_timer(first["timer"])
+            if now() - first["at"] > PHASE_TOLERANCE and first["tries"] < PHASE_RETRIES:
+                first["tries"] += 1  # the executor was busy (building other nodes): the next instant
+                arm()
+                return
             callback()
             self.create_timer(period, callback)
 
-        first.append(self.create_timer(phase, start))
+        arm()
 
     def destroy_node(self) -> None:
         for subscription in self._subscriptions_by_topic.values():
@@ -526,6 +545,12 @@ class DdpcNode(Node):
         if self.safe_mode:
             parts.append(f"safe mode: {self.safe_mode}")
         return "; ".join(parts)
+
+
+def phase_instant(now: float, period: float, phase: float) -> float:
+    """The first instant at or after ``now`` that is ``phase`` s into a period of ``period`` s, periods counted
+    from the clock's zero (the epoch for the system clock): plants in any process keep their phases."""
+    return now + (phase - now) % period
 
 
 def parameter_events_subscription(node, callback) -> None:

@@ -21,8 +21,9 @@ TIMING_PARAMETERS = [  # every simulated plant node
                   "empty: none named)"),
     ParameterSpec("start_delay", 0.5, "Wait this long after the readers matched before sample 0 "
                   "(lets the other nodes match each other too)", 0.0, 60.0, unit="s"),
-    ParameterSpec("phase", 0.0, "Realtime: where in its period the plant samples, as a fraction of it (many plants "
-                  "in one process then do not all sample at once)", 0.0, 0.999999),
+    ParameterSpec("phase", 0.0, "Realtime: where in each period of the clock the plant samples, as a fraction of "
+                  "it, however late its process spins (many plants then do not all sample at once; 0: a period "
+                  "after the node was built)", 0.0, 0.999999),
     ParameterSpec("resend_timeout", 1.0, "Lockstep: re-send levels if no flows arrive within this", 0.01, 60.0,
                   unit="s"),
     *SIGNALS,
