@@ -21,7 +21,9 @@ from .stack import fresh_namespace
 BASE = dataclasses.replace(scenario_for("minls"), duration=200.0)  # 61 samples
 
 
-def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path):
+@pytest.mark.parametrize("lean", [False, True])
+def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path, lean):
+    """``--lean``: the same runs, from nodes without parameter services, type description service or /rosout."""
     prefix = fresh_namespace()
     loops = {f"{prefix}/loop{i}": dataclasses.replace(BASE, initial_levels=(0.02 * i, 0.01 * i, 0.0))
              for i in range(3)}
@@ -38,13 +40,22 @@ def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path):
     collectors = {ns: CollectorNode("collector", ns, s.samples, hold_plant=True, shapes=topic_shapes(s))
                   for ns, s in loops.items()}  # each plant waits until its collector found every writer
     executor = NodeExecutor(*collectors.values())
-    container = subprocess.Popen([sys.executable, "-m", "ddpc_experiment.stack.container", *names, "--ros-args",
+    container = subprocess.Popen([sys.executable, "-m", "ddpc_experiment.stack.container",
+                                  *(["--lean"] if lean else []), *names, "--ros-args",
                                   "--params-file", str(params_file)], stdout=subprocess.PIPE,
                                  stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 120
+    watcher, controller_ns = next(iter(collectors.values())), f"{prefix}/loop0"
+    endpoints = None  # (services, publishers) of loop 0's controller, once the graph shows it
     try:
         while not all(c.complete() for c in collectors.values()) and time.monotonic() < deadline:
             executor.spin_once(0.05)
+            if endpoints is None and ("controller_node", controller_ns) in watcher.get_node_names_and_namespaces():
+                time.sleep(0.5)  # the node's endpoints are announced one after the other
+                endpoints = ({name for name, _ in watcher.get_service_names_and_types_by_node("controller_node",
+                                                                                               controller_ns)},
+                             {name for name, _ in watcher.get_publisher_names_and_types_by_node("controller_node",
+                                                                                                 controller_ns)})
         code = container.wait(timeout=60)
     finally:
         executor.shutdown()
@@ -52,7 +63,13 @@ def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path):
             container.kill()
     output = container.stdout.read()
     assert code == 0, output
-    assert "9 nodes on rclpy" in output
+    assert "9 nodes on rclpy" in output and ("(lean:" in output) == lean
+    services, publishers = endpoints
+    assert f"{controller_ns}/flows" in publishers
+    if lean:
+        assert services == set() and "/rosout" not in publishers, (services, publishers)
+    else:
+        assert f"{controller_ns}/controller_node/set_parameters" in services and "/rosout" in publishers
     for namespace, scenario in loops.items():
         live = compute_metrics(collectors[namespace].trajectory(), scenario)
         reference = simulate(scenario)[1]

@@ -9,7 +9,7 @@ import psutil
 import pytest
 
 from ddpc_experiment.loop.paper import scenario_for
-from ddpc_experiment.stack.fleet import format_result, loop_scenarios, run_fleet
+from ddpc_experiment.stack.fleet import format_result, loop_scenarios, run_fleet, worker_pool
 
 
 def _kill_worker_later(fleet: str, kind: str, delay: float):
@@ -72,6 +72,37 @@ def test_a_fleet_runs_every_loop_and_restarts_a_killed_controller_worker(tmp_pat
     assert all(point[2] > 0 and point[3] > 0 for point in result.trace[1:]), result.trace
     table = format_result(result)
     assert f"/{fleet}/loop0000" in table and "restarts 1" in table
+
+
+def test_workers_host_one_kind_or_whole_loops_and_a_wrong_group_is_named(tmp_path):
+    names = [f"/f/loop{i}/{kind}" for kind in ("plant_node", "estimator_node", "controller_node") for i in range(3)]
+    by_kind = worker_pool(3, 2, "kind", names, tmp_path / "p.yaml", {}, tmp_path)
+    assert [(w.kind, w.loops) for w in by_kind] == [(k, loops) for k in ("plant", "estimator", "controller")
+                                                    for loops in ([0, 1], [2])]
+    by_loop = worker_pool(3, 2, "loop", names, tmp_path / "p.yaml", {}, tmp_path)
+    assert [(w.kind, w.loops) for w in by_loop] == [("loop", [0, 1]), ("loop", [2])]
+    assert by_loop[1].names == ["/f/loop2/plant_node", "/f/loop2/estimator_node", "/f/loop2/controller_node"]
+    with pytest.raises(ValueError, match="'node' is invalid: valid is one of kind, loop"):
+        worker_pool(3, 2, "node", names, tmp_path / "p.yaml", {}, tmp_path)
+    with pytest.raises(ValueError, match="prefixes per node kind are invalid with group 'loop'"):
+        worker_pool(3, 2, "loop", names, tmp_path / "p.yaml", {"plant": ["ssh", "host"]}, tmp_path)
+
+
+@pytest.mark.slow
+def test_workers_of_whole_loops_run_them_and_a_dead_one_stops_its_loops_only(tmp_path):
+    fleet = f"fleetloops{os.getpid()}"
+    killer, killed = _kill_worker_later(fleet, "plant_node", 6.0)  # the worker of loops 0 and 1
+    lines = []
+    result = run_fleet(scenario_for("minls"), 4, str(tmp_path), workers=2, rate=5.0, duration=20.0, record=(3,),
+                       fleet=fleet, report=lines.append, report_every=2.0, group="loop")
+    killer.join(timeout=1)
+    assert killed, "the worker of loop 0 was not found"
+    assert [w.kind for w in result.workers] == ["loop", "loop"] and sum(w.restarts for w in result.workers) == 0
+    assert [s.failed for s in result.stats] == ["loop worker exited with -9"] * 2 + [""] * 2
+    assert [s.samples for s in result.stats[2:]] == [result.samples] * 2, [s.unseen for s in result.stats[2:]]
+    assert result.stats[3].e2 is not None and 0 < result.stats[3].e2 < 0.1  # the recorded loop
+    assert "[ddpc_container] 6 nodes on rclpy" in result.workers[1].log.read_text()
+    assert not _fleet_workers(fleet)
 
 
 @pytest.mark.slow

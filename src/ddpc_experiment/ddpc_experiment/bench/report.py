@@ -121,7 +121,8 @@ def _fleet(result: dict) -> list[str]:
     rows = result.get("fleet") or []
     if not rows:
         return []
-    lines = ["", "6. Fleet: N loops in realtime (Ts = 5 s), one container process per node kind", "",
+    lines = ["", "6. Fleet: N loops in realtime (Ts = 5 s), whole loops in a container process per hundred, lean nodes",
+             "",
              "| law | loops | samples per loop | late | p99 latency after the first sample (ms) | p99 with it (ms) | "
              "CPU per loop-sample (µs) | memory per loop (MB) | meets |", "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:

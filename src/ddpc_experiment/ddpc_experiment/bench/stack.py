@@ -212,6 +212,12 @@ def messaging(round_trips: int = 2000, payload=3 * 26) -> dict:
             "ratio_median": dds_stats["median_us"] / udp_stats["median_us"]}
 
 
+def fleet_options(loops: int) -> dict:
+    """How the benchmarks run a fleet: whole loops in a process per hundred, lean nodes (README, "Fleet": with
+    a process per node kind and parameter services a thousand rclpy loops do not start within minutes)."""
+    return {"group": "loop", "lean": True, "workers": max(1, loops // 100)}
+
+
 def fleet_capacity(loop_counts=(250, 500, 1000), laws=("minls", "mpc"), duration: float = 90.0,
                    latency_limit: float = 0.5) -> list[dict]:
     """``ddpc.py fleet`` in realtime (Ts = 5 s) for each law and N: late samples, latency, CPU and memory per loop.
@@ -226,7 +232,7 @@ def fleet_capacity(loop_counts=(250, 500, 1000), laws=("minls", "mpc"), duration
     for law in laws:
         for loops in loop_counts:
             with tempfile.TemporaryDirectory(prefix="ddpc-fleet-") as out:
-                result = run_fleet(scenario_for(law, 20), loops, out, duration=duration)
+                result = run_fleet(scenario_for(law, 20), loops, out, duration=duration, **fleet_options(loops))
             meets = result.late == 0 and result.steady_p99_latency <= latency_limit and \
                 not any(s.failed for s in result.stats)
             rows.append({"law": law, "loops": loops, "samples_per_loop": result.samples, "late": result.late,
@@ -252,7 +258,7 @@ def fleet_soak(loops: int = 1000, duration: float = 600.0, law: str = "mpc") -> 
     from ddpc_experiment.stack.fleet import run_fleet
 
     with tempfile.TemporaryDirectory(prefix="ddpc-fleet-soak-") as out:
-        result = run_fleet(scenario_for(law, 20), loops, out, duration=duration)
+        result = run_fleet(scenario_for(law, 20), loops, out, duration=duration, **fleet_options(loops))
     first = next((i for i, point in enumerate(result.trace) if point[1] >= loops), None)
     steady = result.trace[first:] if first is not None else []
     windows = [{"wall_s": b[0], "loop_samples": b[1], "memory_mb_per_loop": b[3] / loops,

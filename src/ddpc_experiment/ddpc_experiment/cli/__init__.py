@@ -208,14 +208,22 @@ def build_parser(prog: str = "ddpc") -> argparse.ArgumentParser:
     _ensemble_option(sweep)
     _ensemble_option(command("robustness", results.cmd_robustness, "noise, a valve change, a leak, a sensor bias "
                              "and a stuck pump against the nominal run (\"Scenario events\")"))
-    fleet = command("fleet", results.cmd_fleet, "N namespaced loops in realtime in 3 W container processes: a live "
-                    "summary, then a table per loop (late samples, latency, fallbacks, watchdog, resets, Σe²/N of "
-                    "the recorded ones); dead estimator or controller workers are restarted, a dead plant worker's "
-                    "loops stopped (\"Fleet\")",
+    fleet = command("fleet", results.cmd_fleet, "N namespaced loops in realtime in 3 W container processes (W "
+                    "with --group loop): a live summary, then a table per loop (late samples, latency, fallbacks, "
+                    "watchdog, resets, Σe²/N of the recorded ones); dead estimator or controller workers are "
+                    "restarted, a dead plant worker's loops stopped (\"Fleet\")",
                     [_scenario_options("scenario YAML (default: the paper's); each loop starts from other initial "
                                        "levels", bounds=False)])
     fleet.add_argument("--loops", type=int, required=True, metavar="N")
-    fleet.add_argument("--workers", type=int, default=1, metavar="W", help="container processes per node kind")
+    fleet.add_argument("--workers", type=int, default=1, metavar="W", help="container processes per node kind "
+                       "(--group kind), or in all (--group loop)")
+    fleet.add_argument("--group", choices=("kind", "loop"), default="kind",  # stack.fleet.GROUPS
+                       help="what a worker hosts: the nodes of one kind (a dead estimator or controller worker is "
+                       "restarted), or whole loops (a loop's messages stay in its process: less CPU per "
+                       "loop-sample; a dead worker's loops stop)")
+    fleet.add_argument("--lean", action="store_true", help="nodes without parameter services and /rosout (about 5 "
+                       "DDS endpoints each instead of 25): settings from the params file only, no `ros2 param` or "
+                       "console settings; a thousand loops start so")
     fleet.add_argument("--rate", type=float, default=1.0, metavar="R", help="realtime speed-up (1: Ts = 5 s of wall time)")
     fleet.add_argument("--duration", type=float, default=60.0, metavar="S", help="wall time, s")
     fleet.add_argument("--record", default="1", metavar="K", help="how many loops to record into bags (a number or all)")

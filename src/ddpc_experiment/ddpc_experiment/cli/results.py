@@ -171,20 +171,31 @@ def cmd_fleet(args) -> int:
     if args.loops < 1 or args.workers < 1 or args.duration <= 0 or args.rate <= 0:
         print(f"{prog()} fleet: --loops and --workers must be >= 1, --duration and --rate > 0", file=sys.stderr)
         return 2
-    record = range(args.loops) if args.record == "all" else range(min(int(args.record), args.loops))
-    print(f"fleet: {args.loops} loops ({scenario.controller.law}"
-          f"{' n_p = ' + str(scenario.controller.horizon) if scenario.controller.law == 'mpc' else ''}), "
-          f"{args.workers} worker(s) per node kind, realtime x{args.rate:g}, {args.duration:g} s, "
-          f"recording {len(record)} loop(s) into {args.out}", flush=True)
     import shlex
 
+    prefixes = {kind: shlex.split(getattr(args, f"{kind}_prefix") or "") for kind in fleet.KINDS}
+    try:
+        fleet.check_group(args.group, prefixes)
+    except ValueError as error:
+        print(f"{prog()} fleet: {error}", file=sys.stderr)
+        return 2
+    record = range(args.loops) if args.record == "all" else range(min(int(args.record), args.loops))
+    hosted = ("per node kind" if args.group == "kind" else "each hosting whole loops") + \
+        (", lean nodes" if args.lean else "")
+    print(f"fleet: {args.loops} loops ({scenario.controller.law}"
+          f"{' n_p = ' + str(scenario.controller.horizon) if scenario.controller.law == 'mpc' else ''}), "
+          f"{args.workers} worker(s) {hosted}, realtime x{args.rate:g}, {args.duration:g} s, "
+          f"recording {len(record)} loop(s) into {args.out}", flush=True)
     result = fleet.run_fleet(scenario, args.loops, args.out, args.workers, args.rate, args.duration, record,
-                             report=lambda line: print(line, flush=True),
-                             prefixes={kind: shlex.split(getattr(args, f"{kind}_prefix") or "") for kind in fleet.KINDS})
+                             report=lambda line: print(line, flush=True), prefixes=prefixes, group=args.group,
+                             lean=args.lean)
     print()
     print(fleet.format_result(result))
     if args.json:
-        Path(args.json).write_text(json.dumps({"samples": result.samples, "loops": [
+        Path(args.json).write_text(json.dumps({"samples": result.samples, "steady_cpu_us": result.steady_cpu_us,
+                                               "trace": {"fields": ["wall_s", "loop_samples", "worker_cpu_s",
+                                                                    "worker_rss_mb"], "rows": result.trace},
+                                               "loops": [
             {"namespace": s.namespace, "samples": s.samples, "late": s.late, "late_samples": s.late_samples,
              "p99_latency_s": s.p99_latency, "latencies_s": s.latencies, "fallbacks": s.fallbacks,
              "watchdog": s.watchdog, "watchdog_samples": s.watchdog_samples, "resets": s.resets, "e2": s.e2,

@@ -8,12 +8,21 @@ is (plant_node, quadruple_tank_node, estimator_node, controller_node); its param
 come from the ``/loop0001/plant_node:`` section of the params files (ROS params-file
 format, ``/**`` for all). The process ends when every node has finished (``samples``),
 or on Ctrl-C or SIGTERM. Exit status as the node executables: 0 (finished or stopped), 2 for a bad parameter.
+
+``--lean`` (before ``--ros-args``) builds the nodes without rclpy's parameter services, type description
+service and ``/rosout`` writer: about 5 DDS endpoints a node instead of about 25. Their parameters come from
+the command line and params files only (``ros2 param`` and the console's settings form do not reach them;
+the scenario's ``operations`` still apply), and they log to the process's output only. A participant's
+cost to build and to discover an endpoint grows with the endpoints there are: a fleet of a thousand loops
+starts only so (README, "Fleet").
+
 The nodes subscribe without writer attribution (node_base.DdpcNode, ``attributed``): an unexpected writer on a
 guarded topic puts a node into its safe action instead of having its messages refused one by one.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -24,6 +33,10 @@ from ddpc_common.node_main import exit_with_parent
 from ddpc_common.parameters import EXIT_BAD_PARAMETER
 from ddpc_common.ros import NodeExecutor, init
 from ddpc_experiment.stack.in_process import NODES, PLANTS
+
+LEAN = "--lean"
+LEAN_OPTIONS = {"start_parameter_services": False, "enable_rosout": False}  # rclpy's Node options
+LEAN_ARGUMENTS = ["-p", "start_type_description_service:=false"]  # rclpy's parameter, for every node here
 
 KINDS = {node_class.default_name: node_class for node_class in (*PLANTS.values(), *(c for c, _ in NODES))}
 
@@ -41,25 +54,40 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     names, ros_args = argv[:cut], argv[cut:]
+    lean = LEAN in names
+    names = [name for name in names if name != LEAN]
+    if lean:
+        ros_args = [*(ros_args or ["--ros-args"]), *LEAN_ARGUMENTS]
     exit_with_parent()
     try:
         if not names:
-            raise ParameterError("no nodes given: valid is one or more /<namespace>/<kind> before --ros-args")
+            raise ParameterError("no nodes given: valid is one or more /<namespace>/<kind> (and "
+                                 f"{LEAN}) before --ros-args")
         init(["ddpc_container", *ros_args], own_signals=True)
         nodes = []
         for full_name in names:
             namespace, name = split(full_name)
-            nodes.append(KINDS[name](name, namespace=namespace, attributed=False))
+            nodes.append(KINDS[name](name, namespace=namespace, attributed=False, **(LEAN_OPTIONS if lean else {})))
     except (ParameterError, ParameterException) as error:
         print(f"[ddpc_container] invalid parameter: {error}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
     executor = NodeExecutor(*nodes, events=True)
-    print(f"[ddpc_container] {len(nodes)} nodes on rclpy", flush=True)
+    lean_note = " (lean: no parameter services, no /rosout)" if lean else ""
+    print(f"[ddpc_container] {len(nodes)} nodes on rclpy{lean_note}", flush=True)
     stopped_by = executor.spin_until_interrupted()
     if stopped_by:
         print(f"[ddpc_container] stopped ({signal.Signals(stopped_by).name})", flush=True)
-    executor.shutdown()
-    return 0
+        executor.shutdown()
+        return 0
+    # Every node finished, and its readers acknowledged what it wrote (or LINGER passed): the process ends
+    # without destroying its endpoints one by one. Each destruction is announced to every participant on the
+    # host (rmw republishes the participant's graph information on every change), so the end of a fleet's
+    # containers, thousands of endpoints each, took both cores for a minute and made the last samples of the
+    # loops still running late (200 loops: 30 late samples, none so); the others drop the participant that
+    # goes with the process, and its endpoints with it, when its lease runs out.
+    print(f"[ddpc_container] finished ({len(nodes)} nodes)", flush=True)
+    sys.stderr.flush()
+    os._exit(0)
 
 
 if __name__ == "__main__":

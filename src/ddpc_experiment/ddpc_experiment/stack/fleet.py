@@ -3,8 +3,9 @@
 Loop i runs in ``/<fleet>/loop<i>`` with its own plant, estimator and controller node.
 The nodes of one kind are spread over ``workers`` container processes
 (``ddpc_container``, many nodes on one executor), so a fleet is 3 W processes
-whatever N is. Per loop the scenario differs by its initial levels (uniform in
-[0, ``spread``] m per tank, seeded by the loop index). This process hosts a small
+whatever N is; with ``group="loop"`` each of W processes hosts whole loops.
+Per loop the scenario differs by its initial levels (uniform in [0, ``spread``]
+m per tank, seeded by the loop index). This process hosts a small
 monitor per loop (plant, estimator and controller diagnostics) and a recorder
 for the loops chosen with ``record``.
 
@@ -13,7 +14,8 @@ flows of an earlier sample over [t_k, t_k+1) (the controller's flows_k
 came too late); ``latency`` is levels_k -> flows_k at the plant.
 A worker that dies is restarted (an estimator resumes from its checkpoint);
 a plant worker is not (a restarted simulated plant would start its tanks
-again), and its loops are reported failed. Other workers are not touched.
+again), nor a worker of whole loops, and its loops are reported failed.
+Other workers are not touched.
 """
 
 from __future__ import annotations
@@ -41,9 +43,17 @@ from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, t
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.scenario_file import scenario_to_yaml
 from ddpc_experiment.stack import processes
+from ddpc_experiment.stack.container import LEAN
 from ddpc_experiment.stack.orchestrator import node_environment
 
 KINDS = ("plant", "estimator", "controller")
+# what a worker hosts: "kind", the nodes of one kind for a share of the loops (3 W processes); "loop", whole
+# loops, their three nodes in one process, so a loop's messages stay in the process (Fast DDS delivers them
+# without the shared-memory transport): less CPU per loop-sample (README "Fleet")
+GROUPS = ("kind", "loop")
+# the workers restarted when they die: a restarted plant would start its tanks again, so neither a plant
+# worker nor a worker of whole loops is
+RESTARTED = ("estimator", "controller")
 
 
 @dataclass
@@ -125,6 +135,7 @@ class LoopMonitor(DdpcNode):
             self.stats.watchdog_samples.append(message.sample)
 
 
+BOOKKEEPING = 0.05  # s between two looks of the fleet at its workers and counts
 FLEET_HEALTH_PERIOD = 10.0  # s, each node's /diagnostics status in a fleet (README, "Fleet")
 FLEET_CHECKPOINT_EVERY = 12  # samples between two estimator checkpoints in a fleet (one a minute at Ts = 5 s)
 
@@ -214,6 +225,33 @@ class FleetResult:
         return float(np.percentile(values, 99)) if values else float("nan")
 
 
+def check_group(group: str, prefixes: dict) -> None:
+    """ValueError unless ``group`` is one of GROUPS, and whole loops come without start prefixes per kind."""
+    if group not in GROUPS:
+        raise ValueError(f"fleet group {group!r} is invalid: valid is one of {', '.join(GROUPS)}")
+    if group == "loop" and any(prefixes.values()):
+        raise ValueError("start prefixes per node kind are invalid with group 'loop' (a worker of whole loops "
+                         "hosts every kind): valid with group 'kind'")
+
+
+def worker_pool(loops: int, workers: int, group: str, names: list[str], params_file: Path, prefixes: dict,
+                out: Path, lean: bool = False) -> list[Worker]:
+    """The fleet's workers: ``names`` are the nodes' full names, kind by kind (KINDS), loop by loop within a kind.
+    ``workers`` per kind for ``group`` "kind", in all for "loop"; ``lean``: container.py's ``--lean``."""
+    check_group(group, prefixes)
+    by_kind = {kind: names[number * loops:(number + 1) * loops] for number, kind in enumerate(KINDS)}
+    chunks = np.array_split(np.arange(loops), min(workers, loops))
+    pool = []
+    for kind in (KINDS if group == "kind" else ("loop",)):
+        for number, chunk in enumerate(chunks):
+            hosted = [by_kind[kind][i] for i in chunk] if group == "kind" else \
+                [by_kind[each][i] for i in chunk for each in KINDS]
+            command = [*prefixes.get(kind, ()), sys.executable, "-m", "ddpc_experiment.stack.container",
+                       *([LEAN] if lean else []), *hosted, "--ros-args", "--params-file", str(params_file)]
+            pool.append(Worker(kind, hosted, [int(i) for i in chunk], command, out / f"{kind}{number}.log"))
+    return pool
+
+
 def _cpu_seconds(pid: int) -> float:
     try:
         with open(f"/proc/{pid}/stat", encoding="ascii") as handle:
@@ -233,10 +271,13 @@ def _rss_mb(pid: int) -> float:
 
 def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: float = 1.0,
               duration: float = 60.0, record=(), fleet: str | None = None, seed: int = 0,
-              report=None, report_every: float = 10.0, prefixes: dict | None = None) -> FleetResult:
+              report=None, report_every: float = 10.0, prefixes: dict | None = None,
+              group: str = "kind", lean: bool = False) -> FleetResult:
     """Run ``loops`` loops for ``duration`` s of wall time; ``report(line)`` gets the live summary.
 
-    ``prefixes``: by node kind, a command its workers are started under (``ip netns exec plants``, ``ssh host``)."""
+    ``prefixes``: by node kind, a command its workers are started under (``ip netns exec plants``, ``ssh host``).
+    ``group`` (GROUPS): what a worker hosts. ``lean``: the workers build their nodes without parameter
+    services and ``/rosout`` (container.py, ``--lean``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fleet = fleet or f"fleet{os.getpid()}"
@@ -252,13 +293,8 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
                            encoding="utf-8")
     plant_executable = PLANT_NODES[plant_model(base.plant)][1]
     executables = {"plant": plant_executable, "estimator": "estimator_node", "controller": "controller_node"}
-    pool: list[Worker] = []
-    for kind in KINDS:
-        for number, chunk in enumerate(np.array_split(np.arange(loops), min(workers, loops))):
-            names = [f"{spaces[i]}/{executables[kind]}" for i in chunk]
-            command = [*(prefixes or {}).get(kind, ()), sys.executable, "-m",
-                       "ddpc_experiment.stack.container", *names, "--ros-args", "--params-file", str(params_file)]
-            pool.append(Worker(kind, names, [int(i) for i in chunk], command, out / f"{kind}{number}.log"))
+    pool = worker_pool(loops, workers, group, [f"{spaces[i]}/{executables[kind]}" for kind in KINDS
+                                               for i in range(loops)], params_file, prefixes or {}, out, lean)
     env = node_environment()
     stats = [LoopStats(namespace) for namespace in spaces]
     monitors = [LoopMonitor(namespace, stat, base.dims.outputs, base.dims.inputs)
@@ -280,7 +316,11 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             _launch(worker, env)
         next_report = start + report_every
         while True:
-            executor.spin_once(0.05)
+            # the monitors' messages for BOOKKEEPING s, then one look at the workers and the counts, not one after
+            # every message: a look sums a thousand loops' counts
+            until = time.monotonic() + BOOKKEEPING
+            while time.monotonic() < until:
+                executor.spin_once(max(0.0, until - time.monotonic()))
             running = 0
             for worker in pool:
                 code = worker.process.poll()
@@ -290,7 +330,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
                 if worker.code is None:
                     cpu_done += worker.cpu
                 worker.code = code
-                if code != 0 and worker.kind != "plant" and worker.restarts < 3 and not worker.stopped:
+                if code != 0 and worker.kind in RESTARTED and worker.restarts < 3 and not worker.stopped:
                     worker.restarts += 1
                     worker.code = None
                     _launch(worker, env)
