@@ -75,17 +75,17 @@ def test_a_fleet_runs_every_loop_and_restarts_a_killed_controller_worker(tmp_pat
 
 
 def test_workers_host_one_kind_or_whole_loops_and_a_wrong_group_is_named(tmp_path):
-    names = [f"/f/loop{i}/{kind}" for kind in ("plant_node", "estimator_node", "controller_node") for i in range(3)]
-    by_kind = worker_pool(3, 2, "kind", names, tmp_path / "p.yaml", {}, tmp_path)
+    names = {kind: [f"/f/loop{i}/{kind}_node" for i in range(3)] for kind in ("plant", "estimator", "controller")}
+    by_kind = worker_pool(names, 2, "kind", tmp_path / "p.yaml", {}, tmp_path)
     assert [(w.kind, w.loops) for w in by_kind] == [(k, loops) for k in ("plant", "estimator", "controller")
                                                     for loops in ([0, 1], [2])]
-    by_loop = worker_pool(3, 2, "loop", names, tmp_path / "p.yaml", {}, tmp_path)
+    by_loop = worker_pool(names, 2, "loop", tmp_path / "p.yaml", {}, tmp_path)
     assert [(w.kind, w.loops) for w in by_loop] == [("loop", [0, 1]), ("loop", [2])]
     assert by_loop[1].names == ["/f/loop2/plant_node", "/f/loop2/estimator_node", "/f/loop2/controller_node"]
     with pytest.raises(ValueError, match="'node' is invalid: valid is one of kind, loop"):
-        worker_pool(3, 2, "node", names, tmp_path / "p.yaml", {}, tmp_path)
+        worker_pool(names, 2, "node", tmp_path / "p.yaml", {}, tmp_path)
     with pytest.raises(ValueError, match="prefixes per node kind are invalid with group 'loop'"):
-        worker_pool(3, 2, "loop", names, tmp_path / "p.yaml", {"plant": ["ssh", "host"]}, tmp_path)
+        worker_pool(names, 2, "loop", tmp_path / "p.yaml", {"plant": ["ssh", "host"]}, tmp_path)
 
 
 @pytest.mark.slow

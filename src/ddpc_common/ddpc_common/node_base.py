@@ -266,8 +266,9 @@ class DdpcNode(Node):
             return self.get_clock().now().nanoseconds * 1e-9
 
         def arm() -> None:
-            first["at"] = phase_instant(now(), period, phase)
-            first["timer"] = self.create_timer(max(first["at"] - now(), 0.0), start)
+            armed_at = now()
+            first["at"] = phase_instant(armed_at, period, phase)
+            first["timer"] = self.create_timer(first["at"] - armed_at, start)
 
         def start() -> None:  # one shot at a phase instant, then every ``period`` s
             self.destroy_timer(first["timer"])

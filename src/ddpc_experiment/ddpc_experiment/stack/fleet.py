@@ -234,18 +234,18 @@ def check_group(group: str, prefixes: dict) -> None:
                          "hosts every kind): valid with group 'kind'")
 
 
-def worker_pool(loops: int, workers: int, group: str, names: list[str], params_file: Path, prefixes: dict,
+def worker_pool(names: dict[str, list[str]], workers: int, group: str, params_file: Path, prefixes: dict,
                 out: Path, lean: bool = False) -> list[Worker]:
-    """The fleet's workers: ``names`` are the nodes' full names, kind by kind (KINDS), loop by loop within a kind.
+    """The fleet's workers: ``names`` are the nodes' full names by kind (KINDS), one per loop in loop order.
     ``workers`` per kind for ``group`` "kind", in all for "loop"; ``lean``: container.py's ``--lean``."""
     check_group(group, prefixes)
-    by_kind = {kind: names[number * loops:(number + 1) * loops] for number, kind in enumerate(KINDS)}
+    loops = len(names[KINDS[0]])
     chunks = np.array_split(np.arange(loops), min(workers, loops))
     pool = []
     for kind in (KINDS if group == "kind" else ("loop",)):
         for number, chunk in enumerate(chunks):
-            hosted = [by_kind[kind][i] for i in chunk] if group == "kind" else \
-                [by_kind[each][i] for i in chunk for each in KINDS]
+            hosted = [names[kind][i] for i in chunk] if group == "kind" else \
+                [names[each][i] for i in chunk for each in KINDS]
             command = [*prefixes.get(kind, ()), sys.executable, "-m", "ddpc_experiment.stack.container",
                        *([LEAN] if lean else []), *hosted, "--ros-args", "--params-file", str(params_file)]
             pool.append(Worker(kind, hosted, [int(i) for i in chunk], command, out / f"{kind}{number}.log"))
@@ -293,8 +293,8 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
                            encoding="utf-8")
     plant_executable = PLANT_NODES[plant_model(base.plant)][1]
     executables = {"plant": plant_executable, "estimator": "estimator_node", "controller": "controller_node"}
-    pool = worker_pool(loops, workers, group, [f"{spaces[i]}/{executables[kind]}" for kind in KINDS
-                                               for i in range(loops)], params_file, prefixes or {}, out, lean)
+    names = {kind: [f"{namespace}/{executables[kind]}" for namespace in spaces] for kind in KINDS}
+    pool = worker_pool(names, workers, group, params_file, prefixes or {}, out, lean)
     env = node_environment()
     stats = [LoopStats(namespace) for namespace in spaces]
     monitors = [LoopMonitor(namespace, stat, base.dims.outputs, base.dims.inputs)
