@@ -104,6 +104,22 @@ def test_the_estimator_uses_only_causal_flows_and_stops_adapting_on_a_conflict()
     np.testing.assert_array_equal(ctx.last("weights").values, weights)  # frozen: no update after the conflict
 
 
+def test_the_estimator_takes_the_controllers_flows_when_an_unnamed_intruder_wrote_the_same_values_ahead():
+    """An intruder whose writer the graph does not name yet (writer unknown) writes flows ahead, before their
+    levels; the controller then writes the same (saturated) values after them. Before, the controller's copy
+    was refused as a duplicate of the acausal one, and a lockstep loop waited for ever."""
+    node, ctx = probe(EstimatorNode)
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(PLANT, 100.0))
+    ctx.deliver(contract.FLOWS, 1, 5.0, [1e-4, 1e-4], MessageSource(None, 100.1))  # ahead, unnamed
+    ctx.deliver(contract.FLOWS, 0, 0.0, [2e-5, 3e-5], MessageSource(CONTROLLER, 100.2))
+    ctx.deliver(contract.LEVELS, 1, 5.0, LEVELS, MessageSource(PLANT, 101.0))
+    ctx.deliver(contract.FLOWS, 1, 5.0, [1e-4, 1e-4], MessageSource(CONTROLLER, 101.1))  # the same values
+    assert node.rejected["duplicate"] == 1 and len(ctx.sent["weights"]) == 2
+    ctx.deliver(contract.LEVELS, 2, 10.0, LEVELS, MessageSource(PLANT, 102.0))
+    assert node.rejected["causality"] == 0 and len(ctx.sent["weights"]) == 3  # sample 2 did not wait
+    assert node.next_sample == 3 and not node.safe_mode
+
+
 def test_the_estimator_refuses_levels_of_a_second_plant():
     node, ctx = probe(EstimatorNode)
     ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(Writer("p1", "/other_plant"), 1.0))
@@ -132,6 +148,17 @@ def test_the_controller_refuses_a_second_estimator_and_holds_on_a_conflict():
     status = node.status()  # /diagnostics: the safe action on a conflict is an ERROR
     assert status.level == health.ERROR and "safe mode" in status.message and status.hardware_id == "controller"
     assert {key for key, _ in status.values} == {*contract.CONTROLLER_FIELDS, "control_mode"}
+
+
+def test_the_controller_takes_weights_written_after_their_levels_when_a_copy_came_ahead_of_them():
+    node, ctx = probe(ControllerNode)
+    weights = np.zeros((3, 26))
+    ctx.deliver(contract.WEIGHTS, 0, 0.0, weights, MessageSource(None, 0.5))  # before levels 0, writer unnamed
+    ctx.deliver(contract.WEIGHTS, 0, 0.0, weights, MessageSource(ESTIMATOR, 1.1))  # the same, after them
+    assert node.rejected["duplicate"] == 1 and ctx.sent["flows"] == []
+    ctx.deliver(contract.LEVELS, 0, 0.0, LEVELS, MessageSource(PLANT, 1.0))
+    assert node.rejected["causality"] == 0
+    np.testing.assert_allclose(ctx.last("flows").values, [1e-4, 1e-4])  # training (41) at t = 0
 
 
 def test_a_node_whose_messages_come_without_their_writer_takes_the_safe_action_on_an_unexpected_one():

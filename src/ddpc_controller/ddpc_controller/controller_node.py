@@ -14,6 +14,7 @@ from ddpc_common.node_main import run_node
 from ddpc_common.shared_parameters import (
     signal_topics,
 )
+from ddpc_common.writers import later
 from ddpc_estimator.errors import NetworkShapeError
 from ddpc_estimator.network import NetworkDimensions
 
@@ -109,6 +110,9 @@ class ControllerNode(DdpcNode):
                 return False
             if what == "weights" and self.stale:
                 return True  # the estimator is back: leave the watchdog state, nothing to compute
+            if what == "weights" and message.sample in store:  # the later writing is judged (estimator_node)
+                key = ("weights", message.sample)
+                self.stamps[key] = later(self.stamps.get(key), self.source.stamp)
             self.reject("duplicate", f"{what} for sample {message.sample} already received")
             if message.sample == self.next_sample - 1 and self.last_output is not None:
                 self._publish(*self.last_output)  # lockstep re-send: the plant may have missed our flows

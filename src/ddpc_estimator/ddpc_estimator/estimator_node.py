@@ -23,6 +23,7 @@ from ddpc_common.settings import from_parameters
 from ddpc_common.shared_parameters import (
     signal_topics,
 )
+from ddpc_common.writers import later
 
 from .errors import EstimatorParameterError, NetworkShapeError
 from .estimator import EstimatorStep, NetworkEstimator
@@ -157,9 +158,13 @@ class EstimatorNode(DdpcNode):
             self.reject("sample", f"flows for sample {message.sample}, far ahead of {self.next_sample}")
             return
         candidates = self.flows.setdefault(message.sample, [])
-        if any(np.array_equal(values, message.values) for values, _ in candidates):
-            self.reject("duplicate", f"flows for sample {message.sample} already received")
-            return
+        for i, (values, stamp) in enumerate(candidates):
+            if np.array_equal(values, message.values):
+                # the same value written again: keep the later writing, or a copy written ahead of its levels
+                # (an intruder's, before its writer was named) hides the controller's causal one for ever
+                candidates[i] = (values, later(stamp, self.source.stamp))
+                self.reject("duplicate", f"flows for sample {message.sample} already received")
+                return
         candidates.append((message.values, self.source.stamp))
         self._process()
 
