@@ -10,6 +10,7 @@ it propagates with its traceback (exit status 1), it is not "invalid parameter".
 from __future__ import annotations
 
 import ctypes
+import faulthandler
 import os
 import signal
 import sys
@@ -38,6 +39,9 @@ def print_help(default_name: str, specs) -> None:
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 PARENT_POLL = 1.0  # s between two looks at whether the process that started this one still runs
+# s a node started by ddpc.py run or fleet may take from its last line to its exit (rclpy's shutdown at exit
+# included) before it writes its threads' stacks to its log; the starter gives up after ros.NodeExecutor.LINGER
+EXIT_REPORT = 10.0
 
 
 def _running(pid: int) -> bool:
@@ -75,7 +79,7 @@ def run_node(node_class, argv=None) -> int:
     if "-h" in argv or "--help" in argv:
         print_help(node_class.default_name, node_class.specs)
         return 0
-    exit_with_parent()
+    watched = exit_with_parent()
     name = node_class.default_name
     try:
         init(["ddpc", *argv], own_signals=True)  # the process's context: --enclave, log levels
@@ -92,5 +96,7 @@ def run_node(node_class, argv=None) -> int:
     stopped_by = executor.spin_until_interrupted()
     node.get_logger().info((f"stopped ({signal.Signals(stopped_by).name})" if stopped_by else "finished")
                            + f": {node.summary()}")
+    if watched:  # its starter waits for it to exit: if it does not, its log says where it is
+        faulthandler.dump_traceback_later(EXIT_REPORT)
     executor.shutdown()
     return 0

@@ -71,6 +71,11 @@ def acknowledged(node, timeout: float = 0.0) -> bool:
                for publisher in node.publishers)
 
 
+def unacknowledged(node) -> list[str]:
+    """The topics of ``node``'s publishers that a matched reader has not acknowledged everything on yet."""
+    return [publisher.topic_name for publisher in node.publishers if not publisher.wait_for_all_acked(Duration())]
+
+
 class NodeExecutor:
     """Spins nodes until all of them finished (``node.done``), on one ``EventsExecutor``.
 
@@ -137,7 +142,8 @@ class NodeExecutor:
             if not rclpy.ok() or acknowledged(node):
                 self._retire(node)
             elif now >= self._finishing[id(node)]:
-                node.get_logger().info(f"not every reader acknowledged within {self.LINGER:g} s (reader gone?)")
+                node.get_logger().info(f"not every reader acknowledged within {self.LINGER:g} s (reader gone?): "
+                                       f"{', '.join(unacknowledged(node))}")
                 self._retire(node)
 
     def _retire(self, node) -> None:

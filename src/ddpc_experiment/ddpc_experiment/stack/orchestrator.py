@@ -68,16 +68,25 @@ def node_environment(environ=None) -> dict[str, str]:
     return apply_loopback_defaults(dict(os.environ if environ is None else environ))
 
 
-def _wait(procs: dict[str, subprocess.Popen], timeout: float, waiting_for: str, spin) -> dict[str, int]:
-    """Exit statuses of every process, or RunError naming the first one still running after ``timeout`` s;
-    ``spin()`` meanwhile, so this process's readers take (and acknowledge) the nodes' last messages."""
+def _wait(procs: dict[str, subprocess.Popen], logs: dict, timeout: float, waiting_for: str, spin) -> dict[str, int]:
+    """Exit statuses of every process, or RunError naming those still running after ``timeout`` s, stopped,
+    with the last lines of their logs; ``spin()`` meanwhile, so this process's readers take (and acknowledge)
+    the nodes' last messages."""
     deadline = time.monotonic() + timeout
     while any(proc.poll() is None for proc in procs.values()):
         if time.monotonic() > deadline:
-            name = next(name for name, proc in procs.items() if proc.poll() is None)
-            raise RunError(f"{name} still running {timeout:.0f} s after {waiting_for}")
+            running = {name: proc for name, proc in procs.items() if proc.poll() is None}
+            processes.stop(running)  # a node stopped while it waits logs what it waited for
+            said = "\n".join(f"--- {name} ({logs[name].name}):\n{_tail(logs[name].name)}" for name in running)
+            raise RunError(f"{', '.join(running)} still running {timeout:.0f} s after {waiting_for}; the end of "
+                           f"their logs once stopped:\n{said}")
         spin()
     return {name: proc.returncode for name, proc in procs.items()}
+
+
+def _tail(path: str, lines: int = 6) -> str:
+    with open(path, encoding="utf-8", errors="replace") as handle:
+        return "\n".join(line.rstrip()[:300] for line in handle.readlines()[-lines:])
 
 
 class Progress:
@@ -166,7 +175,7 @@ def run_scenario(scenario: Scenario, bag_dir: str, namespace: str = "", mode: st
                     raise RunError(f"scenario not finished after {timeout:.0f} s; missing {recorder.store.missing()}")
             progress.update(scenario.samples)
             # a finished node leaves once its readers acknowledged its last messages, after LINGER s at the latest
-            codes = _wait(procs, NodeExecutor.LINGER + 15.0, "the last sample was recorded", spin)
+            codes = _wait(procs, logs, NodeExecutor.LINGER + 15.0, "the last sample was recorded", spin)
             recorder.drain(executor)  # what is still in the readers (late re-sends, other writers) goes into the bag
             failed = {name: code for name, code in codes.items() if code != 0}
             if failed:
