@@ -62,6 +62,10 @@ def test_bench_quick_writes_every_figure(tmp_path):
     assert fleet_soak["loop_samples"] == 4 * 8 and len(fleet_soak["windows"]) >= 2  # 40 s: 8 samples per loop
     assert fleet_soak["memory_mb_per_loop"]["end"] > 0 and fleet_soak["cpu_us_per_loop_sample"]["end"] > 0
     assert "soak: 4 mpc loops for 40 s" in run.stdout
+    floor = result["rclpy_floor"]  # 4 bare loops, 12 s after an 8 s warm-up: 2 or 3 samples each
+    assert floor["loops"] == 4 and 8 <= floor["loop_samples"] <= 12, floor
+    assert floor["cpu_us_per_loop_sample"] > 0 and floor["memory_mb_per_loop"] > 0
+    assert "rclpy floor (bench/floor.py): 4 loops" in run.stdout and "the fleet's 4 MPC loops:" in run.stdout
     console = result["console"]  # 20 loops' traffic for 30 s: a few samples drawn in each of two faceplates
     assert console["loops"] == 20 and console["listed_all_after_s"] is not None
     assert console["samples_drawn"] >= 4 and 0 < console["latency_s"]["median"] <= console["latency_s"]["max"]

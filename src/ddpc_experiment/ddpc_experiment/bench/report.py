@@ -136,6 +136,7 @@ def _fleet(result: dict) -> list[str]:
     lines += ["", "capacity (no late sample, p99 levels -> flows <= 0.5 s): "
               + ", ".join(f"{law} {value} loops" for law, value in capacity.items())
               + f"; target ≥ 1000 PC n_p = 20 loops → {pc} ({_check(pc >= 1000)})"]
+    lines += _floor(result, rows)
     soak = result.get("fleet_soak")
     if soak:
         memory, cpu = soak["memory_mb_per_loop"], soak["cpu_us_per_loop_sample"]
@@ -148,6 +149,23 @@ def _fleet(result: dict) -> list[str]:
                   f"{memory['end'] - memory['middle']:+.3f} |",
                   f"| CPU per loop-sample (µs) | {cpu['early']:.0f} | {cpu['middle']:.0f} | {cpu['end']:.0f} | "
                   f"{cpu['end'] - cpu['middle']:+.0f} |"]
+    return lines
+
+
+def _floor(result: dict, rows: list[dict]) -> list[str]:
+    floor = result.get("rclpy_floor")
+    if not floor:
+        return []
+    cpu, memory = floor["cpu_us_per_loop_sample"], floor["memory_mb_per_loop"]
+    lines = ["", f"rclpy floor (bench/floor.py): {floor['loops']} loops of three bare rclpy nodes, no ddpc code, "
+                 f"{floor['workers']} process(es): {cpu:.0f} µs CPU per loop-sample, {memory:.2f} MB per loop"]
+    fleet = next((row for row in rows if row["law"] == "mpc" and row["loops"] == floor["loops"]), None)
+    if fleet and fleet["cpu_us_per_loop_sample"] is not None:
+        lines.append(f"the fleet's {floor['loops']} MPC loops: {fleet['cpu_us_per_loop_sample'] / cpu:.1f}× its CPU, "
+                     f"{fleet['memory_mb_per_loop'] / memory:.1f}× its memory; target ≤ 1.5 ms → "
+                     f"{fleet['cpu_us_per_loop_sample'] / 1e3:.2f} ms ({_check(fleet['cpu_us_per_loop_sample'] <= 1500)}), "
+                     f"≤ 1 MB → {fleet['memory_mb_per_loop']:.2f} MB ({_check(fleet['memory_mb_per_loop'] <= 1.0)}); "
+                     f"the floor alone: {_check(cpu <= 1500)} and {_check(memory <= 1.0)}")
     return lines
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import shutil
 import socket
@@ -19,6 +20,7 @@ from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode
 from ddpc_common.ros import NodeExecutor
 from ddpc_experiment.bags.bag import serialize
+from ddpc_experiment.errors import RunError
 from ddpc_experiment.loop.closed_loop import simulate
 from ddpc_experiment.loop.paper import scenario_for
 from ddpc_experiment.stack.in_process import run_stack_in_process
@@ -282,3 +284,24 @@ def soak_summary(windows: list[dict]) -> dict:
 
     return {key: {name: mean(key, part) for name, part in parts.items()}
             for key in ("memory_mb_per_loop", "cpu_us_per_loop_sample")}
+
+
+def rclpy_floor(loops: int = 1000, duration: float = 150.0, warmup: float = 60.0) -> dict:
+    """Loops of bare rclpy nodes (bench/floor.py), placed as :func:`fleet_options` places a fleet's: CPU per
+    loop-sample and memory per loop of rclpy and Fast DDS alone, what no work in the project can go below."""
+    workers = fleet_options(loops)["workers"]
+    per_worker = [loops // workers + (1 if index < loops % workers else 0) for index in range(workers)]
+    firsts = [sum(per_worker[:index]) for index in range(workers)]
+    procs = [subprocess.Popen([sys.executable, "-m", "ddpc_experiment.bench.floor", str(count), str(first),
+                               str(loops), str(duration), str(warmup)], stdout=subprocess.PIPE, text=True)
+             for count, first in zip(per_worker, firsts)]
+    results = []
+    for proc in procs:
+        out, _ = proc.communicate(timeout=duration + 600)
+        if proc.returncode != 0 or not out.strip():
+            raise RunError(f"a worker of the rclpy floor failed (exit status {proc.returncode})")
+        results.append(json.loads(out.strip().splitlines()[-1]))
+    samples = sum(r["loop_samples"] for r in results)
+    return {"loops": loops, "workers": workers, "loop_samples": samples,
+            "cpu_us_per_loop_sample": 1e6 * sum(r["cpu_s"] for r in results) / max(samples, 1),
+            "memory_mb_per_loop": sum(r["rss_mb"] for r in results) / loops}

@@ -267,6 +267,8 @@ def cmd_bench(args) -> int:
     result["messaging"] = bench_stack.messaging(200 if quick else 3000)
     print("fleet capacity (realtime, Ts = 5 s) ...", file=sys.stderr, flush=True)
     result["fleet"] = bench_stack.fleet_capacity((4,), ("mpc",), 20.0) if quick else bench_stack.fleet_capacity()
+    print("the rclpy floor: bare rclpy loops (Ts = 5 s) ...", file=sys.stderr, flush=True)
+    result["rclpy_floor"] = bench_stack.rclpy_floor(4, 20.0, 8.0) if quick else bench_stack.rclpy_floor()
     print("fleet soak (realtime, Ts = 5 s) ...", file=sys.stderr, flush=True)
     result["fleet_soak"] = bench_stack.fleet_soak(4, 40.0) if quick else bench_stack.fleet_soak()
     samples = args.soak_samples or (500 if quick else 10**5)
