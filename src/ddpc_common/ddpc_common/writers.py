@@ -52,6 +52,7 @@ def later(stamp: float | None, other: float | None) -> float | None:
     the later writing is the one judged for causality, and one of unknown time is not judged at all."""
     return None if stamp is None or other is None else max(stamp, other)
 
+
 # s: a writer whose ROS node is not yet known (its ros_discovery_info entry can arrive after its first data;
 # rmw then names it _NODE_NAME_UNKNOWN_) is given this long before it counts as unexpected
 GRAPH_GRACE = 0.5
