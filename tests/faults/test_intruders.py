@@ -171,7 +171,7 @@ def test_a_node_whose_messages_come_without_their_writer_takes_the_safe_action_o
     assert "unexpected writer" in node.safe_mode and node.rejected_counts()[-1] == 1.0
 
 
-def test_an_executor_runs_the_writer_check_of_its_nodes_in_one_pass_instead_of_their_timers():
+def test_an_executor_runs_the_writer_check_of_its_nodes_when_due_instead_of_on_their_timers():
     from ddpc_common.ros import NodeExecutor
 
     ctx, node = _lockstep_plant()

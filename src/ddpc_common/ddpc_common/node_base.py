@@ -134,20 +134,25 @@ class DdpcNode(Node):
         self._duties.append([period, callback, time.monotonic() + period, self.create_timer(period, callback)])
 
     def adopt_duties(self) -> None:
-        """From now on :meth:`run_due_duties` runs the duties, called by the executor (ros.NodeExecutor) in one
-        pass over all its nodes: in a container a timer per duty and node cost more CPU than the duties'
-        work (100 idle controllers: 0.48-0.62 ms/s CPU each on their own timers, 0.095 in one pass)."""
+        """From now on :meth:`run_due_duties` runs the duties, called by the executor (ros.NodeExecutor) when
+        they are due: in a container a timer per duty and node cost more CPU than the duties' work (100 idle
+        controllers: 0.48-0.62 ms/s CPU each on their own timers, 0.095 in one pass)."""
         for duty in self._duties:
             if duty[3] is not None:
                 self.destroy_timer(duty[3])
                 duty[3] = None
 
-    def run_due_duties(self, now: float) -> None:
-        """Run the adopted duties that are due at monotonic time ``now``."""
+    def run_due_duties(self, now: float) -> float | None:
+        """Run the adopted duties that are due at monotonic time ``now``; the monotonic time the next one is due
+        (None if no duty was adopted)."""
+        due = None
         for duty in self._duties:
-            if duty[3] is None and now >= duty[2]:
-                duty[2] = now + duty[0]
-                duty[1]()
+            if duty[3] is None:
+                if now >= duty[2]:
+                    duty[2] = now + duty[0]
+                    duty[1]()
+                due = duty[2] if due is None else min(due, duty[2])
+        return due
 
     # ---- the ddpc topics -------------------------------------------------------------------------------
 

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import heapq
+import itertools
 import os
 import signal
 import threading
@@ -85,8 +87,10 @@ class NodeExecutor:
     are destroyed at :meth:`shutdown`: destroying endpoints in a participant with thousands of them takes
     milliseconds each, and at the end of a fleet run delayed the loops still running. A node that keeps
     every sample (a recorder, ``keeps_all``) is destroyed at the next spin, as its readers would otherwise
-    keep filling. The nodes' periodic duties (``DdpcNode.every``: the writer check, health) run here, in one
-    pass over the nodes every CHECK_PERIOD s, not on a timer per duty and node.
+    keep filling. The nodes' periodic duties (``DdpcNode.every``: the writer check, health) run here when they
+    are due, from a heap of the nodes by their next due time, not on a timer per duty and node, nor in a pass
+    over all the nodes every CHECK_PERIOD s (a container of 100 idle loops: 0.33 ms/s of CPU per loop with the
+    pass, 0.26 with the heap, of which the duties' own work is about 0.1).
     """
 
     # s a finished node waits for its readers' acknowledgements: longer than DDS takes to unmatch a reader whose
@@ -95,6 +99,7 @@ class NodeExecutor:
     # for ever (tests/nodes/test_fleet.py: a stalled worker).
     LINGER = 30.0
     CHECK_PERIOD = 0.05  # s between two looks at which nodes finished (on the EventsExecutor)
+    DUTY_GRACE = 0.01  # s: duties due this soon run with the ones due now (one heap visit per node for both)
 
     def __init__(self, *nodes, events: bool = False):
         init()
@@ -105,6 +110,8 @@ class NodeExecutor:
         self._next_check = 0.0  # monotonic time of the next look at which nodes finished
         self._retired: list = []  # nodes off the executor, destroyed at shutdown
         self._destroy_after_spin: list = []  # retired nodes to destroy at the next spin (keep-all readers)
+        self._due: list[tuple[float, int, object]] = []  # heap of (monotonic time a duty is due, order, node)
+        self._order = itertools.count()  # breaks ties between equal due times (nodes do not compare)
         for node in nodes:
             self.add_node(node)
 
@@ -115,6 +122,7 @@ class NodeExecutor:
                              "it on NodeExecutor(events=False)")
         if hasattr(node, "adopt_duties"):
             node.adopt_duties()
+            self._schedule_duties(node, time.monotonic())
         self.nodes.append(node)
         self._executor.add_node(node)
 
@@ -129,12 +137,13 @@ class NodeExecutor:
             node.destroy_node()
         self._destroy_after_spin = []
         now = time.monotonic()
+        while self._due and self._due[0][0] <= now + self.DUTY_GRACE:
+            node = heapq.heappop(self._due)[2]
+            if not node.done:  # a finished node (retired, or soon) has no duties left
+                self._schedule_duties(node, now)
         if self.events and now < self._next_check:
             return  # a container's thousand nodes are looked at every CHECK_PERIOD s, not at every callback
         self._next_check = now + self.CHECK_PERIOD
-        for node in self.nodes:
-            if not node.done and hasattr(node, "run_due_duties"):
-                node.run_due_duties(now)
         for node in [n for n in self.nodes if n.done]:
             if id(node) not in self._finishing:
                 self._executor.remove_node(node)
@@ -145,6 +154,12 @@ class NodeExecutor:
                 node.get_logger().info(f"not every reader acknowledged within {self.LINGER:g} s (reader gone?): "
                                        f"{', '.join(unacknowledged(node))}")
                 self._retire(node)
+
+    def _schedule_duties(self, node, now: float) -> None:
+        """Run ``node``'s duties due by ``now`` (and DUTY_GRACE); put it back on the heap at its next due time."""
+        due = node.run_due_duties(now + self.DUTY_GRACE)
+        if due is not None:
+            heapq.heappush(self._due, (due, next(self._order), node))
 
     def _retire(self, node) -> None:
         """Take a node off the executor; destroy it at the next spin if it keeps every sample, else once the
