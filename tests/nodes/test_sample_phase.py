@@ -55,3 +55,37 @@ def test_plants_built_long_before_the_spin_sample_at_their_phases_not_all_at_onc
         assert all(offset < 0.05 for offset in offsets), f"phase {phase}: offsets {offsets} s into the period"
     first = [times[0] for times in arrivals.values()]  # in the same period or not: apart by the phases' gap
     assert (first[1] - first[0]) % PERIOD == pytest.approx((PHASES[1] - PHASES[0]) * PERIOD, abs=0.03)
+
+
+def _phased(delay: float):
+    """A bare node with a phased sample timer whose first instant is ``delay`` s away: (node, calls, shot),
+    ``shot`` the callback of the one-shot timer armed for that instant."""
+    node = DdpcNode("phased", namespace=fresh_namespace(), attributed=False)
+    calls = []
+    clock_now = node.get_clock().now().nanoseconds * 1e-9
+    node.sample_timer(PERIOD, lambda: calls.append(time.monotonic()), phase=(clock_now + delay) % PERIOD)
+    (timer,) = node.timers
+    return node, calls, timer.callback
+
+
+def test_a_one_shot_that_fires_twice_starts_the_sampling_once():
+    node, calls, shot = _phased(0.2)
+    try:
+        shot()
+        shot()  # the same timer again, before its destruction took effect
+        assert len(calls) == 1 and len(list(node.timers)) == 1  # one sample, one periodic timer
+        assert next(iter(node.timers)).timer_period_ns == int(PERIOD * 1e9)
+    finally:
+        node.destroy_node()
+
+
+def test_a_late_one_shot_that_fires_again_leaves_the_next_instant_armed():
+    node, calls, shot = _phased(0.001)
+    try:
+        time.sleep(0.02)  # past the instant and its tolerance: the first firing arms the next instant
+        shot()
+        (armed,) = node.timers
+        shot()  # the stale timer again: neither starts the sampling off its phase nor disarms the next instant
+        assert calls == [] and list(node.timers) == [armed]
+    finally:
+        node.destroy_node()

@@ -265,7 +265,7 @@ class DdpcNode(Node):
         if phase <= 0.0:
             self.create_timer(period, callback)
             return
-        first: dict = {"tries": 0}
+        first: dict = {"tries": 0, "armed": None}
 
         def now() -> float:
             return self.get_clock().now().nanoseconds * 1e-9
@@ -273,9 +273,16 @@ class DdpcNode(Node):
         def arm() -> None:
             armed_at = now()
             first["at"] = phase_instant(armed_at, period, phase)
-            first["timer"] = self.create_timer(first["at"] - armed_at, start)
+            shot = first["armed"] = object()
+            first["timer"] = self.create_timer(first["at"] - armed_at, lambda: start(shot))
 
-        def start() -> None:  # one shot at a phase instant, then every ``period`` s
+        def start(shot) -> None:  # one shot at a phase instant, then every ``period`` s
+            # only the shot armed last, once: a one-shot is a periodic rcl timer destroyed in its callback, and one
+            # that fired again before its destruction took effect started a second periodic timer (a loop of a
+            # 100-loop fleet at --rate 10 sampled twice a period, every other sample late)
+            if shot is not first["armed"]:
+                return
+            first["armed"] = None
             self.destroy_timer(first["timer"])
             if now() - first["at"] > PHASE_TOLERANCE and first["tries"] < PHASE_RETRIES:
                 first["tries"] += 1  # the executor was busy (building other nodes): the next instant
