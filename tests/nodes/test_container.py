@@ -37,25 +37,36 @@ def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path, 
             names.append(f"{namespace}/{executable}")
     params_file = tmp_path / "fleet.yaml"
     params_file.write_text(yaml.safe_dump(sections), encoding="utf-8")
-    collectors = {ns: CollectorNode("collector", ns, s.samples, hold_plant=True, shapes=topic_shapes(s))
-                  for ns, s in loops.items()}  # each plant waits until its collector found every writer
+    def collector(namespace):  # each plant waits until its collector found every writer
+        return CollectorNode("collector", namespace, loops[namespace].samples, hold_plant=True,
+                             shapes=topic_shapes(loops[namespace]))
+
+    controller_ns = f"{prefix}/loop0"
+    collectors = {ns: collector(ns) for ns in loops if ns != controller_ns}
     executor = NodeExecutor(*collectors.values())
+    watcher = next(iter(collectors.values()))
     container = subprocess.Popen([sys.executable, "-m", "ddpc_experiment.stack.container",
                                   *(["--lean"] if lean else []), *names, "--ros-args",
                                   "--params-file", str(params_file)], stdout=subprocess.PIPE,
                                  stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 120
-    watcher, controller_ns = next(iter(collectors.values())), f"{prefix}/loop0"
-    endpoints = None  # (services, publishers) of loop 0's controller, once the graph shows it
+    endpoints = None  # (services, publishers) of loop 0's controller, read while its plant waits for a collector
     try:
-        while not all(c.complete() for c in collectors.values()) and time.monotonic() < deadline:
+        while endpoints is None and time.monotonic() < deadline:
             executor.spin_once(0.05)
-            if endpoints is None and ("controller_node", controller_ns) in watcher.get_node_names_and_namespaces():
+            publishers = {name for name, _ in watcher.get_publisher_names_and_types_by_node("controller_node",
+                                                                                             controller_ns)} \
+                if ("controller_node", controller_ns) in watcher.get_node_names_and_namespaces() else set()
+            if f"{controller_ns}/flows" in publishers:
                 time.sleep(0.5)  # the node's endpoints are announced one after the other
                 endpoints = ({name for name, _ in watcher.get_service_names_and_types_by_node("controller_node",
                                                                                                controller_ns)},
                              {name for name, _ in watcher.get_publisher_names_and_types_by_node("controller_node",
                                                                                                  controller_ns)})
+        collectors[controller_ns] = collector(controller_ns)  # loop 0's plant starts once this one is matched
+        executor.add_node(collectors[controller_ns])
+        while not all(c.complete() for c in collectors.values()) and time.monotonic() < deadline:
+            executor.spin_once(0.05)
         code = container.wait(timeout=60)
     finally:
         executor.shutdown()
@@ -64,6 +75,7 @@ def test_three_loops_in_one_container_each_equal_their_in_process_run(tmp_path, 
     output = container.stdout.read()
     assert code == 0, output
     assert "9 nodes on rclpy" in output and ("(lean:" in output) == lean
+    assert endpoints is not None, "loop 0's controller never showed its flows publisher in the graph"
     services, publishers = endpoints
     assert f"{controller_ns}/flows" in publishers
     if lean:

@@ -34,7 +34,10 @@ def test_three_nodes_on_one_rclpy_executor_match_the_core(law, constrained):
 
 
 def test_ddpc_run_on_rclpy_prints_the_table2_figure(tmp_path):
-    result = run([*CLI, "run", "--controller", "mpc", "--np", "20", "--bag", str(tmp_path / "bag")])
+    # its own namespace: a writer on /weights that is not this run's is an intruder to its controller (one of no
+    # ROS node, from no process of the run, was seen there in a full-suite run)
+    result = run([*CLI, "run", "--controller", "mpc", "--np", "20", "--namespace", fresh_namespace(),
+                  "--bag", str(tmp_path / "bag")])
     assert result.returncode == 0, result.stdout + result.stderr
     expected = next(r for r in table2_rows() if r.np == 20 and not r.constrained)
     assert f"Σe²/N = {expected.e2:.6e}" in result.stdout
