@@ -65,7 +65,14 @@ def test_bench_quick_writes_every_figure(tmp_path):
     floor = result["rclpy_floor"]  # 4 bare loops, 12 s after an 8 s warm-up: 2 or 3 samples each
     assert floor["loops"] == 4 and 8 <= floor["loop_samples"] <= 12, floor
     assert floor["cpu_us_per_loop_sample"] > 0 and floor["memory_mb_per_loop"] > 0
-    assert "rclpy floor (bench/floor.py): 4 loops" in run.stdout and "the fleet's 4 MPC loops:" in run.stdout
+    for key, monitor in (("rclpy_floor_contract", False), ("rclpy_floor_monitored", True)):
+        floor = result[key]  # the same with the fleet's seven messages, and with its monitors
+        assert floor["messages"] == 7 and floor["monitor"] == monitor and 8 <= floor["loop_samples"] <= 12, floor
+    assert "rclpy floor (bench/floor.py), three messages a loop-sample: 4 loops" in run.stdout
+    assert "rclpy floor (bench/floor.py), the fleet's seven messages a loop-sample: 4 loops" in run.stdout
+    assert ("rclpy floor (bench/floor.py), the fleet's seven messages and its monitors' readers in another "
+            "process a loop-sample: 4 loops") in run.stdout
+    assert run.stdout.count("the fleet's 4 MPC loops:") == 3
     console = result["console"]  # 20 loops' traffic for 30 s: a few samples drawn in each of two faceplates
     assert console["loops"] == 20 and console["listed_all_after_s"] is not None
     assert console["samples_drawn"] >= 4 and 0 < console["latency_s"]["median"] <= console["latency_s"]["max"]

@@ -153,19 +153,25 @@ def _fleet(result: dict) -> list[str]:
 
 
 def _floor(result: dict, rows: list[dict]) -> list[str]:
-    floor = result.get("rclpy_floor")
-    if not floor:
-        return []
-    cpu, memory = floor["cpu_us_per_loop_sample"], floor["memory_mb_per_loop"]
-    lines = ["", f"rclpy floor (bench/floor.py): {floor['loops']} loops of three bare rclpy nodes, no ddpc code, "
-                 f"{floor['workers']} process(es): {cpu:.0f} µs CPU per loop-sample, {memory:.2f} MB per loop"]
-    fleet = next((row for row in rows if row["law"] == "mpc" and row["loops"] == floor["loops"]), None)
-    if fleet and fleet["cpu_us_per_loop_sample"] is not None:
-        lines.append(f"the fleet's {floor['loops']} MPC loops: {fleet['cpu_us_per_loop_sample'] / cpu:.1f}× its CPU, "
-                     f"{fleet['memory_mb_per_loop'] / memory:.1f}× its memory; target ≤ 1.5 ms → "
-                     f"{fleet['cpu_us_per_loop_sample'] / 1e3:.2f} ms ({_check(fleet['cpu_us_per_loop_sample'] <= 1500)}), "
-                     f"≤ 1 MB → {fleet['memory_mb_per_loop']:.2f} MB ({_check(fleet['memory_mb_per_loop'] <= 1.0)}); "
-                     f"the floor alone: {_check(cpu <= 1500)} and {_check(memory <= 1.0)}")
+    lines = []
+    for key in ("rclpy_floor", "rclpy_floor_contract", "rclpy_floor_monitored"):
+        floor = result.get(key)
+        if not floor:
+            continue
+        cpu, memory = floor["cpu_us_per_loop_sample"], floor["memory_mb_per_loop"]
+        what = "three messages" if floor["messages"] == 3 else "the fleet's seven messages" + \
+            (" and its monitors' readers in another process" if floor["monitor"] else "")
+        lines += ["", f"rclpy floor (bench/floor.py), {what} a loop-sample: {floor['loops']} loops of three bare "
+                      f"rclpy nodes, no ddpc code, {floor['workers']} process(es): {cpu:.0f} µs CPU per loop-sample, "
+                      f"{memory:.2f} MB per loop"]
+        fleet = next((row for row in rows if row["law"] == "mpc" and row["loops"] == floor["loops"]), None)
+        if fleet and fleet["cpu_us_per_loop_sample"] is not None:
+            lines.append(f"the fleet's {floor['loops']} MPC loops: {fleet['cpu_us_per_loop_sample'] / cpu:.1f}× its "
+                         f"CPU, {fleet['memory_mb_per_loop'] / memory:.1f}× its memory; target ≤ 1.5 ms → "
+                         f"{fleet['cpu_us_per_loop_sample'] / 1e3:.2f} ms "
+                         f"({_check(fleet['cpu_us_per_loop_sample'] <= 1500)}), ≤ 1 MB → "
+                         f"{fleet['memory_mb_per_loop']:.2f} MB ({_check(fleet['memory_mb_per_loop'] <= 1.0)}); "
+                         f"the floor alone: {_check(cpu <= 1500)} and {_check(memory <= 1.0)}")
     return lines
 
 

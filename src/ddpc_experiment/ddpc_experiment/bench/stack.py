@@ -286,22 +286,39 @@ def soak_summary(windows: list[dict]) -> dict:
             for key in ("memory_mb_per_loop", "cpu_us_per_loop_sample")}
 
 
-def rclpy_floor(loops: int = 1000, duration: float = 150.0, warmup: float = 60.0) -> dict:
+def rclpy_floor(loops: int = 1000, duration: float = 150.0, warmup: float = 60.0,
+                contract_messages: bool = False, monitor: bool = False) -> dict:
     """Loops of bare rclpy nodes (bench/floor.py), placed as :func:`fleet_options` places a fleet's: CPU per
-    loop-sample and memory per loop of rclpy and Fast DDS alone, what no work in the project can go below."""
+    loop-sample and memory per loop of rclpy and Fast DDS alone, what no work in the project can go below.
+    ``contract_messages``: the fleet's seven messages a loop-sample; ``monitor``: and, in another process (its
+    CPU not counted), the fleet's monitors' readers of each loop's levels and diagnostics."""
     workers = fleet_options(loops)["workers"]
     per_worker = [loops // workers + (1 if index < loops % workers else 0) for index in range(workers)]
     firsts = [sum(per_worker[:index]) for index in range(workers)]
-    procs = [subprocess.Popen([sys.executable, "-m", "ddpc_experiment.bench.floor", str(count), str(first),
-                               str(loops), str(duration), str(warmup)], stdout=subprocess.PIPE, text=True)
-             for count, first in zip(per_worker, firsts)]
-    results = []
-    for proc in procs:
-        out, _ = proc.communicate(timeout=duration + 600)
-        if proc.returncode != 0 or not out.strip():
-            raise RunError(f"a worker of the rclpy floor failed (exit status {proc.returncode})")
-        results.append(json.loads(out.strip().splitlines()[-1]))
+    floor = [sys.executable, "-m", "ddpc_experiment.bench.floor"]
+    monitors = None
+    if monitor:  # its readers first, as the fleet's plants wait for their monitors
+        monitors = subprocess.Popen([*floor, "monitor", str(loops), str(duration + 600)], stdout=subprocess.PIPE,
+                                    text=True)
+        if monitors.stdout.readline().strip() != "monitor ready":
+            monitors.kill()
+            raise RunError(f"the rclpy floor's monitor failed (exit status {monitors.wait()})")
+    try:
+        procs = [subprocess.Popen([*floor, str(count), str(first), str(loops), str(duration), str(warmup),
+                                   *(["contract"] if contract_messages else [])], stdout=subprocess.PIPE, text=True)
+                 for count, first in zip(per_worker, firsts)]
+        results = []
+        for proc in procs:
+            out, _ = proc.communicate(timeout=duration + 600)
+            if proc.returncode != 0 or not out.strip():
+                raise RunError(f"a worker of the rclpy floor failed (exit status {proc.returncode})")
+            results.append(json.loads(out.strip().splitlines()[-1]))
+    finally:
+        if monitors is not None:
+            monitors.kill()
+            monitors.wait()
     samples = sum(r["loop_samples"] for r in results)
-    return {"loops": loops, "workers": workers, "loop_samples": samples,
+    return {"loops": loops, "workers": workers, "messages": 7 if contract_messages else 3, "monitor": monitor,
+            "loop_samples": samples,
             "cpu_us_per_loop_sample": 1e6 * sum(r["cpu_s"] for r in results) / max(samples, 1),
             "memory_mb_per_loop": sum(r["rss_mb"] for r in results) / loops}

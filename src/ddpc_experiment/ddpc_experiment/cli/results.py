@@ -269,6 +269,11 @@ def cmd_bench(args) -> int:
     result["fleet"] = bench_stack.fleet_capacity((4,), ("mpc",), 20.0) if quick else bench_stack.fleet_capacity()
     print("the rclpy floor: bare rclpy loops (Ts = 5 s) ...", file=sys.stderr, flush=True)
     result["rclpy_floor"] = bench_stack.rclpy_floor(4, 20.0, 8.0) if quick else bench_stack.rclpy_floor()
+    for key, monitor in (("rclpy_floor_contract", False), ("rclpy_floor_monitored", True)):
+        print(f"the rclpy floor with the fleet's seven messages{' and monitors' if monitor else ''} ...",
+              file=sys.stderr, flush=True)
+        result[key] = (bench_stack.rclpy_floor(4, 20.0, 8.0, True, monitor) if quick
+                       else bench_stack.rclpy_floor(contract_messages=True, monitor=monitor))
     print("fleet soak (realtime, Ts = 5 s) ...", file=sys.stderr, flush=True)
     result["fleet_soak"] = bench_stack.fleet_soak(4, 40.0) if quick else bench_stack.fleet_soak()
     samples = args.soak_samples or (500 if quick else 10**5)
