@@ -70,8 +70,8 @@ def test_bench_quick_writes_every_figure(tmp_path):
         assert floor["messages"] == 7 and floor["monitor"] == monitor and 8 <= floor["loop_samples"] <= 12, floor
     assert "rclpy floor (bench/floor.py), three messages a loop-sample: 4 loops" in run.stdout
     assert "rclpy floor (bench/floor.py), the fleet's seven messages a loop-sample: 4 loops" in run.stdout
-    assert ("rclpy floor (bench/floor.py), the fleet's seven messages and its monitors' readers in another "
-            "process a loop-sample: 4 loops") in run.stdout
+    assert ("rclpy floor (bench/floor.py), the fleet's seven messages a loop-sample, read by monitors in another "
+            "process: 4 loops") in run.stdout
     assert run.stdout.count("the fleet's 4 MPC loops:") == 3
     console = result["console"]  # 20 loops' traffic for 30 s: a few samples drawn in each of two faceplates
     assert console["loops"] == 20 and console["listed_all_after_s"] is not None

@@ -159,9 +159,9 @@ def _floor(result: dict, rows: list[dict]) -> list[str]:
         if not floor:
             continue
         cpu, memory = floor["cpu_us_per_loop_sample"], floor["memory_mb_per_loop"]
-        what = "three messages" if floor["messages"] == 3 else "the fleet's seven messages" + \
-            (" and its monitors' readers in another process" if floor["monitor"] else "")
-        lines += ["", f"rclpy floor (bench/floor.py), {what} a loop-sample: {floor['loops']} loops of three bare "
+        what = "three messages a loop-sample" if floor["messages"] == 3 else "the fleet's seven messages a " + \
+            ("loop-sample, read by monitors in another process" if floor["monitor"] else "loop-sample")
+        lines += ["", f"rclpy floor (bench/floor.py), {what}: {floor['loops']} loops of three bare "
                       f"rclpy nodes, no ddpc code, {floor['workers']} process(es): {cpu:.0f} µs CPU per loop-sample, "
                       f"{memory:.2f} MB per loop"]
         fleet = next((row for row in rows if row["law"] == "mpc" and row["loops"] == floor["loops"]), None)
