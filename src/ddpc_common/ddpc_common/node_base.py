@@ -108,6 +108,7 @@ class DdpcNode(Node):
         self._subscriptions_by_topic: dict[str, object] = {}  # an AttributedSubscription, or rclpy's Subscription
         self._callbacks: dict[str, object] = {}
         self._publishers_by_topic: dict[str, object] = {}
+        self._taps: dict[str, list] = {}  # topic -> record(sample, time s, values) of what this node publishes
         self._writer_names: dict[str, Writer] = {}  # gid -> the writer, its ROS node named by the graph
         self._unnamed_since: dict[str, float] = {}  # gid -> when the graph first showed it without a node
         self._first_unnamed_message: dict[str, float] = {}  # gid -> when its first message came, unnamed
@@ -176,8 +177,15 @@ class DdpcNode(Node):
             message.layout.data_offset = offset
             message.data = array.array("d", data)
             self._write(spec, publisher, message)
+            for record in self._taps.get(spec.name, ()):
+                record(sample, time_s, values)
 
         return publish
+
+    def tap(self, topic: str, record) -> None:
+        """``record(sample, time s, values)`` with every message this node publishes on ``topic`` (a container
+        counts its nodes' diagnostics so, without a DDS reader: stack/tally.py)."""
+        self._taps.setdefault(topic, []).append(record)
 
     def _write(self, spec: contract.TopicSpec, publisher, message) -> None:
         publisher.publish(message)

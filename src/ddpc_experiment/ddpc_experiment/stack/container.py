@@ -16,6 +16,9 @@ the scenario's ``operations`` still apply), and they log to the process's output
 cost to build and to discover an endpoint grows with the endpoints there are: a fleet of a thousand loops
 starts only so (README, "Fleet").
 
+``--tally=TOPIC`` (before ``--ros-args``) sends what the nodes publish on their diagnostics topics, a few
+figures a sample (stack/tally.py), on ``TOPIC`` every TALLY_PERIOD s: how a fleet watches its loops.
+
 The nodes subscribe without writer attribution (node_base.DdpcNode, ``attributed``): an unexpected writer on a
 guarded topic puts a node into its safe action instead of having its messages refused one by one.
 """
@@ -27,11 +30,15 @@ import signal
 import sys
 
 from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from ddpc_common.errors import ParameterError
 from ddpc_common.node_main import exit_with_parent
 from ddpc_common.parameters import EXIT_BAD_PARAMETER
 from ddpc_common.ros import NodeExecutor, init
+from ddpc_experiment.stack import tally
 from ddpc_experiment.stack.in_process import NODES, PLANTS
 
 LEAN = "--lean"
@@ -39,6 +46,46 @@ LEAN_OPTIONS = {"start_parameter_services": False, "enable_rosout": False}  # rc
 LEAN_ARGUMENTS = ["-p", "start_type_description_service:=false"]  # rclpy's parameter, for every node here
 
 KINDS = {node_class.default_name: node_class for node_class in (*PLANTS.values(), *(c for c, _ in NODES))}
+TALLY_KINDS = {**{c.default_name: tally.PLANT for c in PLANTS.values()}, "estimator_node": tally.ESTIMATOR,
+               "controller_node": tally.CONTROLLER}
+
+TALLY = "--tally="
+TALLY_PERIOD = 1.0  # s between two tally messages
+# a fleet's reader that matches after the first samples still gets them: the last TALLY_DEPTH messages are kept
+TALLY_DEPTH = 600
+TALLY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=TALLY_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class TallyNode(Node):
+    """Sends the records of ``nodes``' diagnostics (stack/tally.py) on ``topic`` every TALLY_PERIOD s; done
+    once every one of them is, after its last records went out (the executor then waits for the fleet's
+    acknowledgement, ros.NodeExecutor)."""
+
+    def __init__(self, topic: str, nodes: list):
+        namespace, _, name = topic.rpartition("/")
+        super().__init__(f"{name}_tally", namespace=namespace or "/", start_parameter_services=False,
+                         enable_rosout=False)
+        self.done = False
+        self.nodes = nodes
+        self.tally = tally.Tally()
+        for position, node in enumerate(nodes):
+            kind = TALLY_KINDS[node.get_name()]
+            node.tap(tally.TOPICS[kind], self.tally.recorder(position, kind))
+        self.publisher = self.create_publisher(Float64MultiArray, topic, TALLY_QOS)
+        self.create_timer(TALLY_PERIOD, self.send)
+
+    def send(self) -> None:
+        finished = all(node.done for node in self.nodes)
+        records = self.tally.take()
+        if records:
+            message = Float64MultiArray()
+            message.layout.dim = [MultiArrayDimension(label="record", size=len(records) // tally.RECORD,
+                                                      stride=len(records)),
+                                  MultiArrayDimension(label="field", size=tally.RECORD, stride=tally.RECORD)]
+            message.data = records
+            self.publisher.publish(message)
+        self.done = finished
 
 
 def split(full_name: str) -> tuple[str, str]:
@@ -55,25 +102,30 @@ def main(argv=None) -> int:
     cut = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
     names, ros_args = argv[:cut], argv[cut:]
     lean = LEAN in names
-    names = [name for name in names if name != LEAN]
+    topics = [name[len(TALLY):] for name in names if name.startswith(TALLY)]
+    names = [name for name in names if name != LEAN and not name.startswith(TALLY)]
     if lean:
         ros_args = [*(ros_args or ["--ros-args"]), *LEAN_ARGUMENTS]
     exit_with_parent()
     try:
         if not names:
             raise ParameterError("no nodes given: valid is one or more /<namespace>/<kind> (and "
-                                 f"{LEAN}) before --ros-args")
+                                 f"{LEAN}, {TALLY}TOPIC) before --ros-args")
+        if len(topics) > 1 or (topics and not topics[0].startswith("/")):
+            raise ParameterError(f"tally {' '.join(topics)!r} is invalid: valid is one {TALLY}/absolute/topic")
         init(["ddpc_container", *ros_args], own_signals=True)
         nodes = []
         for full_name in names:
             namespace, name = split(full_name)
             nodes.append(KINDS[name](name, namespace=namespace, attributed=False, **(LEAN_OPTIONS if lean else {})))
+        tallies = [TallyNode(topic, nodes) for topic in topics]
     except (ParameterError, ParameterException) as error:
         print(f"[ddpc_container] invalid parameter: {error}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
-    executor = NodeExecutor(*nodes, events=True)
+    executor = NodeExecutor(*nodes, *tallies, events=True)
     lean_note = " (lean: no parameter services, no /rosout)" if lean else ""
-    print(f"[ddpc_container] {len(nodes)} nodes on rclpy{lean_note}", flush=True)
+    tally_note = f", their tally on {topics[0]}" if topics else ""
+    print(f"[ddpc_container] {len(nodes)} nodes on rclpy{lean_note}{tally_note}", flush=True)
     stopped_by = executor.spin_until_interrupted()
     if stopped_by:
         print(f"[ddpc_container] stopped ({signal.Signals(stopped_by).name})", flush=True)

@@ -5,9 +5,9 @@ The nodes of one kind are spread over ``workers`` container processes
 (``ddpc_container``, many nodes on one executor), so a fleet is 3 W processes
 whatever N is; with ``group="loop"`` each of W processes hosts whole loops.
 Per loop the scenario differs by its initial levels (uniform in [0, ``spread``]
-m per tank, seeded by the loop index). This process hosts a small
-monitor per loop (plant, estimator and controller diagnostics) and a recorder
-for the loops chosen with ``record``.
+m per tank, seeded by the loop index). Each worker counts what its nodes publish on their diagnostics topics
+and sends it on a tally topic of its own every second (stack/tally.py); this process reads those, one reader a
+worker, not a reader per loop and topic, and hosts a recorder for the loops chosen with ``record``.
 
 Late samples are the plant's: ``flows_age`` >= 1 means the plant applied
 flows of an earlier sample over [t_k, t_k+1) (the controller's flows_k
@@ -30,21 +30,21 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from ddpc_common import contract
-from ddpc_common.node_base import DdpcNode
 from ddpc_common.parameters import nested
-from ddpc_common.ros import READER_QOS, NodeExecutor
+from ddpc_common.ros import NodeExecutor, init
 from ddpc_experiment.bags.bag import BagWriter
 from ddpc_experiment.bags.recorder import RecorderNode
 from ddpc_experiment.loop.metrics import compute_metrics
 from ddpc_experiment.loop.node_parameters import PLANT_NODES, node_parameters, topic_shapes
 from ddpc_experiment.loop.scenario import Scenario, plant_model
 from ddpc_experiment.loop.scenario_file import scenario_to_yaml
-from ddpc_experiment.stack import processes
-from ddpc_experiment.stack.container import LEAN
+from ddpc_experiment.stack import processes, tally
+from ddpc_experiment.stack.container import LEAN, TALLY, TALLY_QOS
 from ddpc_experiment.stack.orchestrator import node_environment
+from ddpc_experiment.stack.tally import LoopStats
 
 KINDS = ("plant", "estimator", "controller")
 # what a worker hosts: "kind", the nodes of one kind for a share of the loops (3 W processes); "loop", whole
@@ -56,83 +56,32 @@ GROUPS = ("kind", "loop")
 RESTARTED = ("estimator", "controller")
 
 
-@dataclass
-class LoopStats:
-    """What the monitor saw of one loop."""
+class TallyReader(Node):
+    """The fleet's reader of its workers' tallies (stack/tally.py), one subscription a worker, counted into
+    each loop's :class:`LoopStats`. A tally that is not whole records of the worker's nodes is rejected,
+    counted and logged; the others are counted as they come."""
 
-    namespace: str
-    samples: int = 0  # plant diagnostics received (one per sample stepped)
-    unseen: list = field(default_factory=list)  # samples with no plant diagnostics here, found by a later one
-    late: int = 0  # samples stepped with flows of an earlier sample
-    late_samples: list = field(default_factory=list)  # which
-    latencies: list = field(default_factory=list)  # s, levels_k -> flows_k at the plant
-    fallbacks: int = 0  # controller samples that fell back (MPC -> min-LS) or held
-    watchdog: int = 0  # controller samples in its watchdog (weights too old)
-    watchdog_samples: list = field(default_factory=list)  # which
-    resets: int = 0  # estimator resets (latest count)
-    failed: str = ""
-    e2: float | None = None  # recorded loops only
-
-    @property
-    def p99_latency(self) -> float:
-        return float(np.percentile(self.latencies, 99)) if self.latencies else float("nan")
-
-
-class LoopMonitor(DdpcNode):
-    """The diagnostics of one loop (plant, estimator, controller), counted into :class:`LoopStats`."""
-
-    default_name = "ddpc_fleet_monitor"
-
-    def __init__(self, namespace: str, stats: LoopStats, outputs: int, inputs: int):
-        # the fleet's own reader: no settings to serve and nothing to log to /rosout. Seven parameter services
-        # a loop made creating a thousand monitors take minutes (each endpoint costs more in a participant
-        # that has thousands)
-        super().__init__(namespace=namespace, attributed=False, start_parameter_services=False, enable_rosout=False)
+    def __init__(self, fleet: str, pool: list, stats: list[LoopStats]):
+        # the fleet's own reader: no settings to serve and nothing to log to /rosout
+        init()
+        super().__init__("ddpc_fleet_tally", namespace=f"/{fleet}", start_parameter_services=False,
+                         enable_rosout=False)
+        self.done = False  # ros.NodeExecutor: the fleet ends this reader itself
         self.stats = stats
-        self._next_sample = 0
-        fields = contract.plant_fields(outputs, inputs)
-        self._age, self._latency = fields.index("flows_age"), fields.index("latency")
-        self._plant_size = len(fields)
-        self._estimator = contract.estimator_fields(outputs)
-        self._resets = self._estimator.index("resets")
-        self._fallback = contract.CONTROLLER_FIELDS.index("fallback")
-        self._watchdog = contract.CONTROLLER_FIELDS.index("watchdog")
-        self.array_subscription(contract.PLANT_DIAGNOSTICS, self.on_plant)
-        self.array_subscription(contract.ESTIMATOR_DIAGNOSTICS, self.on_estimator)
-        self.array_subscription(contract.CONTROLLER_DIAGNOSTICS, self.on_controller)
-        # last, and only to be counted: the plant starts once it matched this reader of levels (the fleet's
-        # wait_for_subscribers), and DDS announces a participant's readers in order, so by then its
-        # diagnostics writer has matched the readers above (without this, on a CI host monitors missed a sample)
-        self.create_subscription(Float64MultiArray, contract.LEVELS.name, lambda _: None, READER_QOS, raw=True)
+        self.rejected = 0
+        for worker in pool:
+            self.create_subscription(Float64MultiArray, worker.tally_topic,
+                                     lambda message, worker=worker: self.on_tally(worker, message), TALLY_QOS)
 
-    def on_plant(self, dims, offset, data) -> None:
-        message = self.receive(contract.PLANT_DIAGNOSTICS, dims, offset, data, (self._plant_size,))
-        if message is None:
+    def on_tally(self, worker, message) -> None:
+        try:
+            rows = tally.records(message.data, len(worker.node_loops))
+        except ValueError as error:
+            self.rejected += 1
+            self.get_logger().warning(f"{worker.tally_topic}: {error}; rejected ({self.rejected} so far)")
             return
-        if message.sample > self._next_sample:  # the plant steps every sample: one or more did not come here
-            self.stats.unseen.extend(range(self._next_sample, message.sample))
-        self._next_sample = max(self._next_sample, message.sample + 1)
-        self.stats.samples += 1
-        age, latency = message.values[self._age], message.values[self._latency]
-        if age >= 1:
-            self.stats.late += 1
-            self.stats.late_samples.append(message.sample)
-        if latency >= 0:
-            self.stats.latencies.append(float(latency))
-
-    def on_estimator(self, dims, offset, data) -> None:
-        message = self.receive(contract.ESTIMATOR_DIAGNOSTICS, dims, offset, data, (len(self._estimator),))
-        if message is not None:
-            self.stats.resets = int(message.values[self._resets])
-
-    def on_controller(self, dims, offset, data) -> None:
-        message = self.receive(contract.CONTROLLER_DIAGNOSTICS, dims, offset, data, (len(contract.CONTROLLER_FIELDS),))
-        if message is None:
-            return
-        self.stats.fallbacks += int(message.values[self._fallback] > 0)
-        if message.values[self._watchdog] > 0:
-            self.stats.watchdog += 1
-            self.stats.watchdog_samples.append(message.sample)
+        for position, kind, sample, first, second in rows:
+            self.stats[worker.node_loops[int(position)]].count(int(kind), int(sample), first, second)
 
 
 BOOKKEEPING = 0.05  # s between two looks of the fleet at its workers and counts
@@ -166,8 +115,8 @@ def params_sections(scenarios, spaces, rate: float, recorded: set[int], checkpoi
     sections = {}
     for index, (scenario, namespace) in enumerate(zip(scenarios, spaces)):
         params = node_parameters(scenario, "realtime", rate)
-        # estimator, controller, the fleet's monitor (, recorder)
-        params["plant"]["wait_for_subscribers"] = 3 + (index in recorded)
+        # estimator, controller (, recorder)
+        params["plant"]["wait_for_subscribers"] = 2 + (index in recorded)
         params["plant"]["start_delay"] = 1.0
         params["plant"]["phase"] = index / len(scenarios)  # spread the loops' samples over the period
         params["estimator"]["checkpoint"] = str(checkpoints / f"loop{index:04d}.npz")
@@ -190,6 +139,8 @@ class Worker:
     loops: list[int]
     command: list[str]
     log: Path
+    tally_topic: str
+    node_loops: list[int]  # the loop of each node hosted, in ``names``' order (a tally record's position)
     process: subprocess.Popen | None = None
     restarts: int = 0
     code: int | None = None
@@ -235,20 +186,25 @@ def check_group(group: str, prefixes: dict) -> None:
 
 
 def worker_pool(names: dict[str, list[str]], workers: int, group: str, params_file: Path, prefixes: dict,
-                out: Path, lean: bool = False) -> list[Worker]:
+                out: Path, lean: bool = False, fleet: str = "fleet") -> list[Worker]:
     """The fleet's workers: ``names`` are the nodes' full names by kind (KINDS), one per loop in loop order.
-    ``workers`` per kind for ``group`` "kind", in all for "loop"; ``lean``: container.py's ``--lean``."""
+    ``workers`` per kind for ``group`` "kind", in all for "loop"; ``lean``: container.py's ``--lean``. Each
+    sends its tally on ``/<fleet>/tally/<kind><number>``."""
     check_group(group, prefixes)
     loops = len(names[KINDS[0]])
     chunks = np.array_split(np.arange(loops), min(workers, loops))
     pool = []
     for kind in (KINDS if group == "kind" else ("loop",)):
         for number, chunk in enumerate(chunks):
+            node_loops = [int(i) for i in chunk] if group == "kind" else [int(i) for i in chunk for _ in KINDS]
             hosted = [names[kind][i] for i in chunk] if group == "kind" else \
                 [names[each][i] for i in chunk for each in KINDS]
+            topic = f"/{fleet}/tally/{kind}{number}"
             command = [*prefixes.get(kind, ()), sys.executable, "-m", "ddpc_experiment.stack.container",
-                       *([LEAN] if lean else []), *hosted, "--ros-args", "--params-file", str(params_file)]
-            pool.append(Worker(kind, hosted, [int(i) for i in chunk], command, out / f"{kind}{number}.log"))
+                       *([LEAN] if lean else []), f"{TALLY}{topic}", *hosted, "--ros-args", "--params-file",
+                       str(params_file)]
+            pool.append(Worker(kind, hosted, [int(i) for i in chunk], command, out / f"{kind}{number}.log", topic,
+                               node_loops))
     return pool
 
 
@@ -294,17 +250,16 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
     plant_executable = PLANT_NODES[plant_model(base.plant)][1]
     executables = {"plant": plant_executable, "estimator": "estimator_node", "controller": "controller_node"}
     names = {kind: [f"{namespace}/{executables[kind]}" for namespace in spaces] for kind in KINDS}
-    pool = worker_pool(names, workers, group, params_file, prefixes or {}, out, lean)
+    pool = worker_pool(names, workers, group, params_file, prefixes or {}, out, lean, fleet)
     env = node_environment()
     stats = [LoopStats(namespace) for namespace in spaces]
-    monitors = [LoopMonitor(namespace, stat, base.dims.outputs, base.dims.inputs)
-                for namespace, stat in zip(spaces, stats)]
+    reader = TallyReader(fleet, pool, stats)
     recorders = {}
     for index in sorted(recorded):
         bag = BagWriter(out / f"bag_loop{index:04d}", spaces[index], scenario_to_yaml(scenarios[index]))
         recorders[index] = RecorderNode(None, spaces[index], samples, bag, hold_plant=True,
                                         shapes=topic_shapes(scenarios[index]), attributed=False)
-    executor = NodeExecutor(*monitors, *recorders.values(), events=True)
+    executor = NodeExecutor(reader, *recorders.values(), events=True)
     start = time.monotonic()
     cpu_done, peak = 0.0, 0.0
     steady = None  # (cpu s, loop-samples) when the last loop took its first sample
@@ -316,7 +271,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             _launch(worker, env)
         next_report = start + report_every
         while True:
-            # the monitors' messages for BOOKKEEPING s, then one look at the workers and the counts, not one after
+            # the tallies and recorders' messages for BOOKKEEPING s, then one look at the workers and the counts, not one after
             # every message: a look sums a thousand loops' counts
             until = time.monotonic() + BOOKKEEPING
             while time.monotonic() < until:
@@ -385,7 +340,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
 
 
 def _drain(executor, stats: list[LoopStats], recorders, quiet: float = 0.2) -> None:
-    """Take what the monitors' and recorders' readers still hold once every worker exited: a worker's last
+    """Take what the tally's and recorders' readers still hold once every worker exited: a worker's last
     messages were acknowledged (received) before it exited, not yet taken (tests/nodes/test_fleet.py)."""
     def seen():
         return sum(s.samples for s in stats) + sum(r.received for r in recorders)
