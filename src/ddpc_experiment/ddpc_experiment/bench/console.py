@@ -5,8 +5,8 @@ answers a filter, and what the console costs in CPU, with N loops on the domain.
 The loops are :class:`LoopTraffic`: one process that sends exactly what N loops of a fleet send the console
 (per loop ``levels``, ``reference`` and ``plant/diagnostics`` every Ts = 5 s, the loops spread evenly over the
 period, and each of its three nodes' status on ``/diagnostics`` every 10 s, the fleet's health period), without
-running their laws: a 1000-loop fleet of rclpy nodes does not run on a 2-core host (README, "Benchmarks"),
-and what the console reads of it is its topics. ``python -m ddpc_experiment.bench.console LOOPS SECONDS OUT``
+running their laws: a 1000-loop fleet of rclpy nodes takes minutes and both cores of a 2-core host to start
+(README, "Fleet"), and what the console reads of it is its topics. ``python -m ddpc_experiment.bench.console LOOPS SECONDS OUT``
 runs the traffic alone and writes when each sample of loop 0 was published.
 """
 
