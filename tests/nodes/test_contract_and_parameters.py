@@ -200,3 +200,38 @@ def test_a_soft_bound_group_name_must_be_a_parameter_name_token():
     for names, words in ((["h 3"], "valid is a letter"), (["h3", "h3"], "twice")):
         with pytest.raises(ParameterError, match=words):
             resolved(ControllerNode, ros_arguments({"soft_bound_names": names}))
+
+
+@pytest.mark.parametrize("failure", ["declared", "built"])
+def test_a_node_that_fails_on_a_parameter_leaves_no_writer_behind(tmp_path, failure):
+    """A node that raised while it was being built kept the writers it had made in the graph until the garbage
+    collector took it: writers of no ROS node, which the loops on the same topics saw as intruders."""
+    import gc
+    import time
+
+    from ddpc_common.ros import init
+    from ddpc_estimator.estimator_node import EstimatorNode
+    from tests.nodes.stack import fresh_namespace
+
+    init()
+    namespace = fresh_namespace()
+    (tmp_path / "broken.npz").write_bytes(b"not a checkpoint")
+    # rcl refuses the first on its declaration (below its range); the second only once the node has built its
+    # topics and reads its checkpoint
+    arguments = ["-p", "alpha:=-1.0"] if failure == "declared" else ["-p", f"checkpoint:={tmp_path}/broken.npz"]
+    gc.disable()  # what is left must not depend on when the collector runs
+    try:
+        with pytest.raises(ParameterError):
+            EstimatorNode(namespace=namespace, cli_args=["--ros-args", *arguments])
+        looker = EstimatorNode(namespace=f"{namespace}_looker")
+        try:
+            time.sleep(0.5)
+            writers = [(topic, len(looker.get_publishers_info_by_topic(f"{namespace}/{topic}")))
+                       for topic in ("weights", "estimator/diagnostics")]
+            services = [name for name, _ in looker.get_service_names_and_types() if name.startswith(f"{namespace}/")]
+            nodes = [name for name, space in looker.get_node_names_and_namespaces() if space == namespace]
+            assert (writers, services, nodes) == ([("weights", 0), ("estimator/diagnostics", 0)], [], [])
+        finally:
+            looker.destroy_node()
+    finally:
+        gc.enable()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import array
 import collections
 import contextlib
+import functools
 import json
 import time
 
@@ -69,6 +70,23 @@ class RecentValues:
         return None if kept is None else not np.array_equal(kept, values)
 
 
+def _destroyed_if_it_raises(init_method):
+    """``init_method`` of a node class, destroying the node if it raises once rcl has it: a node that failed on
+    a parameter otherwise keeps its writers, services and graph entry until the garbage collector takes it, and
+    meanwhile the loops on its topics see writers of no ROS node (tests/nodes/test_contract_and_parameters.py)."""
+    @functools.wraps(init_method)
+    def guarded(self, *args, **kwargs):
+        try:
+            init_method(self, *args, **kwargs)
+        except BaseException:
+            if getattr(self, "_built_in_rcl", False):
+                self._built_in_rcl = False  # the class's own __init__ and its base's: destroyed once
+                self.destroy_node()
+            raise
+
+    return guarded
+
+
 class DdpcNode(Node):
     """An rclpy node on the ddpc topics, named ``default_name`` unless given another name. ``specs``: the
     parameters it declares (ParameterSpecs, groups, deprecated names); ``parameters`` are the values rclpy
@@ -90,11 +108,18 @@ class DdpcNode(Node):
     default_name = "ddpc_node"
     specs: tuple | list = ()
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "__init__" in cls.__dict__:
+            cls.__init__ = _destroyed_if_it_raises(cls.__dict__["__init__"])
+
+    @_destroyed_if_it_raises
     def __init__(self, node_name: str | None = None, *, namespace: str | None = None, values: dict | None = None,
                  attributed: bool = True, **node_options):
         init()
         super().__init__(node_name or self.default_name, namespace=namespace or None,
                          parameter_overrides=overrides(self.specs, values or {}), **node_options)
+        self._built_in_rcl = True  # from here on a failure destroys the node (_destroyed_if_it_raises)
         self.parameters = declare_all(self, self.specs)
         self.attributed = attributed  # each message's writer and source time known (attributed.py)
         self.done = False  # finished (samples reached): the executor retires the node
@@ -302,7 +327,7 @@ class DdpcNode(Node):
         arm()
 
     def destroy_node(self) -> None:
-        for subscription in self._subscriptions_by_topic.values():
+        for subscription in getattr(self, "_subscriptions_by_topic", {}).values():
             if isinstance(subscription, AttributedSubscription):
                 self.remove_waitable(subscription)
                 subscription.destroy()
