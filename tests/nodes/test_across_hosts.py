@@ -125,15 +125,15 @@ def test_loops_over_three_hosts_survive_an_estimator_and_a_plant_link_outage(thr
         # the estimators' outage: the controllers' watchdog, in one episode, the outage and rediscovery long
         (watchdog,) = _runs(loop["watchdog_samples"])
         assert 20 <= len(watchdog) <= 30 + 25, loop
-        # the plants' outage, later: plant diagnostics that never crossed the link
-        missing = SAMPLES - loop["samples"]
-        assert 20 <= missing <= 30 + 25, (loop, output[-2000:])
+        # the plants' outage, later: the plants stepped on, their inputs held (late), and the fleet counted every
+        # sample, once each, when their worker's tally crossed the link again (it keeps what it sent)
+        assert loop["samples"] == SAMPLES and not loop["unseen"], loop
         late = _runs(loop["late_samples"])
         assert all(len(run) <= WATCHDOG_SAMPLES for run in late if run[0] <= watchdog[-1]), loop  # flows held on
-        # time by the watchdog, after the samples it waits for weights. The plants' late samples of their outage
-        # are seen only where their diagnostics crossed before the flows did (rediscovery's order, either way);
-        # every loop is on time again long before the end
-        assert not late or late[-1][-1] < SAMPLES - 30, loop
+        # time by the watchdog, after the samples it waits for weights
+        outage = [run for run in late if run[0] > watchdog[-1]]
+        assert outage and 20 <= len(max(outage, key=len)) <= 30 + 25, (loop, output[-2000:])
+        assert late[-1][-1] < SAMPLES - 30, loop  # every loop is on time again long before the end
         bag = read_bag(out / f"bag_loop{loop['namespace'][-4:]}", loop["namespace"])
         by_topic = {}
         for topic, message, _ in bag.messages:
@@ -149,8 +149,10 @@ def test_loops_over_three_hosts_survive_an_estimator_and_a_plant_link_outage(thr
         levels = sorted(by_topic["levels"])
         assert levels[0] == 0 and levels[-1] == SAMPLES  # y_0 .. y_N
         (gap,) = _runs(sorted(set(range(SAMPLES + 1)) - set(levels)))  # one gap: the plants' outage, no other
-        assert len(gap) <= missing + 1 and gap[0] > watchdog[-1]
-        assert len([m for t, m, _ in bag.messages if t == "plant/diagnostics"]) == loop["samples"]
+        assert len(gap) <= 30 + 25 and gap[0] > watchdog[-1]
+        diagnostics = {m.sample for t, m, _ in bag.messages if t == "plant/diagnostics"}
+        (unrecorded,) = _runs(sorted(set(range(SAMPLES)) - diagnostics))  # the recorder's reader crosses the link
+        assert unrecorded[0] > watchdog[-1] and len(unrecorded) <= 30 + 25
     after = {namespace: _counters(namespace) for namespace in HOSTS}
     for namespace in HOSTS:
         assert set(after[namespace]) == {"lo", "ddpc0"}  # the namespaces have no other way out

@@ -43,6 +43,12 @@ def test_loop_stats_count_late_samples_latencies_gaps_fallbacks_watchdog_and_res
     assert (stats.samples, stats.unseen, stats.late, stats.late_samples) == (3, [2, 3], 1, [4])
     assert stats.latencies == [0.01, 0.5]  # none yet (-1) is not a latency
     assert (stats.fallbacks, stats.watchdog, stats.watchdog_samples, stats.resets) == (1, 1, [4], 1)
+    # a tally sent again once its link came back: the gap filled, what was counted already not counted twice
+    for kind, sample, first, second in ((PLANT, 3, 1, 0.2), (PLANT, 4, 1, 0.5), (PLANT, 1, 0, 0.01),
+                                        (CONTROLLER, 4, 0, 1), (CONTROLLER, 5, 1, 0)):
+        stats.count(kind, sample, first, second)
+    assert (stats.samples, stats.unseen, stats.late, stats.late_samples) == (4, [2], 2, [4, 3])
+    assert (stats.fallbacks, stats.watchdog, stats.repeated) == (2, 1, 3)
     with pytest.raises(ValueError, match="tally kind 7 is invalid: valid is one of"):
         stats.count(7, 0, 0, 0)
 

@@ -196,7 +196,8 @@ def cmd_fleet(args) -> int:
                                                "trace": {"fields": ["wall_s", "loop_samples", "worker_cpu_s",
                                                                     "worker_rss_mb"], "rows": result.trace},
                                                "loops": [
-            {"namespace": s.namespace, "samples": s.samples, "late": s.late, "late_samples": s.late_samples,
+            {"namespace": s.namespace, "samples": s.samples, "unseen": s.unseen, "repeated": s.repeated,
+             "late": s.late, "late_samples": s.late_samples,
              "p99_latency_s": s.p99_latency, "latencies_s": s.latencies, "fallbacks": s.fallbacks,
              "watchdog": s.watchdog, "watchdog_samples": s.watchdog_samples, "resets": s.resets, "e2": s.e2,
              "failed": s.failed} for s in result.stats]}, indent=1), encoding="utf-8")

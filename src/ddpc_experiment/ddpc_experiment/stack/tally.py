@@ -94,8 +94,8 @@ class LoopStats:
     """What the fleet counted of one loop."""
 
     namespace: str
-    samples: int = 0  # plant records received (one per sample stepped)
-    unseen: list = field(default_factory=list)  # samples with no plant record here, found by a later one
+    samples: int = 0  # samples the plant stepped, counted once each
+    unseen: list = field(default_factory=list)  # samples with no plant record yet, found by a later one
     late: int = 0  # samples stepped with flows of an earlier sample
     late_samples: list = field(default_factory=list)  # which
     latencies: list = field(default_factory=list)  # s, levels_k -> flows_k at the plant
@@ -103,9 +103,11 @@ class LoopStats:
     watchdog: int = 0  # controller samples in its watchdog (weights too old)
     watchdog_samples: list = field(default_factory=list)  # which
     resets: int = 0  # estimator resets (latest count)
+    repeated: int = 0  # records of a sample already counted (a tally sent again after its link came back)
     failed: str = ""
     e2: float | None = None  # recorded loops only
     next_sample: int = 0  # the plant sample expected next
+    next_controller_sample: int = 0  # the controller sample expected next
 
     @property
     def p99_latency(self) -> float:
@@ -114,9 +116,14 @@ class LoopStats:
     def count(self, kind: int, sample: int, first: float, second: float) -> None:
         """Add one record of this loop (the module docstring says what ``first`` and ``second`` are)."""
         if kind == PLANT:
-            if sample > self.next_sample:  # the plant steps every sample: one or more did not come here
+            if sample >= self.next_sample:  # the plant steps every sample: any skipped did not come (yet)
                 self.unseen.extend(range(self.next_sample, sample))
-            self.next_sample = max(self.next_sample, sample + 1)
+                self.next_sample = sample + 1
+            elif sample in self.unseen:
+                self.unseen.remove(sample)
+            else:
+                self.repeated += 1
+                return
             self.samples += 1
             if first >= 1:
                 self.late += 1
@@ -126,6 +133,10 @@ class LoopStats:
         elif kind == ESTIMATOR:
             self.resets = int(first)
         elif kind == CONTROLLER:
+            if sample < self.next_controller_sample:  # a controller's samples come in order, each once
+                self.repeated += 1
+                return
+            self.next_controller_sample = sample + 1
             self.fallbacks += int(first > 0)
             if second > 0:
                 self.watchdog += 1
