@@ -28,7 +28,7 @@ def test_a_record_takes_each_kinds_figures_whatever_the_sizes_of_the_loop():
     estimator(7, 35.0, _payload(contract.estimator_fields(3), resets=3, changes=8, innovation_1=1.0))
     controller = counted.recorder(2, CONTROLLER)
     controller(7, 35.0, _payload(contract.CONTROLLER_FIELDS, fallback=1, watchdog=0, changes=4))
-    rows = tally.records(counted.take(), 3)
+    rows = tally.records(counted.take(), 3, 10)
     assert rows.tolist() == [[0, PLANT, 7, 2, 0.004], [0, PLANT, 7, 2, 0.004], [1, ESTIMATOR, 7, 3, 0],
                              [2, CONTROLLER, 7, 1, 0]]
     assert len(counted.take()) == 0  # taken once
@@ -59,10 +59,12 @@ def test_loop_stats_count_late_samples_latencies_gaps_fallbacks_watchdog_and_res
     ([0.5, 0, 1, 0, 0], "tally position 0.5..0.5 is invalid"),
     ([0, 4, 1, 0, 0], r"tally kinds \[4.0\] are invalid"),
     ([0, 0, 1, float("nan"), 0], "not finite is invalid"),
+    ([0, 0, 1e15, 0, 0], "tally sample 1e[+]15..1e[+]15 is invalid: valid is a sample 0..10"),
+    ([0, 0, -1, 0, 0], "tally sample -1..-1 is invalid"),
 ])
 def test_a_tally_that_is_not_whole_records_of_the_workers_nodes_is_refused_by_name(data, message):
     with pytest.raises(ValueError, match=message):
-        tally.records(data, 3)
+        tally.records(data, 3, 10)
 
 
 def test_the_container_refuses_a_tally_topic_that_is_not_absolute():
@@ -79,12 +81,13 @@ def test_the_fleets_reader_adds_records_to_their_loops_and_rejects_a_bad_tally_a
 
     worker = Worker("loop", [], [0, 1], [], tmp_path / "loop0.log", "/f/tally/loop0", [0, 0, 0, 1, 1, 1])
     stats = [LoopStats("/f/loop0000"), LoopStats("/f/loop0001")]
-    reader = TallyReader(fresh_namespace().lstrip("/"), [worker], stats)
+    reader = TallyReader(fresh_namespace().lstrip("/"), [worker], stats, 10)
     try:
         reader.on_tally(worker, Float64MultiArray(data=[3, PLANT, 0, 0, 0.01, 5, CONTROLLER, 0, 1, 0]))
         reader.on_tally(worker, Float64MultiArray(data=[6, PLANT, 1, 0, 0.01]))  # no seventh node there
+        reader.on_tally(worker, Float64MultiArray(data=[0, PLANT, 2**40, 0, 0.01]))  # far beyond the run
         reader.on_tally(worker, Float64MultiArray(data=[3, PLANT, 1, 1, 0.02, 0, PLANT, 0, 0, 0.03]))
-        assert reader.rejected == 1
+        assert reader.rejected == 2
         assert (stats[1].samples, stats[1].late, stats[1].latencies, stats[1].fallbacks) == (2, 1, [0.01, 0.02], 1)
         assert (stats[0].samples, stats[0].latencies) == (1, [0.03])
     finally:

@@ -61,13 +61,14 @@ class TallyReader(Node):
     each loop's :class:`LoopStats`. A tally that is not whole records of the worker's nodes is rejected,
     counted and logged; the others are counted as they come."""
 
-    def __init__(self, fleet: str, pool: list, stats: list[LoopStats]):
+    def __init__(self, fleet: str, pool: list, stats: list[LoopStats], samples: int):
         # the fleet's own reader: no settings to serve and nothing to log to /rosout
         init()
         super().__init__("ddpc_fleet_tally", namespace=f"/{fleet}", start_parameter_services=False,
                          enable_rosout=False)
         self.done = False  # ros.NodeExecutor: the fleet ends this reader itself
         self.stats = stats
+        self.samples = samples  # per loop, planned
         self.rejected = 0
         for worker in pool:
             self.create_subscription(Float64MultiArray, worker.tally_topic,
@@ -75,7 +76,7 @@ class TallyReader(Node):
 
     def on_tally(self, worker, message) -> None:
         try:
-            rows = tally.records(message.data, len(worker.node_loops))
+            rows = tally.records(message.data, len(worker.node_loops), self.samples)
         except ValueError as error:
             self.rejected += 1
             self.get_logger().warning(f"{worker.tally_topic}: {error}; rejected ({self.rejected} so far)")
@@ -253,7 +254,7 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
     pool = worker_pool(names, workers, group, params_file, prefixes or {}, out, lean, fleet)
     env = node_environment()
     stats = [LoopStats(namespace) for namespace in spaces]
-    reader = TallyReader(fleet, pool, stats)
+    reader = TallyReader(fleet, pool, stats, samples)
     recorders = {}
     for index in sorted(recorded):
         bag = BagWriter(out / f"bag_loop{index:04d}", spaces[index], scenario_to_yaml(scenarios[index]))

@@ -70,9 +70,10 @@ class Tally:
         return records
 
 
-def records(data, nodes: int) -> np.ndarray:
-    """(k, RECORD) array of a tally message's data from a container of ``nodes`` nodes; ValueError naming what
-    is wrong unless it is whole records, each of a node there (position), of a known kind, finite."""
+def records(data, nodes: int, samples: int) -> np.ndarray:
+    """(k, RECORD) array of a tally message's data from a container of ``nodes`` nodes in a run of ``samples``
+    samples; ValueError naming what is wrong unless it is whole records, finite, each of a node there
+    (position), of a known kind, and of a sample 0..samples."""
     values = np.asarray(data, dtype=float)
     if values.size % RECORD:
         raise ValueError(f"tally of {values.size} values is invalid: valid is a multiple of {RECORD} "
@@ -86,6 +87,10 @@ def records(data, nodes: int) -> np.ndarray:
                          f"index 0..{nodes - 1}")
     if not np.isin(kinds, _KINDS).all():
         raise ValueError(f"tally kinds {sorted(set(kinds.tolist()))} are invalid: valid are {list(_KINDS)}")
+    numbers = rows[:, 2]
+    if ((numbers < 0) | (numbers > samples) | (numbers != np.round(numbers))).any():
+        raise ValueError(f"tally sample {numbers.min():g}..{numbers.max():g} is invalid: valid is a sample "
+                         f"0..{samples}")
     return rows
 
 
