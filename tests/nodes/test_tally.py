@@ -79,7 +79,8 @@ def test_the_fleets_reader_adds_records_to_their_loops_and_rejects_a_bad_tally_a
     from ddpc_experiment.stack.fleet import TallyReader, Worker
     from tests.nodes.stack import fresh_namespace
 
-    worker = Worker("loop", [], [0, 1], [], tmp_path / "loop0.log", "/f/tally/loop0", [0, 0, 0, 1, 1, 1])
+    worker = Worker("loop", [], [0, 1], [], tmp_path / "loop0.log", "/f/tally/loop0")
+    assert worker.node_loops == [0, 0, 0, 1, 1, 1]  # a worker of whole loops hosts three nodes a loop
     stats = [LoopStats("/f/loop0000"), LoopStats("/f/loop0001")]
     reader = TallyReader(fresh_namespace().lstrip("/"), [worker], stats, 10)
     try:

@@ -75,14 +75,15 @@ class TallyReader(Node):
                                      lambda message, worker=worker: self.on_tally(worker, message), TALLY_QOS)
 
     def on_tally(self, worker, message) -> None:
+        node_loops = worker.node_loops
         try:
-            rows = tally.records(message.data, len(worker.node_loops), self.samples)
+            rows = tally.records(message.data, len(node_loops), self.samples)
         except ValueError as error:
             self.rejected += 1
             self.get_logger().warning(f"{worker.tally_topic}: {error}; rejected ({self.rejected} so far)")
             return
         for position, kind, sample, first, second in rows:
-            self.stats[worker.node_loops[int(position)]].count(int(kind), int(sample), first, second)
+            self.stats[node_loops[int(position)]].count(int(kind), int(sample), first, second)
 
 
 BOOKKEEPING = 0.05  # s between two looks of the fleet at its workers and counts
@@ -141,12 +142,16 @@ class Worker:
     command: list[str]
     log: Path
     tally_topic: str
-    node_loops: list[int]  # the loop of each node hosted, in ``names``' order (a tally record's position)
     process: subprocess.Popen | None = None
     restarts: int = 0
     code: int | None = None
     stopped: bool = False  # stopped by the fleet: none of its loops can finish (their plant worker died)
     cpu: float = 0.0  # s, user + system, as last read
+
+    @property
+    def node_loops(self) -> list[int]:
+        """The loop of each node hosted, in ``names``' order (a tally record's position)."""
+        return self.loops if self.kind != "loop" else [i for i in self.loops for _ in KINDS]
 
 
 @dataclass
@@ -197,15 +202,13 @@ def worker_pool(names: dict[str, list[str]], workers: int, group: str, params_fi
     pool = []
     for kind in (KINDS if group == "kind" else ("loop",)):
         for number, chunk in enumerate(chunks):
-            node_loops = [int(i) for i in chunk] if group == "kind" else [int(i) for i in chunk for _ in KINDS]
             hosted = [names[kind][i] for i in chunk] if group == "kind" else \
                 [names[each][i] for i in chunk for each in KINDS]
             topic = f"/{fleet}/tally/{kind}{number}"
             command = [*prefixes.get(kind, ()), sys.executable, "-m", "ddpc_experiment.stack.container",
                        *([LEAN] if lean else []), f"{TALLY}{topic}", *hosted, "--ros-args", "--params-file",
                        str(params_file)]
-            pool.append(Worker(kind, hosted, [int(i) for i in chunk], command, out / f"{kind}{number}.log", topic,
-                               node_loops))
+            pool.append(Worker(kind, hosted, [int(i) for i in chunk], command, out / f"{kind}{number}.log", topic))
     return pool
 
 
@@ -272,8 +275,8 @@ def run_fleet(base: Scenario, loops: int, out_dir: str, workers: int = 1, rate: 
             _launch(worker, env)
         next_report = start + report_every
         while True:
-            # the tallies and recorders' messages for BOOKKEEPING s, then one look at the workers and the counts, not one after
-            # every message: a look sums a thousand loops' counts
+            # the tallies' and recorders' messages for BOOKKEEPING s, then one look at the workers and the counts,
+            # not one after every message: a look sums a thousand loops' counts
             until = time.monotonic() + BOOKKEEPING
             while time.monotonic() < until:
                 executor.spin_once(max(0.0, until - time.monotonic()))
