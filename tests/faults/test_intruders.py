@@ -168,6 +168,9 @@ def test_a_node_whose_messages_come_without_their_writer_takes_the_safe_action_o
     assert not node.safe_mode
     ctx.discovered["weights"] = [ESTIMATOR, Writer("aa", "/_ros2cli_1234")]  # `ros2 topic pub /weights ...`
     ctx.run_timers()
+    assert not node.safe_mode  # its writers are listed again only once rmw says they changed
+    node.writers_matched("weights")
+    ctx.run_timers()
     assert "unexpected writer" in node.safe_mode and node.rejected_counts()[-1] == 1.0
 
 

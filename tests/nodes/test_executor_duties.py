@@ -5,6 +5,7 @@ import time
 
 import numpy as np
 
+from ddpc_common import contract
 from ddpc_common.node_base import DdpcNode
 from ddpc_common.ros import NodeExecutor
 
@@ -36,3 +37,42 @@ def test_each_duty_runs_at_its_own_period_and_a_finished_node_s_no_more():
     for name in ("fast", "slow"):  # never early: at least a period apart (less the executor's grace)
         gaps = np.diff([start, *calls[name]]) if name == "slow" else np.diff(calls[name])
         assert min(gaps) >= periods[name] - NodeExecutor.DUTY_GRACE - 1e-3, (name, gaps)
+
+
+
+def _spin_until(executor, condition, timeout: float = 10.0) -> bool:
+    end = time.monotonic() + timeout
+    while not condition() and time.monotonic() < end:
+        executor.spin_once(0.05)
+    return condition()
+
+
+def test_a_writer_that_comes_later_is_reported_through_rmw_s_matched_event():
+    """A container's node lists a guarded topic's writers when rmw's matched event says they changed, not
+    by counting them every second: nothing is counted while the writers stay, and an intruder that comes
+    later is reported (the estimator that was there before is not)."""
+    namespace = fresh_namespace()
+    guarded = DdpcNode("guarded", namespace=namespace, attributed=False)
+    guarded.array_subscription(contract.WEIGHTS, lambda *message: None)
+    guarded.guard_writers({contract.WEIGHTS: "estimator_node"})
+    estimator = DdpcNode("estimator_node", namespace=namespace, attributed=False)
+    estimator.array_publisher(contract.WEIGHTS)
+    counted = []
+    count = guarded.publisher_count
+    guarded.publisher_count = lambda spec: counted.append(spec.name) or count(spec)
+    executor = NodeExecutor(guarded, estimator, events=True)
+    intruder = None
+    try:
+        assert _spin_until(executor, lambda: guarded._writer_counts.get("weights") == 1)
+        counted.clear()
+        assert not _spin_until(executor, lambda: counted, timeout=2.5)  # two check periods: no counting
+        assert not guarded.policy.reported and not guarded.safe_mode
+        intruder = DdpcNode("intruder", namespace=namespace, attributed=False)
+        intruder.array_publisher(contract.WEIGHTS)
+        assert _spin_until(executor, lambda: guarded.policy.reported)
+        assert [writer.node for writer in guarded.policy.reported.values()] == [f"{namespace}/intruder"]
+        assert "unexpected writer" in guarded.safe_mode and counted == ["weights"] * len(counted)
+    finally:
+        executor.shutdown()
+        if intruder is not None:
+            intruder.destroy_node()

@@ -19,6 +19,7 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent, SetParametersResult
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -138,6 +139,7 @@ class DdpcNode(Node):
         self._unnamed_since: dict[str, float] = {}  # gid -> when the graph first showed it without a node
         self._first_unnamed_message: dict[str, float] = {}  # gid -> when its first message came, unnamed
         self._writer_counts: dict[str, int] = {}  # topic -> matched writers at the last check
+        self._writers_changed: set[str] = set()  # guarded topics whose matched writers changed since their check
         self._health = None  # (kind, fields, values, problems) of the newest sample, published by the timer
         self._health_publisher = None
         self._published_level = None
@@ -224,8 +226,12 @@ class DdpcNode(Node):
                                                   lambda received: self._on_received(spec, received))
             self.add_waitable(subscription)
         else:
+            # rmw's matched event says when a writer comes or goes: the writer check then looks at this topic
+            # only, instead of counting the writers of every guarded topic every second (a container's duty)
+            events = SubscriptionEventCallbacks(matched=lambda _: self.writers_matched(spec.name))
             subscription = self.create_subscription(Float64MultiArray, spec.name,
-                                                    lambda message: self._on_message(spec, message), qos_profile)
+                                                    lambda message: self._on_message(spec, message), qos_profile,
+                                                    event_callbacks=events)
         self._subscriptions_by_topic[spec.name] = subscription
         self._callbacks[spec.name] = callback
         self.keeps_all = self.keeps_all or keep_all
@@ -488,20 +494,30 @@ class DdpcNode(Node):
         """Accept each topic only from the writers its ``*_writers`` parameter names, and watch discovery."""
         self.policy = WriterPolicy(self.get_namespace(), {spec.name: text for spec, text in topics.items()})
         self._guarded = list(topics)
+        self._writers_changed.update(spec.name for spec in topics)
         self.every(WRITER_CHECK_PERIOD, self.check_writers)
+
+    def writers_matched(self, topic: str) -> None:
+        """rmw's matched event on ``topic``'s subscription: a writer came or went; the next writer check lists
+        the topic's writers (what the middleware calls; tests call it)."""
+        self._writers_changed.add(topic)
 
     def check_writers(self) -> None:
         """Report every unexpected writer discovered on a guarded topic, once, before it sends anything.
 
-        The writers are listed only when the topic's count of matched writers changed: listing them is a
-        graph query."""
+        Listing a topic's writers is a graph query, made only when they changed: a node with rclpy's
+        subscriptions lists them on the topics whose matched event fired since (also when one writer left
+        and another came between two checks); an attributed one when the count of matched writers changed."""
         for spec in self._guarded:
+            if not self.attributed and spec.name not in self._writers_changed:
+                continue
             count = self.publisher_count(spec)
-            if count == self._writer_counts.get(spec.name):
+            if self.attributed and count == self._writer_counts.get(spec.name):
                 continue
             writers = self.writers_of(spec.name, DISCOVERY_GRACE)
             if len(writers) >= count:
                 self._writer_counts[spec.name] = count  # else some are still resolving: look again next time
+                self._writers_changed.discard(spec.name)
             for writer in writers:
                 self._writer_names.setdefault(writer.gid, writer)
             for writer in self.policy.new_unexpected(spec.name, writers):
