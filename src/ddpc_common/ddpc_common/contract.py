@@ -7,6 +7,7 @@ the payload follows, described by ``layout.dim`` (row-major, labelled).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -49,7 +50,8 @@ REJECT_KINDS = ("layout", "shape", "non_finite", "range", "sample", "duplicate",
 # node's subscriptions that it does not expect
 REJECT_FIELDS = tuple(f"rejected_{kind}" for kind in REJECT_KINDS) + ("unexpected_writers",)
 
-# Field order of the diagnostics payloads
+# Field order of the diagnostics payloads (cached: the nodes name their fields at every sample)
+@functools.cache
 def plant_fields(outputs: int, inputs: int) -> tuple[str, ...]:
     """plant/diagnostics of a simulated plant with r = ``outputs`` levels and m = ``inputs`` flows."""
     return (tuple(f"applied_{i + 1}" for i in range(inputs)) + ("flows_saturated",)
@@ -63,6 +65,7 @@ PLANT_TIMING_FIELDS = ("flows_age", "latency")
 
 
 
+@functools.cache
 def estimator_fields(outputs: int) -> tuple[str, ...]:
     """estimator/diagnostics for r = ``outputs``: one innovation per output, then the fixed fields."""
     return tuple(f"innovation_{i + 1}" for i in range(outputs)) + ("covariance_trace", "updated", "resets",
@@ -133,16 +136,17 @@ def decode(spec: TopicSpec, dims, data_offset: int, data, shape: tuple[int, ...]
                                      "selection): configure both sides alike")
     if spec.sizes is not None and any(want is not None and got != want for got, want in zip(sizes, spec.sizes)):
         raise ContractError("shape", f"{spec.name}: sizes {sizes} != contract {spec.sizes}")
-    expected_len = HEADER + int(np.prod(sizes, dtype=np.int64))
+    expected_len = HEADER + math.prod(sizes)
     if len(data) != expected_len:
         raise ContractError("shape", f"{spec.name}: {len(data)} data values, layout needs {expected_len}")
     array = np.asarray(data, dtype=float)
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ContractError("non_finite", f"{spec.name}: NaN or Inf in the message")
-    sample, time = array[0], array[1]
+    sample, time = float(array[0]), float(array[1])
     if sample < 0 or sample != math.floor(sample) or sample > MAX_SAMPLE or time < 0:
         raise ContractError("sample", f"{spec.name}: sample index {sample} / time {time} invalid")
     values = array[HEADER:].reshape(sizes)
-    if np.any(values < spec.minimum) or np.any(values > spec.maximum):
+    bounded = spec.minimum > -math.inf or spec.maximum < math.inf  # most topics have no range to check
+    if bounded and values.size and (values.min() < spec.minimum or values.max() > spec.maximum):
         raise ContractError("range", f"{spec.name}: values outside [{spec.minimum}, {spec.maximum}] {spec.unit}")
-    return ArrayMessage(int(sample), float(time), values, labels)
+    return ArrayMessage(int(sample), time, values, labels)

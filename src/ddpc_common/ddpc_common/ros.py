@@ -98,7 +98,10 @@ class NodeExecutor:
     # of a fleet run lost the last messages of the other workers' nodes, which had exited, and waited for them
     # for ever (tests/nodes/test_fleet.py: a stalled worker).
     LINGER = 30.0
-    CHECK_PERIOD = 0.05  # s between two looks at which nodes finished (on the EventsExecutor)
+    # s between two looks at which nodes finished (on the EventsExecutor): a look visits every node, and at 20 a
+    # second it cost a container of 100 loops at Ts = 5 s 0.15 ms of CPU per loop-sample; a node leaves this
+    # much later at most
+    CHECK_PERIOD = 0.25
     DUTY_GRACE = 0.01  # s: duties due this soon run with the ones due now (one heap visit per node for both)
 
     def __init__(self, *nodes, events: bool = False):
