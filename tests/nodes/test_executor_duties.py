@@ -76,3 +76,33 @@ def test_a_writer_that_comes_later_is_reported_through_rmw_s_matched_event():
         executor.shutdown()
         if intruder is not None:
             intruder.destroy_node()
+
+
+def test_a_status_is_built_and_published_only_while_diagnostics_has_a_reader():
+    """/diagnostics is volatile: a status no reader takes is lost anyway, so a node builds none (a fleet's
+    hundreds a second); once a reader matches (a console, ``ros2 topic echo``, a recorder) it gets them."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from ddpc_common import health
+    from ddpc_common.ros import RECORDER_QOS
+
+    node = DdpcNode("health_probe", namespace=fresh_namespace(), attributed=False)
+    node.parameters["health_period"] = 0.1
+    node.start_health_timer()
+    attempts, sent, received = [], [], []
+    publisher = node._health_publisher
+    publish_status, publish = node._publish_status, publisher.publish
+    node._publish_status = lambda status: attempts.append(publisher.get_subscription_count()) or publish_status(status)
+    publisher.publish = lambda message: sent.append(message) or publish(message)
+    executor = NodeExecutor(node, events=True)
+    reader = None
+    try:
+        assert _spin_until(executor, lambda: len(attempts) >= 3)
+        reader = DdpcNode("diagnostics_reader", namespace=fresh_namespace(), attributed=False)
+        reader.create_subscription(DiagnosticArray, health.TOPIC, received.append, RECORDER_QOS)
+        executor.add_node(reader)
+        assert _spin_until(executor, lambda: any(s.name == node.full_name for m in received for s in m.status))
+        assert len(sent) == sum(1 for readers in attempts if readers) >= 1
+        assert attempts[0] == 0 and len(sent) < len(attempts)  # the first ones, before the reader, were not
+    finally:
+        executor.shutdown()

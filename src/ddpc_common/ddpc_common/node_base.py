@@ -396,13 +396,15 @@ class DdpcNode(Node):
         self._publish_status(self.status())
 
     def _publish_status(self, status: health.Health) -> None:
+        self._published_level = status.level
+        if not self._health_publisher.get_subscription_count():
+            return  # nobody listens (DDS would drop it): a fleet's hundreds of statuses a second are not built
         message = DiagnosticArray()
         message.header.stamp = self.get_clock().now().to_msg()
         message.status = [DiagnosticStatus(level=bytes([status.level]), name=status.name, message=status.message,
                                            hardware_id=status.hardware_id,
                                            values=[KeyValue(key=k, value=v) for k, v in status.values])]
         self._health_publisher.publish(message)
-        self._published_level = status.level
 
     # ---- live parameters -------------------------------------------------------------------------------
 
