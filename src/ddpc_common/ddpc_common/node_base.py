@@ -507,15 +507,15 @@ class DdpcNode(Node):
     def check_writers(self) -> None:
         """Report every unexpected writer discovered on a guarded topic, once, before it sends anything.
 
-        Listing a topic's writers is a graph query, made only when they changed: a node with rclpy's
-        subscriptions lists them on the topics whose matched event fired since (also when one writer left
-        and another came between two checks); an attributed one when the count of matched writers changed."""
+        Listing a topic's writers is a graph query, made only on a topic whose writers changed: rmw's matched
+        event marks it (:meth:`writers_matched`; also when one writer left and another came between two
+        checks), or, on an attributed node's subscriptions, which have no such event, a changed count."""
         for spec in self._guarded:
-            if not self.attributed and spec.name not in self._writers_changed:
+            if self.attributed and self.publisher_count(spec) != self._writer_counts.get(spec.name):
+                self._writers_changed.add(spec.name)
+            if spec.name not in self._writers_changed:
                 continue
             count = self.publisher_count(spec)
-            if self.attributed and count == self._writer_counts.get(spec.name):
-                continue
             writers = self.writers_of(spec.name, DISCOVERY_GRACE)
             if len(writers) >= count:
                 self._writer_counts[spec.name] = count  # else some are still resolving: look again next time
